@@ -1,10 +1,12 @@
 """Cost of one training step of ``jaxseg learn`` (forward + backward of the soft F0.5).
 
-    python experiments/benchmark_learning.py [DATA] [--frames 0-7] [--batch 8] [--repeats 5]
+    python experiments/benchmark_learning.py [DATA] [--frames 0-7] [--batch 8] [--repeats 9]
 
 A batch of ``--batch`` frames padded to one canvas (apc2016-mit-binB: 640 x 480, 4 objects +
-shelf). Prints the median step time per frame with the hand-written blur VJP, and with plain
-autodiff through the blur's slices for comparison (``--no-plain`` skips that slow compile).
+shelf). Prints, per frame, the step as ``jaxseg learn`` runs it (``jaxseg.gradient``: the
+hand-written backward pass), the forward pass alone, and plain autodiff of the loss's definition
+(``jax.value_and_grad(jaxseg.soft.soft_loss)``; ``--no-plain`` skips its slow compile); the
+median and the fastest of ``--repeats`` runs, after one warm-up run.
 """
 
 from __future__ import annotations
@@ -19,16 +21,17 @@ import jax
 import jax.numpy as jnp
 
 import jaxseg
-from jaxseg import blur, learn
+from jaxseg import gradient, learn, soft
 
 
-def median_seconds(function, repeats: int) -> float:
+def seconds(function, repeats: int) -> tuple[float, float]:
+    """(median, fastest) wall time of ``function()`` over ``repeats`` runs."""
     times = []
     for _ in range(repeats):
         start = time.perf_counter()
         jax.block_until_ready(function())
         times.append(time.perf_counter() - start)
-    return statistics.median(times)
+    return statistics.median(times), min(times)
 
 
 def main() -> None:
@@ -36,7 +39,7 @@ def main() -> None:
     parser.add_argument("data", nargs="?", default="apc2016-mit-binB")
     parser.add_argument("--frames", default="0-7")
     parser.add_argument("--batch", type=int, default=8)
-    parser.add_argument("--repeats", type=int, default=5)
+    parser.add_argument("--repeats", type=int, default=9)
     parser.add_argument("--no-plain", action="store_true")
     args = parser.parse_args()
 
@@ -45,48 +48,40 @@ def main() -> None:
     prepared = jaxseg.prepare([dataset[i] for i in indices])
     model = jaxseg.fit_model(prepared.frames, prepared.features)
     batch = learn.make_batches(prepared, model, batch_size=args.batch)[0]
-    batch = jax.tree.map(jnp.asarray, batch)
-    loss = functools.partial(
-        learn.soft_loss,
+    options = dict(
         shelf_row=model.shelf_row,
         feature_weights=jnp.asarray(model.feature_weights),
-        temperature=learn.TEMPERATURE,
+        temperature=soft.TEMPERATURE,
     )
-    shape = batch.canvas.appearance.shape
+    frames, (_, height, width) = args.batch, batch.canvas.appearance.shape
     print(
-        f"{args.data}: batch of {shape[0]} frames on a {shape[1]}x{shape[2]} padded canvas, "
-        f"{batch.canvas.candidates.shape[1]} candidate slots"
+        f"{args.data}: batch of {frames} frames on a {height}x{width} padded canvas "
+        f"({height - 2 * jaxseg.blur.RADIUS}x{width - 2 * jaxseg.blur.RADIUS} inside the blur's "
+        f"margin), {batch.canvas.candidates.shape[1]} candidate slots; ms per frame"
     )
 
-    def measure(name, function):
-        step = jax.jit(jax.value_and_grad(function))
+    def report(name, function):
         start = time.perf_counter()
-        jax.block_until_ready(step(model.params, batch))
+        jax.block_until_ready(function())
         compiled = time.perf_counter() - start
-        seconds = median_seconds(lambda: step(model.params, batch), args.repeats)
+        median, fastest = (1000 * s / frames for s in seconds(function, args.repeats))
         print(
-            f"{name:<34} {1000 * seconds / shape[0]:7.1f} ms per frame "
-            f"({1000 * seconds:.0f} ms per step; compile {compiled:.0f} s)"
+            f"{name:<40} median {median:6.1f}, fastest {fastest:6.1f}"
+            f"  (first run, with compiling: {compiled:.1f} s)"
         )
 
-    def plain_loss(params, batch):  # the same loss, autodiff through the blur's 62 slices
-        posterior = learn.batch_posteriors(
-            params,
-            batch,
-            shelf_row=model.shelf_row,
-            feature_weights=jnp.asarray(model.feature_weights),
-        )
-        taps = blur.gaussian_kernel(jaxseg.constrain(params).posterior_sigma)
-        smoothed = blur.blur_valid(posterior[:, 1:], taps)
-        return learn.loss_from_smoothed(smoothed, batch, learn.TEMPERATURE)
-
+    data = gradient.step_data(batch)
+    report(
+        "step, hand-written backward (learn)",
+        lambda: gradient.loss_and_grad(model.params, data, **options),
+    )
+    device_batch = jax.tree.map(jnp.asarray, batch)
+    loss = functools.partial(soft.soft_loss, **options)
     forward = jax.jit(loss)
-    jax.block_until_ready(forward(model.params, batch))
-    seconds = median_seconds(lambda: forward(model.params, batch), args.repeats)
-    print(f"{'forward only':<34} {1000 * seconds / shape[0]:7.1f} ms per frame")
-    measure("step, hand-written blur VJP", loss)
+    report("forward only (soft_loss, jit)", lambda: forward(model.params, device_batch))
     if not args.no_plain:
-        measure("step, autodiff through the blur", plain_loss)
+        plain = jax.jit(jax.value_and_grad(loss))
+        report("step, plain autodiff of soft_loss", lambda: plain(model.params, device_batch))
 
 
 if __name__ == "__main__":

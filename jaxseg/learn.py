@@ -1,16 +1,9 @@
 """Learn what the authors tuned by hand: gradient descent on a soft F0.5 (SPEC sections 2, 3, 5).
 
-The soft pipeline is the real one up to the labelling: likelihood tables -> posteriors -> Gaussian
-smoothing -> a soft max-smooth labelling ``softmax(S / temperature)`` over the candidates, inside
-the bin. Per (frame, target) pair it gives a soft precision ``sum(s t) / sum(s)`` and recall
-``sum(s t) / |t|`` (``|t|`` counted on the full frame, as the protocol does), their means over the
-pairs of a batch, and F0.5 of the two means: SPEC section 5 with soft masks.
-
-Where this deviates from optax: ``1 - optax.losses.dice_loss(..., alpha=0.8, beta=0.2)`` is a soft
-F0.5 *per pair*, whose mean is the mean of per-pair F, which SPEC section 5 says is not the score;
-so the loss is written out (and tested to equal dice for a single pair). optax provides the
-optimiser (Adam). The selection, hull, shrinking and greedy steps are not differentiable; they are
-applied when the learned model is validated, with the hard pipeline.
+The loss is ``jaxseg.soft.soft_loss`` (the soft pipeline and soft F0.5), its gradient comes from
+``jaxseg.gradient.loss_and_grad``, and optax provides the optimiser (Adam). The selection, hull,
+shrinking and greedy steps are not differentiable; they are applied when the learned model is
+validated, with the hard pipeline.
 
 The histograms that the smoothing and mixing parameters act on are counted leave-one-frame-out:
 frame k is scored with tables learned from the other training frames, so sharper tables do not
@@ -29,106 +22,19 @@ import jax.numpy as jnp
 import numpy as np
 import optax
 
-from .blur import gaussian_blur
+from . import gradient
 from .errors import JaxsegError
 from .evaluation import Prepared, evaluate, score_results
 from .features import FEATURES, FeatureImages
 from .frame import Frame
 from .metrics import summarize
 from .model import Model, fit_model, training_masks
-from .params import SLOTS, Params, constrain, describe, paper_params
+from .params import SLOTS, Params, describe, paper_params
 from .pipeline import Segmenter, build_canvas, canvas_shape
-from .posterior import Canvas, plane_sum, posteriors_from_tables
-from .tables import count_histograms, likelihood_tables
+from .soft import TEMPERATURE, LearnBatch
+from .tables import count_histograms
 
-TEMPERATURE = 0.05
 BATCH_SIZE = 8
-
-
-class LearnBatch(NamedTuple):
-    """Training frames on one canvas, with what the soft loss needs.
-
-    Attributes:
-      canvas: the frames' codes (see ``jaxseg.posterior.Canvas``).
-      counts: (B, N, 6, MAX_BINS) leave-one-frame-out histograms of the model's N objects.
-      targets: (B, O, h, w) float32 true masks by candidate slot, on the canvas (0 = not).
-      bin_mask: (B, h, w) float32, the pixels that can be labelled.
-      true_counts: (B, O) true mask sizes in the full frame; 0 where a slot is not a pair.
-    """
-
-    canvas: Canvas
-    counts: jax.Array
-    targets: jax.Array
-    bin_mask: jax.Array
-    true_counts: jax.Array
-
-
-def batch_posteriors(
-    params: Params, batch: LearnBatch, *, shelf_row: int, feature_weights: jax.Array
-) -> jax.Array:
-    """Posteriors (B, O, Ph, Pw), each frame with its leave-one-frame-out tables."""
-    is_shelf = jnp.arange(batch.counts.shape[1]) == shelf_row
-    tables = jax.vmap(likelihood_tables, in_axes=(None, 0, None))(params, batch.counts, is_shelf)
-    candidate_tables = jax.vmap(lambda t, rows: t[rows])(tables, batch.canvas.candidates)
-    return posteriors_from_tables(params, candidate_tables, feature_weights, batch.canvas)
-
-
-def segments_from_smoothed(smoothed_objects: jax.Array, batch: LearnBatch, temperature: float):
-    """Soft labelling (B, O, h, w) from the objects' smoothed posteriors (B, O - 1, h, w)."""
-    shelf = 1.0 - plane_sum(
-        [smoothed_objects[:, slot] for slot in range(smoothed_objects.shape[1])]
-    )
-    smoothed = jnp.concatenate([shelf[:, None], smoothed_objects], axis=1)
-    valid = batch.canvas.candidate_valid
-    return masked_softmax(smoothed / temperature, valid) * batch.bin_mask[:, None]
-
-
-def loss_from_smoothed(smoothed_objects: jax.Array, batch: LearnBatch, temperature: float):
-    """1 - soft F0.5 of the batch, from the objects' smoothed posteriors."""
-    segments = segments_from_smoothed(smoothed_objects, batch, temperature)
-    return 1.0 - soft_f05(*soft_precision_recall(segments, batch))
-
-
-def soft_loss(params, batch, *, shelf_row, feature_weights, temperature) -> jax.Array:
-    """1 - soft F0.5 of the batch: the whole soft pipeline as one function of the parameters."""
-    posterior = batch_posteriors(
-        params, batch, shelf_row=shelf_row, feature_weights=feature_weights
-    )
-    sigma = constrain(params).posterior_sigma
-    return loss_from_smoothed(gaussian_blur(posterior[:, 1:], sigma), batch, temperature)
-
-
-def masked_softmax(logits: jax.Array, valid: jax.Array) -> jax.Array:
-    """Softmax over the candidate axis of (B, O, h, w), invalid slots (B, O) excluded; written
-    plane by plane (XLA:CPU reduces over a leading axis several times slower)."""
-    planes = [logits[:, slot] for slot in range(logits.shape[1])]
-    largest = functools.reduce(jnp.maximum, planes)
-    exps = [
-        jnp.where(valid[:, slot, None, None], jnp.exp(plane - largest), 0.0)
-        for slot, plane in enumerate(planes)
-    ]
-    inverse_total = 1.0 / plane_sum(exps)
-    return jnp.stack([e * inverse_total for e in exps], axis=1)
-
-
-def soft_precision_recall(segments: jax.Array, batch: LearnBatch) -> tuple[jax.Array, jax.Array]:
-    """Mean soft precision and recall over the batch's (frame, target) pairs."""
-    overlap = jnp.sum(segments * batch.targets, axis=(2, 3))
-    predicted = jnp.sum(segments, axis=(2, 3))
-    is_pair = batch.true_counts > 0
-    precision = overlap / jnp.maximum(predicted, 1e-6)
-    recall = overlap / jnp.maximum(batch.true_counts, 1.0)
-    pairs = jnp.maximum(jnp.sum(is_pair), 1)
-
-    def mean(values):
-        return jnp.sum(jnp.where(is_pair, values, 0.0)) / pairs
-
-    return mean(precision), mean(recall)
-
-
-def soft_f05(precision: jax.Array, recall: jax.Array) -> jax.Array:
-    """F0.5 of a mean precision and a mean recall (differentiable)."""
-    return 1.25 * precision * recall / jnp.maximum(0.25 * precision + recall, 1e-9)
 
 
 def frame_counts(frame: Frame, features: FeatureImages, objects: Sequence[str]) -> np.ndarray:
@@ -291,17 +197,13 @@ def learn_parameters(
         params=init.params if init is not None else None,
         info={"learned": True, **(info or {})},
     )
-    batches = make_batches(train, model, batch_size=batch_size)
+    batches = [gradient.step_data(b) for b in make_batches(train, model, batch_size=batch_size)]
     optimiser = optax.adam(learning_rate)
-    loss_and_grad = jax.jit(
-        jax.value_and_grad(
-            functools.partial(
-                soft_loss,
-                shelf_row=model.shelf_row,
-                feature_weights=jnp.asarray(model.feature_weights),
-                temperature=temperature,
-            )
-        )
+    loss_and_grad = functools.partial(
+        gradient.loss_and_grad,
+        shelf_row=model.shelf_row,
+        feature_weights=jnp.asarray(model.feature_weights),
+        temperature=temperature,
     )
 
     held_out = None if val is not None else leave_one_out_models(train, model)

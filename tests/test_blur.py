@@ -1,4 +1,4 @@
-"""The shift-add blur equals OpenCV's GaussianBlur; its hand-written VJP equals autodiff."""
+"""The shift-add blur equals OpenCV's GaussianBlur, under jit and vmap too."""
 
 import cv2
 import jax
@@ -27,32 +27,6 @@ def test_reflect_pad_grows_to_a_canvas_as_opencv_reflects():
     assert padded.shape == (9, 11)
     expected = cv2.copyMakeBorder(image, 2, 4, 2, 5, cv2.BORDER_REFLECT_101)
     np.testing.assert_array_equal(padded, expected)
-
-
-def test_hand_written_vjp_equals_autodiff_in_float64():
-    jax.config.update("jax_enable_x64", True)
-    try:
-        rng = np.random.default_rng(1)
-        padded = jnp.asarray(rng.random((2, 20 + 2 * RADIUS, 26 + 2 * RADIUS)))
-        cotangent = jnp.asarray(rng.random((2, 20, 26)))
-        sigma = jnp.float64(3.3)
-
-        def custom(x, s):
-            return jnp.sum(cotangent * gaussian_blur(x, s))
-
-        def plain(x, s):
-            return jnp.sum(cotangent * blur_valid(x, gaussian_kernel(s)))
-
-        got = jax.jit(jax.grad(custom, argnums=(0, 1)))(padded, sigma)
-        want = jax.jit(jax.grad(plain, argnums=(0, 1)))(padded, sigma)
-        np.testing.assert_allclose(got[0], want[0], rtol=1e-12, atol=1e-12)
-        np.testing.assert_allclose(got[1], want[1], rtol=1e-10)
-        step = 1e-6
-        value = jax.jit(custom)
-        finite = (value(padded, sigma + step) - value(padded, sigma - step)) / (2 * step)
-        np.testing.assert_allclose(got[1], finite, rtol=1e-6)
-    finally:
-        jax.config.update("jax_enable_x64", False)
 
 
 def test_blur_under_jit_and_vmap():

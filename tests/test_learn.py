@@ -7,18 +7,17 @@ import optax
 import pytest
 
 from jaxseg import JaxsegError, Segmenter, load_model, paper_params, save_model
+from jaxseg.gradient import loss_and_grad, step_data
 from jaxseg.learn import (
     Learned,
     frame_counts,
     learn_parameters,
     learning_curve_png,
     make_batches,
-    soft_f05,
-    soft_loss,
-    soft_precision_recall,
     trainable_mask,
 )
 from jaxseg.model import fit_model
+from jaxseg.soft import soft_f05, soft_loss, soft_precision_recall
 
 
 @pytest.fixture(scope="module")
@@ -77,18 +76,34 @@ def _float64(tree):
     return jax.tree.map(convert, tree)
 
 
-def test_gradient_equals_finite_differences_in_float64(small):
+def _hand_and_autodiff(model, batch, params):
+    """The hand-written gradient and plain autodiff of the definition, same inputs."""
+    options = dict(shelf_row=model.shelf_row, feature_weights=jnp.ones(6), temperature=0.05)
+    hand = loss_and_grad(params, step_data(batch), **options)
+
+    def loss(p):
+        return soft_loss(p, batch, **options)
+
+    return hand, jax.jit(jax.value_and_grad(loss))(params), jax.jit(loss)
+
+
+def _dot(gradient, direction):
+    pairs = zip(jax.tree.leaves(gradient), jax.tree.leaves(direction))
+    return sum(jnp.vdot(g, d) for g, d in pairs)
+
+
+def test_hand_written_gradient_equals_autodiff_and_finite_differences_in_float64(small):
     _, model, (batch,) = small
     jax.config.update("jax_enable_x64", True)
     try:
-        params, batch64 = _float64(model.params), _float64(batch)
-
-        def loss(p):
-            return soft_loss(
-                p, batch64, shelf_row=model.shelf_row, feature_weights=jnp.ones(6), temperature=0.05
-            )
-
-        value, gradient = jax.jit(loss), jax.jit(jax.grad(loss))(params)
+        params, batch64 = (
+            _float64(model.params._replace(log_posterior_sigma=jnp.log(3.3))),
+            _float64(batch),
+        )
+        (loss, gradient), (want_loss, want), value = _hand_and_autodiff(model, batch64, params)
+        assert float(loss) == pytest.approx(float(want_loss), rel=1e-12)
+        for got, expected in zip(gradient, want):
+            np.testing.assert_allclose(got, expected, rtol=1e-9, atol=1e-13)
         rng = np.random.default_rng(1)
         for _ in range(3):
             direction = jax.tree.map(lambda x: jnp.asarray(rng.normal(size=x.shape)), params)
@@ -96,12 +111,22 @@ def test_gradient_equals_finite_differences_in_float64(small):
             plus = jax.tree.map(lambda p, d: p + step * d, params, direction)
             minus = jax.tree.map(lambda p, d: p - step * d, params, direction)
             finite = (value(plus) - value(minus)) / (2 * step)
-            pairs = zip(jax.tree.leaves(gradient), jax.tree.leaves(direction))
-            analytic = sum(jnp.vdot(g, d) for g, d in pairs)
-            assert float(analytic) == pytest.approx(float(finite), rel=1e-5, abs=1e-9)
+            assert float(_dot(gradient, direction)) == pytest.approx(
+                float(finite), rel=1e-5, abs=1e-9
+            )
         assert abs(float(gradient.log_posterior_sigma)) > 1e-6  # the blur's sigma gets a gradient
     finally:
         jax.config.update("jax_enable_x64", False)
+
+
+def test_hand_written_gradient_equals_autodiff_in_float32(small):
+    """float32: the two sum in different orders; agreement to 1e-4 of the largest entry."""
+    _, model, (batch,) = small
+    (loss, gradient), (want_loss, want), _ = _hand_and_autodiff(model, batch, model.params)
+    assert float(loss) == pytest.approx(float(want_loss), abs=1e-6)
+    scale = max(float(jnp.abs(leaf).max()) for leaf in jax.tree.leaves(want))
+    for got, expected in zip(gradient, want):
+        np.testing.assert_allclose(got, expected, atol=1e-4 * scale)
 
 
 def test_learning_improves_the_soft_score_and_the_model_is_usable(

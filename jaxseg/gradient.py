@@ -1,0 +1,321 @@
+"""The gradient of the soft loss (``jaxseg.soft.soft_loss``), written out by hand for CPU speed.
+
+``loss_and_grad(params, step_data(batch), ...)`` returns what
+``jax.value_and_grad(soft_loss)(params, batch, ...)`` returns (tested against it and against
+finite differences, in float64), at a fraction of the cost: the image-sized backward pass is
+written by hand (the blur's transpose is the same blur with the flipped kernel over the
+zero-padded cotangent; sigma's cotangent comes from the kernel's derivative), and it runs as a
+sequence of small jit-compiled stages, frame by frame, each slot a plane of its own.
+
+Why stages: XLA:CPU fuses a blur's 31 shifted slices, a pad, a gather or a softmax's normaliser
+into every consumer and recomputes them there (measured 3-30x slower stages);
+``lax.optimization_barrier`` does not stop it (XLA:CPU drops barriers before fusing), a jit
+boundary does. The shift-and-add stages are compiled without XLA's YNNPACK fusions
+(``SHIFT_ADD_OPTIONS``), which copy every slice; the reductions keep them (7x faster there).
+Frame by frame, a stage's arrays stay in cache.
+
+With x the object posteriors on the padded canvas, H and V the horizontal and vertical passes of
+the blur and ' the derivative in sigma:
+  forward:  gathers -> Bayes -> x -> u = H x, u' = H' x -> y = V u -> soft labelling -> sums
+  backward: sums -> y's cotangent c, zero-padded -> V^T c, V'^T c -> sigma's cotangent
+            <V'^T c, u> + <V^T c, u'> -> x's cotangent H^T V^T c -> Bayes backwards ->
+            scatter-adds into the joint tables
+The small stage from the parameters to the joint tables is differentiated by ``jax.vjp``.
+"""
+
+from __future__ import annotations
+
+import functools
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from .blur import RADIUS, correlate, gaussian_kernel
+from .params import Params, constrain
+from .posterior import joint_tables, log_priors, plane_sum
+from .soft import LearnBatch, precision_recall_from_sums, soft_f05
+from .tables import likelihood_tables
+
+
+def _shift_add_options() -> dict:
+    """Compiler options for the shift-and-add stages: XLA's YNNPACK fusions off, where this
+    jaxlib has the option (older ones do not, and do not need it)."""
+    options = {"xla_cpu_experimental_ynn_fusion_type": ""}
+    try:
+        jax.jit(lambda x: x + 1, compiler_options=options).lower(1.0).compile()
+    except Exception:  # an option this XLA does not know is refused when compiling
+        return {}
+    return options
+
+
+SHIFT_ADD_OPTIONS = _shift_add_options()
+_shift_add_jit = functools.partial(jax.jit, compiler_options=SHIFT_ADD_OPTIONS)
+
+
+class FrameData(NamedTuple):
+    """One frame of a ``LearnBatch``, with each slot's target as its own plane (see the note
+    above ``_gathers``). ``inside`` is the canvas's bin mask, ``bin_mask`` the crop's."""
+
+    appearance: jax.Array  # (Ph, Pw) int32
+    geometry: jax.Array  # (Ph, Pw) int32
+    inside: jax.Array  # (Ph, Pw) bool
+    valid: jax.Array  # (O,) bool
+    targets: tuple[jax.Array, ...]  # O x (h, w)
+    bin_mask: jax.Array  # (h, w)
+
+
+class StepData(NamedTuple):
+    """What ``loss_and_grad`` needs of a ``LearnBatch``: the small per-batch arrays of the table
+    stage and the loss, and the frames (on the device; made once per batch by ``step_data``)."""
+
+    counts: jax.Array
+    candidates: jax.Array
+    valid: jax.Array
+    true_counts: jax.Array
+    frames: tuple[FrameData, ...]
+
+
+def step_data(batch: LearnBatch) -> StepData:
+    """Split a batch into the arrays ``loss_and_grad`` runs on."""
+    canvas = batch.canvas
+    frames = tuple(
+        FrameData(
+            jnp.asarray(canvas.appearance[b]),
+            jnp.asarray(canvas.geometry[b]),
+            jnp.asarray(canvas.bin_mask[b]),
+            jnp.asarray(canvas.candidate_valid[b]),
+            tuple(jnp.asarray(plane) for plane in np.asarray(batch.targets[b])),
+            jnp.asarray(batch.bin_mask[b]),
+        )
+        for b in range(len(batch.targets))
+    )
+    small = (batch.counts, canvas.candidates, canvas.candidate_valid, batch.true_counts)
+    return StepData(*map(jnp.asarray, small), frames)
+
+
+def _kernels(sigma: jax.Array) -> tuple[jax.Array, jax.Array]:
+    """The blur's taps and their derivative in sigma."""
+    return jax.jvp(lambda s: gaussian_kernel(s, RADIUS), (sigma,), (jnp.ones_like(sigma),))
+
+
+def _tables(params: Params, data: StepData, feature_weights, shelf_row: int):
+    """Per frame, the two joint tables (O, n) of its candidates; and the posterior sigma."""
+    is_shelf = jnp.arange(data.counts.shape[1]) == shelf_row
+    tables = jax.vmap(likelihood_tables, in_axes=(None, 0, None))(params, data.counts, is_shelf)
+    candidate_tables = jax.vmap(lambda t, rows: t[rows])(tables, data.candidates)
+    weights = feature_weights * constrain(params).trust
+    priors = jax.vmap(log_priors, in_axes=(None, 0))(params, data.valid)
+    per_frame = jax.vmap(joint_tables, in_axes=(0, 0, None, 0))
+    appearance, geometry = per_frame(candidate_tables, priors, weights, data.valid)
+    by_frame = tuple((a.T, g.T) for a, g in zip(appearance, geometry))
+    return by_frame, constrain(params).posterior_sigma
+
+
+@functools.partial(jax.jit, static_argnames="shelf_row")
+def _joint_tables(params, data: StepData, feature_weights, *, shelf_row: int):
+    return _tables(params, data, feature_weights, shelf_row)
+
+
+@functools.partial(jax.jit, static_argnames="shelf_row")
+def _joint_tables_backward(params, data: StepData, feature_weights, cotangents, *, shelf_row: int):
+    def tables(p):
+        return _tables(p, data, feature_weights, shelf_row)
+
+    return jax.vjp(tables, params)[1](cotangents)[0]
+
+
+# The image-sized stages work on one frame, each slot a separate (h, w) plane in a tuple: XLA:CPU
+# compiles an elementwise stage that stacks, concatenates or dynamically slices an (O, h, w)
+# array into scalar code (2-5x slower); plane by plane, on arrays of their own, it vectorises.
+
+
+@_shift_add_jit
+def _gathers(tables, frame: FrameData):
+    """Each slot's appearance and geometry table entries at each pixel: two tuples of planes."""
+    codes = (frame.appearance, frame.geometry)
+    return tuple(tuple(row[c] for row in table) for table, c in zip(tables, codes))
+
+
+@_shift_add_jit
+def _inverse_total(by_appearance, by_geometry):
+    return 1.0 / plane_sum([a * g for a, g in zip(by_appearance, by_geometry)])
+
+
+@_shift_add_jit
+def _object_posteriors(by_appearance, by_geometry, inverse_total, inside):
+    pairs = zip(by_appearance[1:], by_geometry[1:])
+    return tuple(jnp.where(inside, a * g * inverse_total, 0.0) for a, g in pairs)
+
+
+@_shift_add_jit
+def _horizontal(objects, sigma):
+    taps, derivative = _kernels(sigma)
+    return (
+        tuple(correlate(x, taps, -1) for x in objects),
+        tuple(correlate(x, derivative, -1) for x in objects),
+    )
+
+
+@_shift_add_jit
+def _vertical(horizontal, sigma):
+    taps = _kernels(sigma)[0]
+    return tuple(correlate(u, taps, -2) for u in horizontal)
+
+
+def _logits(smoothed_objects, temperature):
+    """The labelling's logits by slot: the shelf's smoothed posterior is 1 - the objects'."""
+    shelf = 1.0 - plane_sum(smoothed_objects)
+    return [plane / temperature for plane in (shelf, *smoothed_objects)]
+
+
+@functools.partial(jax.jit, static_argnames="temperature")
+def _softmax_normaliser(smoothed_objects, valid, *, temperature):
+    """The softmax's shift (the largest logit) and 1 / its sum of exponentials: a stage of their
+    own, else XLA computes them again for every slot."""
+    logits = _logits(smoothed_objects, temperature)
+    largest = functools.reduce(jnp.maximum, logits)
+    exps = [jnp.where(valid[s], jnp.exp(z - largest), 0.0) for s, z in enumerate(logits)]
+    return largest, 1.0 / plane_sum(exps)
+
+
+@functools.partial(jax.jit, static_argnames="temperature")
+def _soft_labelling(smoothed_objects, largest, inverse_total, frame: FrameData, *, temperature):
+    """Soft segments by slot, as ``soft.segments_from_smoothed``, and per slot (O,) their
+    overlap with the truth and their size (``soft.pair_sums``)."""
+    scale = inverse_total * frame.bin_mask
+    logits = _logits(smoothed_objects, temperature)
+    segments = tuple(
+        jnp.where(frame.valid[s], jnp.exp(z - largest), 0.0) * scale for s, z in enumerate(logits)
+    )
+    overlap = jnp.stack([jnp.sum(seg * t) for seg, t in zip(segments, frame.targets)])
+    return segments, overlap, jnp.stack([jnp.sum(seg) for seg in segments])
+
+
+@jax.jit
+def _loss_from_sums(overlap, predicted, true_counts):
+    def loss(overlap, predicted):
+        return 1.0 - soft_f05(*precision_recall_from_sums(overlap, predicted, true_counts))
+
+    return jax.value_and_grad(loss, argnums=(0, 1))(overlap, predicted)
+
+
+@jax.jit
+def _weighted_mean(segments, targets, d_overlap, d_predicted):
+    """sum_s segment_s * d_segment_s, the softmax backward's mean (a stage of its own: see
+    ``_softmax_normaliser``)."""
+    slots = zip(segments, targets, d_overlap, d_predicted)
+    return plane_sum([seg * (o * t + p) for seg, t, o, p in slots])
+
+
+@functools.partial(jax.jit, static_argnames="temperature")
+def _soft_labelling_backward(segments, mean, targets, d_overlap, d_predicted, *, temperature):
+    """The cotangents of the smoothed objects, zero-padded by 2r on every side (the transposed
+    passes are full correlations)."""
+    d_logits = [
+        seg * (o * t + p - mean) / temperature
+        for seg, t, o, p in zip(segments, targets, d_overlap, d_predicted)
+    ]
+    width = 2 * RADIUS
+    return tuple(jnp.pad(d - d_logits[0], width) for d in d_logits[1:])  # shelf = 1 - objects
+
+
+@_shift_add_jit
+def _vertical_transpose(padded_cotangents, sigma):
+    """V^T c over the padded width (so it arrives padded for H^T) and V'^T c over the crop's."""
+    taps, derivative = _kernels(sigma)
+    width = 2 * RADIUS
+    return (
+        tuple(correlate(c, taps[::-1], -2) for c in padded_cotangents),
+        tuple(correlate(c[:, width:-width], derivative[::-1], -2) for c in padded_cotangents),
+    )
+
+
+@jax.jit
+def _sigma_cotangent(transposed, transposed_derivative, horizontal, horizontal_derivative):
+    width = 2 * RADIUS
+    terms = [jnp.sum(vd * u) for vd, u in zip(transposed_derivative, horizontal)]
+    terms += [jnp.sum(v[:, width:-width] * ud) for v, ud in zip(transposed, horizontal_derivative)]
+    return sum(terms)
+
+
+@_shift_add_jit
+def _horizontal_transpose(transposed, sigma):
+    taps = _kernels(sigma)[0][::-1]
+    return tuple(correlate(v, taps, -1) for v in transposed)
+
+
+@_shift_add_jit
+def _posterior_mean(objects, d_objects):
+    return plane_sum([x * d for x, d in zip(objects, d_objects)])
+
+
+@_shift_add_jit
+def _joint_cotangent(d_objects, mean, inverse_total, inside):
+    """Bayes' rule backwards: the cotangents of each slot's unnormalised joint factor."""
+    return tuple(jnp.where(inside, (d - mean) * inverse_total, 0.0) for d in (0.0, *d_objects))
+
+
+@functools.partial(_shift_add_jit, static_argnames="sizes")
+def _table_cotangents(d_joint, by_appearance, by_geometry, frame: FrameData, *, sizes):
+    """Per slot, the cotangent of each joint table entry: the sums, over the pixels with that
+    code, of the pixel's joint cotangent times the other table's factor. (O, n) twice."""
+
+    def sums(factors, codes, size):
+        flat = codes.ravel()
+        rows = [jax.ops.segment_sum((d * f).ravel(), flat, size) for d, f in zip(d_joint, factors)]
+        return jnp.stack(rows)
+
+    return (
+        sums(by_geometry, frame.appearance, sizes[0]),
+        sums(by_appearance, frame.geometry, sizes[1]),
+    )
+
+
+def loss_and_grad(
+    params: Params, data: StepData, *, shelf_row: int, feature_weights, temperature: float
+):
+    """``jax.value_and_grad(jaxseg.soft.soft_loss)(params, batch, ...)`` for
+    ``data = step_data(batch)``, stage by stage.
+
+    Not itself jit-compiled (its stages are; the image-sized ones run frame by frame, which
+    keeps their arrays in cache); returns (loss, gradient as ``Params``).
+    """
+    small = data._replace(frames=())  # the table stages need none of the images
+    tables, sigma = _joint_tables(params, small, feature_weights, shelf_row=shelf_row)
+    forward, overlaps, sizes = [], [], []
+    for frame, frame_tables in zip(data.frames, tables):
+        factors = _gathers(frame_tables, frame)
+        inverse_total = _inverse_total(*factors)
+        objects = _object_posteriors(*factors, inverse_total, frame.inside)
+        horizontal = _horizontal(objects, sigma)
+        smoothed = _vertical(horizontal[0], sigma)
+        normaliser = _softmax_normaliser(smoothed, frame.valid, temperature=temperature)
+        segments, overlap, predicted = _soft_labelling(
+            smoothed, *normaliser, frame, temperature=temperature
+        )
+        forward.append((factors, inverse_total, objects, horizontal, segments))
+        overlaps.append(overlap)
+        sizes.append(predicted)
+    loss, (d_overlap, d_predicted) = _loss_from_sums(
+        jnp.stack(overlaps), jnp.stack(sizes), data.true_counts
+    )
+
+    d_tables, d_sigma = [], 0.0
+    for b, (frame, frame_tables, saved) in enumerate(zip(data.frames, tables, forward)):
+        (by_appearance, by_geometry), inverse_total, objects, horizontal, segments = saved
+        slots = (segments, frame.targets, d_overlap[b], d_predicted[b])
+        mean = _weighted_mean(*slots)
+        padded = _soft_labelling_backward(segments, mean, *slots[1:], temperature=temperature)
+        transposed = _vertical_transpose(padded, sigma)
+        d_sigma = d_sigma + _sigma_cotangent(*transposed, *horizontal)
+        d_objects = _horizontal_transpose(transposed[0], sigma)
+        mean = _posterior_mean(objects, d_objects)
+        d_joint = _joint_cotangent(d_objects, mean, inverse_total, frame.inside)
+        sizes = tuple(table.shape[-1] for table in frame_tables)
+        d_tables.append(_table_cotangents(d_joint, by_appearance, by_geometry, frame, sizes=sizes))
+    grads = _joint_tables_backward(
+        params, small, feature_weights, (tuple(d_tables), d_sigma), shelf_row=shelf_row
+    )
+    return loss, grads

@@ -1,0 +1,117 @@
+"""The soft pipeline that ``jaxseg learn`` differentiates (SPEC sections 3, 5 with soft masks).
+
+Likelihood tables -> posteriors -> Gaussian smoothing -> a soft max-smooth labelling
+``softmax(S / temperature)`` over the candidates, inside the bin. Per (frame, target) pair it
+gives a soft precision ``sum(s t) / sum(s)`` and recall ``sum(s t) / |t|`` (``|t|`` counted on
+the full frame, as the protocol does), their means over the pairs of a batch, and F0.5 of the two
+means. ``soft_loss`` is the definition, differentiable by plain autodiff;
+``jaxseg.gradient.loss_and_grad`` computes the same value and gradient faster.
+
+Where this deviates from optax: ``1 - optax.losses.dice_loss(..., alpha=0.8, beta=0.2)`` is a soft
+F0.5 *per pair*, whose mean is the mean of per-pair F, which SPEC section 5 says is not the score;
+so the loss is written out (and tested to equal dice for a single pair).
+"""
+
+from __future__ import annotations
+
+import functools
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+
+from .blur import blur_valid, gaussian_kernel
+from .params import Params, constrain
+from .posterior import Canvas, plane_sum, posteriors_from_tables
+from .tables import likelihood_tables
+
+TEMPERATURE = 0.05
+
+
+class LearnBatch(NamedTuple):
+    """Training frames on one canvas, with what the soft loss needs.
+
+    Attributes:
+      canvas: the frames' codes (see ``jaxseg.posterior.Canvas``).
+      counts: (B, N, 6, MAX_BINS) leave-one-frame-out histograms of the model's N objects.
+      targets: (B, O, h, w) float32 true masks by candidate slot, on the canvas (0 = not).
+      bin_mask: (B, h, w) float32, the pixels that can be labelled.
+      true_counts: (B, O) true mask sizes in the full frame; 0 where a slot is not a pair.
+    """
+
+    canvas: Canvas
+    counts: jax.Array
+    targets: jax.Array
+    bin_mask: jax.Array
+    true_counts: jax.Array
+
+
+def batch_posteriors(
+    params: Params, batch: LearnBatch, *, shelf_row: int, feature_weights: jax.Array
+) -> jax.Array:
+    """Posteriors (B, O, Ph, Pw), each frame with its leave-one-frame-out tables."""
+    is_shelf = jnp.arange(batch.counts.shape[1]) == shelf_row
+    tables = jax.vmap(likelihood_tables, in_axes=(None, 0, None))(params, batch.counts, is_shelf)
+    candidate_tables = jax.vmap(lambda t, rows: t[rows])(tables, batch.canvas.candidates)
+    return posteriors_from_tables(params, candidate_tables, feature_weights, batch.canvas)
+
+
+def segments_from_smoothed(smoothed_objects: jax.Array, batch: LearnBatch, temperature: float):
+    """Soft labelling (B, O, h, w) from the objects' smoothed posteriors (B, O - 1, h, w)."""
+    shelf = 1.0 - plane_sum([smoothed_objects[:, s] for s in range(smoothed_objects.shape[1])])
+    smoothed = jnp.concatenate([shelf[:, None], smoothed_objects], axis=1)
+    valid = batch.canvas.candidate_valid
+    return masked_softmax(smoothed / temperature, valid) * batch.bin_mask[:, None]
+
+
+def soft_loss(params, batch, *, shelf_row, feature_weights, temperature) -> jax.Array:
+    """1 - soft F0.5 of the batch: the whole soft pipeline as one function of the parameters."""
+    posterior = batch_posteriors(
+        params, batch, shelf_row=shelf_row, feature_weights=feature_weights
+    )
+    taps = gaussian_kernel(constrain(params).posterior_sigma)
+    segments = segments_from_smoothed(blur_valid(posterior[:, 1:], taps), batch, temperature)
+    return 1.0 - soft_f05(*soft_precision_recall(segments, batch))
+
+
+def masked_softmax(logits: jax.Array, valid: jax.Array) -> jax.Array:
+    """Softmax over the candidate axis of (B, O, h, w), invalid slots (B, O) excluded; written
+    plane by plane (XLA:CPU reduces over a leading axis several times slower)."""
+    planes = [logits[:, slot] for slot in range(logits.shape[1])]
+    largest = functools.reduce(jnp.maximum, planes)
+    exps = [
+        jnp.where(valid[:, slot, None, None], jnp.exp(plane - largest), 0.0)
+        for slot, plane in enumerate(planes)
+    ]
+    inverse_total = 1.0 / plane_sum(exps)
+    return jnp.stack([e * inverse_total for e in exps], axis=1)
+
+
+def pair_sums(segments: jax.Array, targets: jax.Array) -> tuple[jax.Array, jax.Array]:
+    """Per (frame, slot): the soft overlap with the truth and the soft size, each (B, O)."""
+    return jnp.sum(segments * targets, axis=(2, 3)), jnp.sum(segments, axis=(2, 3))
+
+
+def precision_recall_from_sums(
+    overlap: jax.Array, predicted: jax.Array, true_counts: jax.Array
+) -> tuple[jax.Array, jax.Array]:
+    """Mean soft precision and recall over the pairs (slots with ``true_counts > 0``)."""
+    is_pair = true_counts > 0
+    precision = overlap / jnp.maximum(predicted, 1e-6)
+    recall = overlap / jnp.maximum(true_counts, 1.0)
+    pairs = jnp.maximum(jnp.sum(is_pair), 1)
+
+    def mean(values):
+        return jnp.sum(jnp.where(is_pair, values, 0.0)) / pairs
+
+    return mean(precision), mean(recall)
+
+
+def soft_precision_recall(segments: jax.Array, batch: LearnBatch) -> tuple[jax.Array, jax.Array]:
+    """Mean soft precision and recall over the batch's (frame, target) pairs."""
+    return precision_recall_from_sums(*pair_sums(segments, batch.targets), batch.true_counts)
+
+
+def soft_f05(precision: jax.Array, recall: jax.Array) -> jax.Array:
+    """F0.5 of a mean precision and a mean recall (differentiable)."""
+    return 1.25 * precision * recall / jnp.maximum(0.25 * precision + recall, 1e-9)
