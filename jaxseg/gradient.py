@@ -11,7 +11,7 @@ Why stages: XLA:CPU fuses a blur's 31 shifted slices, a pad, a gather or a softm
 into every consumer and recomputes them there (measured 3-30x slower stages);
 ``lax.optimization_barrier`` does not stop it (XLA:CPU drops barriers before fusing), a jit
 boundary does. The shift-and-add stages are compiled without XLA's YNNPACK fusions
-(``SHIFT_ADD_OPTIONS``), which copy every slice; the reductions keep them (7x faster there).
+(``shift_add_options``), which copy every slice; the reductions keep them (7x faster there).
 Frame by frame, a stage's arrays stay in cache.
 
 With x the object posteriors on the padded canvas, H and V the horizontal and vertical passes of
@@ -39,9 +39,10 @@ from .soft import LearnBatch, precision_recall_from_sums, soft_f05
 from .tables import likelihood_tables
 
 
-def _shift_add_options() -> dict:
+@functools.cache
+def shift_add_options() -> dict:
     """Compiler options for the shift-and-add stages: XLA's YNNPACK fusions off, where this
-    jaxlib has the option (older ones do not, and do not need it)."""
+    jaxlib has the option (older ones refuse it, and do not fuse that way)."""
     options = {"xla_cpu_experimental_ynn_fusion_type": ""}
     try:
         jax.jit(lambda x: x + 1, compiler_options=options).lower(1.0).compile()
@@ -50,8 +51,21 @@ def _shift_add_options() -> dict:
     return options
 
 
-SHIFT_ADD_OPTIONS = _shift_add_options()
-_shift_add_jit = functools.partial(jax.jit, compiler_options=SHIFT_ADD_OPTIONS)
+def _shift_add_jit(fun=None, **jit_options):
+    """``jax.jit`` with ``shift_add_options()``, decided at the first call (importing jaxseg
+    must not start JAX's backend)."""
+    if fun is None:
+        return functools.partial(_shift_add_jit, **jit_options)
+    compiled = None
+
+    @functools.wraps(fun)
+    def call(*args, **kwargs):
+        nonlocal compiled
+        if compiled is None:
+            compiled = jax.jit(fun, compiler_options=shift_add_options(), **jit_options)
+        return compiled(*args, **kwargs)
+
+    return call
 
 
 class FrameData(NamedTuple):
@@ -257,7 +271,7 @@ def _joint_cotangent(d_objects, mean, inverse_total, inside):
     return tuple(jnp.where(inside, (d - mean) * inverse_total, 0.0) for d in (0.0, *d_objects))
 
 
-@functools.partial(_shift_add_jit, static_argnames="sizes")
+@_shift_add_jit(static_argnames="sizes")
 def _table_cotangents(d_joint, by_appearance, by_geometry, frame: FrameData, *, sizes):
     """Per slot, the cotangent of each joint table entry: the sums, over the pixels with that
     code, of the pixel's joint cotangent times the other table's factor. (O, n) twice."""

@@ -163,3 +163,15 @@ def test_frozen_parameters_keep_their_values(small):
     assert float(end.log_table_sigma[1]) != float(start.log_table_sigma[1])  # the rest trains
     with pytest.raises(JaxsegError, match="cannot freeze 'sigma_color'"):
         trainable_mask(learn_trust=True, frozen=["sigma_color"])
+
+
+def test_importing_jaxseg_does_not_start_jax():
+    """The learning stages decide their compiler options at their first call, not on import
+    (a user may still pick JAX's platform after ``import jaxseg``)."""
+    import subprocess
+    import sys
+
+    code = "import jaxseg; from jax._src import xla_bridge; print(bool(xla_bridge._backends))"
+    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert result.returncode == 0, result.stderr
+    assert result.stdout.strip() == "False"
