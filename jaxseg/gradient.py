@@ -140,31 +140,53 @@ def _joint_tables_backward(params, data: StepData, feature_weights, cotangents, 
     return jax.vjp(tables, params)[1](cotangents)[0]
 
 
-# The image-sized stages work on one frame, each slot a separate (h, w) plane in a tuple: XLA:CPU
-# compiles an elementwise stage that stacks, concatenates or dynamically slices an (O, h, w)
-# array into scalar code (2-5x slower); plane by plane, on arrays of their own, it vectorises.
+def _stage(*, shift_add: bool = False, static: tuple[str, ...] = ()):
+    """Make a stage written for one frame, ``fun(*frame_args, **shared)``, into one jit-compiled
+    call over all frames: each positional argument is a tuple with an entry per frame, keywords
+    are shared by the frames (``static`` names the Python-valued ones); returns a tuple with an
+    entry per frame. The frames stay separate arrays inside: their stages cannot fuse."""
+
+    def decorate(fun):
+        def over_frames(*per_frame, **shared):
+            return tuple(fun(*args, **shared) for args in zip(*per_frame, strict=True))
+
+        compile_ = _shift_add_jit if shift_add else jax.jit
+        return functools.wraps(fun)(compile_(over_frames, static_argnames=static))
+
+    return decorate
 
 
-@_shift_add_jit
+def _unzip(per_frame):
+    """A tuple over frames of k-tuples -> k tuples over frames."""
+    return tuple(zip(*per_frame, strict=True))
+
+
+# The image-sized stages work frame by frame, each slot a separate (h, w) plane in a tuple:
+# XLA:CPU compiles an elementwise stage that stacks, concatenates or dynamically slices an
+# (O, h, w) array into scalar code (2-5x slower); plane by plane, on arrays of their own, it
+# vectorises.
+
+
+@_stage(shift_add=True)
 def _gathers(tables, frame: FrameData):
     """Each slot's appearance and geometry table entries at each pixel: two tuples of planes."""
     codes = (frame.appearance, frame.geometry)
     return tuple(tuple(row[c] for row in table) for table, c in zip(tables, codes))
 
 
-@_shift_add_jit
+@_stage(shift_add=True)
 def _inverse_total(by_appearance, by_geometry):
     return 1.0 / plane_sum([a * g for a, g in zip(by_appearance, by_geometry)])
 
 
-@_shift_add_jit
-def _object_posteriors(by_appearance, by_geometry, inverse_total, inside):
+@_stage(shift_add=True)
+def _object_posteriors(by_appearance, by_geometry, inverse_total, frame: FrameData):
     pairs = zip(by_appearance[1:], by_geometry[1:])
-    return tuple(jnp.where(inside, a * g * inverse_total, 0.0) for a, g in pairs)
+    return tuple(jnp.where(frame.inside, a * g * inverse_total, 0.0) for a, g in pairs)
 
 
-@_shift_add_jit
-def _horizontal(objects, sigma):
+@_stage(shift_add=True)
+def _horizontal(objects, *, sigma):
     taps, derivative = _kernels(sigma)
     return (
         tuple(correlate(x, taps, -1) for x in objects),
@@ -172,8 +194,8 @@ def _horizontal(objects, sigma):
     )
 
 
-@_shift_add_jit
-def _vertical(horizontal, sigma):
+@_stage(shift_add=True)
+def _vertical(horizontal, *, sigma):
     taps = _kernels(sigma)[0]
     return tuple(correlate(u, taps, -2) for u in horizontal)
 
@@ -184,20 +206,21 @@ def _logits(smoothed_objects, temperature):
     return [plane / temperature for plane in (shelf, *smoothed_objects)]
 
 
-@functools.partial(jax.jit, static_argnames="temperature")
-def _softmax_normaliser(smoothed_objects, valid, *, temperature):
+@_stage(static=("temperature",))
+def _softmax_normaliser(smoothed_objects, frame: FrameData, *, temperature):
     """The softmax's shift (the largest logit) and 1 / its sum of exponentials: a stage of their
     own, else XLA computes them again for every slot."""
     logits = _logits(smoothed_objects, temperature)
     largest = functools.reduce(jnp.maximum, logits)
-    exps = [jnp.where(valid[s], jnp.exp(z - largest), 0.0) for s, z in enumerate(logits)]
+    exps = [jnp.where(frame.valid[s], jnp.exp(z - largest), 0.0) for s, z in enumerate(logits)]
     return largest, 1.0 / plane_sum(exps)
 
 
-@functools.partial(jax.jit, static_argnames="temperature")
-def _soft_labelling(smoothed_objects, largest, inverse_total, frame: FrameData, *, temperature):
+@_stage(static=("temperature",))
+def _soft_labelling(smoothed_objects, normaliser, frame: FrameData, *, temperature):
     """Soft segments by slot, as ``soft.segments_from_smoothed``, and per slot (O,) their
     overlap with the truth and their size (``soft.pair_sums``)."""
+    largest, inverse_total = normaliser
     scale = inverse_total * frame.bin_mask
     logits = _logits(smoothed_objects, temperature)
     segments = tuple(
@@ -208,35 +231,42 @@ def _soft_labelling(smoothed_objects, largest, inverse_total, frame: FrameData, 
 
 
 @jax.jit
-def _loss_from_sums(overlap, predicted, true_counts):
+def _loss_from_sums(overlaps, sizes, true_counts):
+    """The loss from every frame's sums, and its cotangents for each frame's sums."""
+
     def loss(overlap, predicted):
         return 1.0 - soft_f05(*precision_recall_from_sums(overlap, predicted, true_counts))
 
-    return jax.value_and_grad(loss, argnums=(0, 1))(overlap, predicted)
+    value, cotangents = jax.value_and_grad(loss, argnums=(0, 1))(
+        jnp.stack(overlaps), jnp.stack(sizes)
+    )
+    return value, tuple(zip(*cotangents))
 
 
-@jax.jit
-def _weighted_mean(segments, targets, d_overlap, d_predicted):
+@_stage()
+def _weighted_mean(segments, d_sums, frame: FrameData):
     """sum_s segment_s * d_segment_s, the softmax backward's mean (a stage of its own: see
     ``_softmax_normaliser``)."""
-    slots = zip(segments, targets, d_overlap, d_predicted)
+    d_overlap, d_predicted = d_sums
+    slots = zip(segments, frame.targets, d_overlap, d_predicted)
     return plane_sum([seg * (o * t + p) for seg, t, o, p in slots])
 
 
-@functools.partial(jax.jit, static_argnames="temperature")
-def _soft_labelling_backward(segments, mean, targets, d_overlap, d_predicted, *, temperature):
+@_stage(static=("temperature",))
+def _soft_labelling_backward(segments, mean, d_sums, frame: FrameData, *, temperature):
     """The cotangents of the smoothed objects, zero-padded by 2r on every side (the transposed
     passes are full correlations)."""
+    d_overlap, d_predicted = d_sums
     d_logits = [
         seg * (o * t + p - mean) / temperature
-        for seg, t, o, p in zip(segments, targets, d_overlap, d_predicted)
+        for seg, t, o, p in zip(segments, frame.targets, d_overlap, d_predicted)
     ]
     width = 2 * RADIUS
     return tuple(jnp.pad(d - d_logits[0], width) for d in d_logits[1:])  # shelf = 1 - objects
 
 
-@_shift_add_jit
-def _vertical_transpose(padded_cotangents, sigma):
+@_stage(shift_add=True)
+def _vertical_transpose(padded_cotangents, *, sigma):
     """V^T c over the padded width (so it arrives padded for H^T) and V'^T c over the crop's."""
     taps, derivative = _kernels(sigma)
     width = 2 * RADIUS
@@ -247,39 +277,44 @@ def _vertical_transpose(padded_cotangents, sigma):
 
 
 @jax.jit
-def _sigma_cotangent(transposed, transposed_derivative, horizontal, horizontal_derivative):
+def _sigma_cotangent(transposed, horizontal):
+    """<V'^T c, u> + <V^T c, u'> summed over frames and slots."""
     width = 2 * RADIUS
-    terms = [jnp.sum(vd * u) for vd, u in zip(transposed_derivative, horizontal)]
-    terms += [jnp.sum(v[:, width:-width] * ud) for v, ud in zip(transposed, horizontal_derivative)]
+    terms = []
+    for (plain, derivative), (u, u_derivative) in zip(transposed, horizontal, strict=True):
+        terms += [jnp.sum(vd * x) for vd, x in zip(derivative, u)]
+        terms += [jnp.sum(v[:, width:-width] * x) for v, x in zip(plain, u_derivative)]
     return sum(terms)
 
 
-@_shift_add_jit
-def _horizontal_transpose(transposed, sigma):
+@_stage(shift_add=True)
+def _horizontal_transpose(transposed, *, sigma):
     taps = _kernels(sigma)[0][::-1]
-    return tuple(correlate(v, taps, -1) for v in transposed)
+    return tuple(correlate(v, taps, -1) for v in transposed[0])
 
 
-@_shift_add_jit
+@_stage(shift_add=True)
 def _posterior_mean(objects, d_objects):
     return plane_sum([x * d for x, d in zip(objects, d_objects)])
 
 
-@_shift_add_jit
-def _joint_cotangent(d_objects, mean, inverse_total, inside):
+@_stage(shift_add=True)
+def _joint_cotangent(d_objects, mean, inverse_total, frame: FrameData):
     """Bayes' rule backwards: the cotangents of each slot's unnormalised joint factor."""
-    return tuple(jnp.where(inside, (d - mean) * inverse_total, 0.0) for d in (0.0, *d_objects))
+    d_all = (0.0, *d_objects)  # the shelf's posterior is not smoothed
+    return tuple(jnp.where(frame.inside, (d - mean) * inverse_total, 0.0) for d in d_all)
 
 
-@_shift_add_jit(static_argnames="sizes")
-def _table_cotangents(d_joint, by_appearance, by_geometry, frame: FrameData, *, sizes):
+@_stage(shift_add=True, static=("sizes",))
+def _table_cotangents(d_joint, factors, frame: FrameData, *, sizes):
     """Per slot, the cotangent of each joint table entry: the sums, over the pixels with that
     code, of the pixel's joint cotangent times the other table's factor. (O, n) twice."""
+    by_appearance, by_geometry = factors
 
-    def sums(factors, codes, size):
+    def sums(other_factors, codes, size):
         flat = codes.ravel()
-        rows = [jax.ops.segment_sum((d * f).ravel(), flat, size) for d, f in zip(d_joint, factors)]
-        return jnp.stack(rows)
+        pairs = zip(d_joint, other_factors)
+        return jnp.stack([jax.ops.segment_sum((d * f).ravel(), flat, size) for d, f in pairs])
 
     return (
         sums(by_geometry, frame.appearance, sizes[0]),
@@ -293,43 +328,31 @@ def loss_and_grad(
     """``jax.value_and_grad(jaxseg.soft.soft_loss)(params, batch, ...)`` for
     ``data = step_data(batch)``, stage by stage.
 
-    Not itself jit-compiled (its stages are; the image-sized ones run frame by frame, which
-    keeps their arrays in cache); returns (loss, gradient as ``Params``).
+    Not itself jit-compiled (its stages are); returns (loss, gradient as ``Params``).
     """
     small = data._replace(frames=())  # the table stages need none of the images
     tables, sigma = _joint_tables(params, small, feature_weights, shelf_row=shelf_row)
-    forward, overlaps, sizes = [], [], []
-    for frame, frame_tables in zip(data.frames, tables):
-        factors = _gathers(frame_tables, frame)
-        inverse_total = _inverse_total(*factors)
-        objects = _object_posteriors(*factors, inverse_total, frame.inside)
-        horizontal = _horizontal(objects, sigma)
-        smoothed = _vertical(horizontal[0], sigma)
-        normaliser = _softmax_normaliser(smoothed, frame.valid, temperature=temperature)
-        segments, overlap, predicted = _soft_labelling(
-            smoothed, *normaliser, frame, temperature=temperature
-        )
-        forward.append((factors, inverse_total, objects, horizontal, segments))
-        overlaps.append(overlap)
-        sizes.append(predicted)
-    loss, (d_overlap, d_predicted) = _loss_from_sums(
-        jnp.stack(overlaps), jnp.stack(sizes), data.true_counts
-    )
+    frames = data.frames
+    factors = _gathers(tables, frames)
+    inverse_total = _inverse_total(*_unzip(factors))
+    objects = _object_posteriors(*_unzip(factors), inverse_total, frames)
+    horizontal = _horizontal(objects, sigma=sigma)
+    smoothed = _vertical(_unzip(horizontal)[0], sigma=sigma)
+    normaliser = _softmax_normaliser(smoothed, frames, temperature=temperature)
+    labelled = _soft_labelling(smoothed, normaliser, frames, temperature=temperature)
+    segments, overlaps, sizes = _unzip(labelled)
+    loss, d_sums = _loss_from_sums(overlaps, sizes, data.true_counts)
 
-    d_tables, d_sigma = [], 0.0
-    for b, (frame, frame_tables, saved) in enumerate(zip(data.frames, tables, forward)):
-        (by_appearance, by_geometry), inverse_total, objects, horizontal, segments = saved
-        slots = (segments, frame.targets, d_overlap[b], d_predicted[b])
-        mean = _weighted_mean(*slots)
-        padded = _soft_labelling_backward(segments, mean, *slots[1:], temperature=temperature)
-        transposed = _vertical_transpose(padded, sigma)
-        d_sigma = d_sigma + _sigma_cotangent(*transposed, *horizontal)
-        d_objects = _horizontal_transpose(transposed[0], sigma)
-        mean = _posterior_mean(objects, d_objects)
-        d_joint = _joint_cotangent(d_objects, mean, inverse_total, frame.inside)
-        sizes = tuple(table.shape[-1] for table in frame_tables)
-        d_tables.append(_table_cotangents(d_joint, by_appearance, by_geometry, frame, sizes=sizes))
+    mean = _weighted_mean(segments, d_sums, frames)
+    padded = _soft_labelling_backward(segments, mean, d_sums, frames, temperature=temperature)
+    transposed = _vertical_transpose(padded, sigma=sigma)
+    d_sigma = _sigma_cotangent(transposed, horizontal)
+    d_objects = _horizontal_transpose(transposed, sigma=sigma)
+    mean = _posterior_mean(objects, d_objects)
+    d_joint = _joint_cotangent(d_objects, mean, inverse_total, frames)
+    table_sizes = tuple(table.shape[-1] for table in tables[0])
+    d_tables = _table_cotangents(d_joint, factors, frames, sizes=table_sizes)
     grads = _joint_tables_backward(
-        params, small, feature_weights, (tuple(d_tables), d_sigma), shelf_row=shelf_row
+        params, small, feature_weights, (d_tables, d_sigma), shelf_row=shelf_row
     )
     return loss, grads
