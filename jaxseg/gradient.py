@@ -147,11 +147,12 @@ def _stage(*, shift_add: bool = False, static: tuple[str, ...] = ()):
     entry per frame. The frames stay separate arrays inside: their stages cannot fuse."""
 
     def decorate(fun):
+        @functools.wraps(fun)  # the compiled module is named after the stage
         def over_frames(*per_frame, **shared):
             return tuple(fun(*args, **shared) for args in zip(*per_frame, strict=True))
 
         compile_ = _shift_add_jit if shift_add else jax.jit
-        return functools.wraps(fun)(compile_(over_frames, static_argnames=static))
+        return compile_(over_frames, static_argnames=static)
 
     return decorate
 
