@@ -5,14 +5,16 @@
 finite differences, in float64), at a fraction of the cost: the image-sized backward pass is
 written by hand (the blur's transpose is the same blur with the flipped kernel over the
 zero-padded cotangent; sigma's cotangent comes from the kernel's derivative), and it runs as a
-sequence of small jit-compiled stages, frame by frame, each slot a plane of its own.
+sequence of 18 small jit-compiled stages, each one call for all frames, with every frame and
+every candidate slot a separate (h, w) plane inside.
 
 Why stages: XLA:CPU fuses a blur's 31 shifted slices, a pad, a gather or a softmax's normaliser
 into every consumer and recomputes them there (measured 3-30x slower stages);
 ``lax.optimization_barrier`` does not stop it (XLA:CPU drops barriers before fusing), a jit
 boundary does. The shift-and-add stages are compiled without XLA's YNNPACK fusions
 (``shift_add_options``), which copy every slice; the reductions keep them (7x faster there).
-Frame by frame, a stage's arrays stay in cache.
+Stacked (O, h, w) arrays compile into scalar code where planes vectorise, and one call per
+stage (not per frame) keeps Python's dispatching off the critical path.
 
 With x the object posteriors on the padded canvas, H and V the horizontal and vertical passes of
 the blur and ' the derivative in sigma:
