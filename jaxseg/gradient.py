@@ -36,9 +36,8 @@ import numpy as np
 
 from .blur import RADIUS, correlate, gaussian_kernel
 from .params import Params, constrain
-from .posterior import joint_tables, log_priors, plane_sum
-from .soft import LearnBatch, precision_recall_from_sums, soft_f05
-from .tables import likelihood_tables
+from .posterior import batch_joint_tables, plane_sum
+from .soft import LearnBatch, candidate_tables, precision_recall_from_sums, soft_f05
 
 
 @functools.cache
@@ -53,11 +52,9 @@ def shift_add_options() -> dict:
     return options
 
 
-def _shift_add_jit(fun=None, **jit_options):
+def _shift_add_jit(fun, **jit_options):
     """``jax.jit`` with ``shift_add_options()``, decided at the first call (importing jaxseg
     must not start JAX's backend)."""
-    if fun is None:
-        return functools.partial(_shift_add_jit, **jit_options)
     compiled = None
 
     @functools.wraps(fun)
@@ -118,13 +115,8 @@ def _kernels(sigma: jax.Array) -> tuple[jax.Array, jax.Array]:
 
 def _tables(params: Params, data: StepData, feature_weights, shelf_row: int):
     """Per frame, the two joint tables (O, n) of its candidates; and the posterior sigma."""
-    is_shelf = jnp.arange(data.counts.shape[1]) == shelf_row
-    tables = jax.vmap(likelihood_tables, in_axes=(None, 0, None))(params, data.counts, is_shelf)
-    candidate_tables = jax.vmap(lambda t, rows: t[rows])(tables, data.candidates)
-    weights = feature_weights * constrain(params).trust
-    priors = jax.vmap(log_priors, in_axes=(None, 0))(params, data.valid)
-    per_frame = jax.vmap(joint_tables, in_axes=(0, 0, None, 0))
-    appearance, geometry = per_frame(candidate_tables, priors, weights, data.valid)
+    tables = candidate_tables(params, data.counts, data.candidates, shelf_row)
+    appearance, geometry = batch_joint_tables(params, tables, feature_weights, data.valid)
     by_frame = tuple((a.T, g.T) for a, g in zip(appearance, geometry))
     return by_frame, constrain(params).posterior_sigma
 

@@ -117,6 +117,17 @@ def log_priors(params: Params, valid: jax.Array) -> jax.Array:
     return jnp.where(valid, shelf, -jnp.inf)
 
 
+def batch_joint_tables(
+    params: Params, candidate_tables: jax.Array, feature_weights: jax.Array, valid: jax.Array
+) -> tuple[jax.Array, jax.Array]:
+    """Each frame's two joint tables (B, n, O) from its candidate log tables (B, O, 6, MAX_BINS),
+    with the trust exponents, the per-feature weights and the log prior folded in."""
+    weights = feature_weights * constrain(params).trust
+    priors = jax.vmap(log_priors, in_axes=(None, 0))(params, valid)
+    per_frame = jax.vmap(joint_tables, in_axes=(0, 0, None, 0))
+    return per_frame(candidate_tables, priors, weights, valid)
+
+
 def posteriors_from_tables(
     params: Params, candidate_tables: jax.Array, feature_weights: jax.Array, canvas: Canvas
 ) -> jax.Array:
@@ -125,10 +136,7 @@ def posteriors_from_tables(
     Joint tables are vmapped over frames; the per-pixel lookups run frame after frame
     (``lax.map``), because XLA:CPU executes a batched gather 4-5x slower per frame.
     """
-    weights = feature_weights * constrain(params).trust
-    priors = jax.vmap(log_priors, in_axes=(None, 0))(params, canvas.candidate_valid)
-    per_frame = jax.vmap(joint_tables, in_axes=(0, 0, None, 0))
-    joint = per_frame(candidate_tables, priors, weights, canvas.candidate_valid)
+    joint = batch_joint_tables(params, candidate_tables, feature_weights, canvas.candidate_valid)
     pixels = (canvas.appearance, canvas.geometry, canvas.bin_mask)
     return jax.lax.map(lambda frame: frame_posterior(*frame), (joint, *pixels))
 

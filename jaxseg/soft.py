@@ -46,14 +46,22 @@ class LearnBatch(NamedTuple):
     true_counts: jax.Array
 
 
+def candidate_tables(
+    params: Params, counts: jax.Array, candidates: jax.Array, shelf_row: int
+) -> jax.Array:
+    """Each frame's log tables (B, O, 6, MAX_BINS) of its candidates, from its own
+    (leave-one-frame-out) counts (B, N, 6, MAX_BINS)."""
+    is_shelf = jnp.arange(counts.shape[1]) == shelf_row
+    tables = jax.vmap(likelihood_tables, in_axes=(None, 0, None))(params, counts, is_shelf)
+    return jax.vmap(lambda t, rows: t[rows])(tables, candidates)
+
+
 def batch_posteriors(
     params: Params, batch: LearnBatch, *, shelf_row: int, feature_weights: jax.Array
 ) -> jax.Array:
     """Posteriors (B, O, Ph, Pw), each frame with its leave-one-frame-out tables."""
-    is_shelf = jnp.arange(batch.counts.shape[1]) == shelf_row
-    tables = jax.vmap(likelihood_tables, in_axes=(None, 0, None))(params, batch.counts, is_shelf)
-    candidate_tables = jax.vmap(lambda t, rows: t[rows])(tables, batch.canvas.candidates)
-    return posteriors_from_tables(params, candidate_tables, feature_weights, batch.canvas)
+    tables = candidate_tables(params, batch.counts, batch.canvas.candidates, shelf_row)
+    return posteriors_from_tables(params, tables, feature_weights, batch.canvas)
 
 
 def segments_from_smoothed(smoothed_objects: jax.Array, batch: LearnBatch, temperature: float):
