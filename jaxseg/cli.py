@@ -28,6 +28,7 @@ from .io import describe_dataset, open_dataset, select_frames, write_generic_dat
 from .learn import (
     BATCH_SIZE,
     TEMPERATURE,
+    check_l2,
     learn_parameters,
     learning_curve_png,
     parameter_table,
@@ -272,6 +273,7 @@ def command_learn(args) -> None:
     check_new_file(curve, args.force)
     frozen = parse_names(args.freeze)
     trainable_mask(learn_trust=args.trust, frozen=frozen)  # bad names fail before any reading
+    check_l2(args.l2)
     init = load_model(args.init) if args.init else None
     train = load_selected(args, args.frames, args.quiet)
     val = load_selected(args, args.val_frames, args.quiet) if args.val_frames else None
@@ -286,12 +288,14 @@ def command_learn(args) -> None:
             learn_trust=args.trust,
             frozen=frozen,
             temperature=args.temperature,
+            l2=args.l2,
             batch_size=args.batch_size,
             info={
                 "data": str(args.data),
                 "frames": args.frames or "all",
                 "val_frames": args.val_frames,
                 "frozen": list(frozen),
+                "l2": args.l2,
             },
             progress=step,
         )
@@ -464,6 +468,14 @@ def build_parser() -> argparse.ArgumentParser:
     learning.add_argument("--learning-rate", type=float, default=0.05)
     learning.add_argument(
         "--temperature", type=float, default=TEMPERATURE, help="softness of the labelling softmax"
+    )
+    learning.add_argument(
+        "--l2",
+        type=float,
+        default=0.0,
+        metavar="WEIGHT",
+        help="pull the parameters towards their starting values: WEIGHT times their squared "
+        "distance (unconstrained) is added to the loss (default 0)",
     )
     learning.add_argument(
         "--trust", action="store_true", help="also learn a trust exponent per feature"

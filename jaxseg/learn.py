@@ -162,6 +162,24 @@ def trainable_mask(*, learn_trust: bool, frozen: Sequence[str] = ()) -> Params:
     return Params(**{field: jnp.asarray(value) for field, value in mask.items()})
 
 
+def check_l2(l2: float) -> None:
+    """Raise ``JaxsegError`` unless ``l2`` is a finite number >= 0."""
+    if not (np.isfinite(l2) and l2 >= 0):
+        raise JaxsegError(f"l2 must be a finite number >= 0, got {l2}")
+
+
+def with_pull(grads: Params, params: Params, start: Params, l2: float) -> Params:
+    """``grads`` plus the gradient of ``l2 * |params - start|^2`` (the pull towards ``start``).
+
+    >>> p = paper_params()
+    >>> moved = p._replace(log_shelf_prior=p.log_shelf_prior + 1.0)
+    >>> zero = jax.tree.map(jnp.zeros_like, p)
+    >>> float(with_pull(zero, moved, p, 0.5).log_shelf_prior)
+    1.0
+    """
+    return jax.tree.map(lambda g, p, p0: g + 2 * l2 * (p - p0), grads, params, start)
+
+
 def learn_parameters(
     train: Prepared,
     *,
@@ -173,6 +191,7 @@ def learn_parameters(
     learn_trust: bool = False,
     frozen: Sequence[str] = (),
     temperature: float = TEMPERATURE,
+    l2: float = 0.0,
     batch_size: int = BATCH_SIZE,
     eval_every: int = 10,
     patience: int = 5,
@@ -187,8 +206,10 @@ def learn_parameters(
     segmented by the model of the others); the best parameters are kept and training stops after
     ``patience`` measurements without improvement. Every loop is bounded by ``steps``. The trust
     exponents train only if ``learn_trust``; parameters named in ``frozen`` keep their starting
-    values (see ``trainable_mask``).
+    values (see ``trainable_mask``). ``l2`` > 0 adds ``l2`` times the squared distance of the
+    unconstrained parameters from their starting values to the loss (a prior centred on them).
     """
+    check_l2(l2)
     mask = trainable_mask(learn_trust=learn_trust, frozen=frozen)
     model = fit_model(
         train.frames,
@@ -213,13 +234,15 @@ def learn_parameters(
             return evaluate(model.with_params(params), val).summary.f05
         return cross_validated_f05(held_out, train, params)
 
-    params, state = model.params, optimiser.init(model.params)
+    start = model.params
+    params, state = start, optimiser.init(start)
     history = [Step(0, float("nan"), validate(params))]
     best = (history[0].val_f05, params, 0)
     stale, started = 0, time.perf_counter()
     for step in range(1, steps + 1):
         loss, grads = loss_and_grad(params, batches[(step - 1) % len(batches)])
         train_f05 = 1.0 - float(loss)
+        grads = with_pull(grads, params, start, l2)
         updates, state = optimiser.update(grads, state, params)
         updates = jax.tree.map(jnp.multiply, updates, mask)
         params = optax.apply_updates(params, updates)

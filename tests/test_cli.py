@@ -159,6 +159,8 @@ def test_learn_writes_a_model_and_its_curve(tmp_path, capsys, synthetic_frames):
     other = [*arguments[:-1], str(tmp_path / "other.json")]
     assert main([*other, "--freeze", "sigma_color"]) == 2  # before any frame is read
     assert "cannot freeze 'sigma_color'" in capsys.readouterr().err
+    assert main([*other, "--l2", "-0.5"]) == 2
+    assert "l2 must be a finite number >= 0, got -0.5" in capsys.readouterr().err
     assert not (tmp_path / "other.json").exists()
     assert main([*other, "--frames", "lab-train"]) == 2
     assert "bad frame selection 'lab-train'" in capsys.readouterr().err

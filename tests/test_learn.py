@@ -15,6 +15,7 @@ from jaxseg.learn import (
     learning_curve_png,
     make_batches,
     trainable_mask,
+    with_pull,
 )
 from jaxseg.model import fit_model
 from jaxseg.soft import soft_f05, soft_loss, soft_precision_recall
@@ -163,6 +164,21 @@ def test_frozen_parameters_keep_their_values(small):
     assert float(end.log_table_sigma[1]) != float(start.log_table_sigma[1])  # the rest trains
     with pytest.raises(JaxsegError, match="cannot freeze 'sigma_color'"):
         trainable_mask(learn_trust=True, frozen=["sigma_color"])
+
+
+def test_the_pull_is_the_gradient_of_l2_times_the_squared_distance(small):
+    start = paper_params()
+    params = jax.tree.map(lambda x: x + 0.3 * jnp.cos(jnp.arange(x.size).reshape(x.shape)), start)
+    grads = jax.tree.map(jnp.ones_like, start)
+
+    def penalty(p):
+        return 0.7 * sum(jnp.sum((a - b) ** 2) for a, b in zip(p, start))
+
+    expected = jax.tree.map(jnp.add, grads, jax.grad(penalty)(params))
+    for got, want in zip(with_pull(grads, params, start, 0.7), expected):
+        np.testing.assert_allclose(got, want, rtol=1e-6)
+    with pytest.raises(JaxsegError, match="l2 must be a finite number >= 0"):
+        learn_parameters(small[0], steps=1, l2=-1.0)
 
 
 def test_importing_jaxseg_does_not_start_jax():
