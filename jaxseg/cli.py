@@ -28,7 +28,7 @@ from .io import describe_dataset, open_dataset, select_frames, write_generic_dat
 from .learn import (
     BATCH_SIZE,
     TEMPERATURE,
-    check_l2,
+    check_settings,
     learn_parameters,
     learning_curve_png,
     parameter_table,
@@ -273,7 +273,13 @@ def command_learn(args) -> None:
     check_new_file(curve, args.force)
     frozen = parse_names(args.freeze)
     trainable_mask(learn_trust=args.trust, frozen=frozen)  # bad names fail before any reading
-    check_l2(args.l2)
+    check_settings(
+        steps=args.steps,
+        learning_rate=args.learning_rate,
+        temperature=args.temperature,
+        l2=args.l2,
+        batch_size=args.batch_size,
+    )
     init = load_model(args.init) if args.init else None
     train = load_selected(args, args.frames, args.quiet)
     val = load_selected(args, args.val_frames, args.quiet) if args.val_frames else None
@@ -306,11 +312,11 @@ def command_learn(args) -> None:
     print(f"{'parameter':<22} {'start':>9} {'learned':>9}")
     for name, before, after in parameter_table(model.params, reference):
         print(f"{name:<22} {before:9.4f} {after:9.4f}")
-    steps = len(learned.history) - 1
+    best = max(s.val_f05 for s in learned.history if s.val_f05 is not None)
     print(
-        f"kept step {learned.best_step} of {steps} (best F0.5 on {learned.validation}: "
-        f"{max(s.val_f05 for s in learned.history if s.val_f05 is not None):.3f}; "
-        f"{learned.seconds_per_step:.2f} s per step) -> {output}, learning curve {curve}"
+        f"kept step {learned.best_step} (best F0.5 on {learned.validation}: {best:.3f}); "
+        f"stopped {learned.stopped}; {learned.seconds_per_step:.2f} s per step -> {output}, "
+        f"learning curve {curve}"
     )
 
 

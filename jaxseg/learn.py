@@ -128,14 +128,15 @@ class Step(NamedTuple):
 
 
 class Learned(NamedTuple):
-    """The learned model (parameters of the best validation step), the history, and what the
-    validation F0.5 was measured on."""
+    """The learned model (parameters of the best validation step), the history, what the
+    validation F0.5 was measured on, and why training stopped."""
 
     model: Model
     history: list[Step]
     best_step: int
     seconds_per_step: float
     validation: str
+    stopped: str
 
 
 def trainable_mask(*, learn_trust: bool, frozen: Sequence[str] = ()) -> Params:
@@ -162,10 +163,33 @@ def trainable_mask(*, learn_trust: bool, frozen: Sequence[str] = ()) -> Params:
     return Params(**{field: jnp.asarray(value) for field, value in mask.items()})
 
 
-def check_l2(l2: float) -> None:
-    """Raise ``JaxsegError`` unless ``l2`` is a finite number >= 0."""
+def check_settings(
+    *,
+    steps: int = 1,
+    learning_rate: float = 0.05,
+    temperature: float = TEMPERATURE,
+    l2: float = 0.0,
+    batch_size: int = BATCH_SIZE,
+    eval_every: int = 1,
+    patience: int = 1,
+) -> None:
+    """Raise ``JaxsegError`` naming the first setting of ``learn_parameters`` out of range.
+
+    >>> check_settings(learning_rate=-1.0)
+    Traceback (most recent call last):
+    ...
+    jaxseg.errors.JaxsegError: learning_rate must be a finite number > 0, got -1.0
+    """
+    positive = {"learning_rate": learning_rate, "temperature": temperature}
+    counts = {"steps": steps, "batch_size": batch_size, "eval_every": eval_every}
+    for name, value in positive.items():
+        if not (np.isfinite(value) and value > 0):
+            raise JaxsegError(f"{name} must be a finite number > 0, got {value}")
     if not (np.isfinite(l2) and l2 >= 0):
         raise JaxsegError(f"l2 must be a finite number >= 0, got {l2}")
+    for name, value in (counts | {"patience": patience}).items():
+        if int(value) != value or value < 1:
+            raise JaxsegError(f"{name} must be a whole number >= 1, got {value}")
 
 
 def with_pull(grads: Params, params: Params, start: Params, l2: float) -> Params:
@@ -204,12 +228,21 @@ def learn_parameters(
     ``features``). Every ``eval_every`` steps (and before the first) the hard pipeline's F0.5 is
     measured on ``val``, or, without ``val``, cross-validated on the training frames (each frame
     segmented by the model of the others); the best parameters are kept and training stops after
-    ``patience`` measurements without improvement. Every loop is bounded by ``steps``. The trust
+    ``patience`` measurements without improvement, or when the loss is no longer finite (the
+    learning rate too large). Every loop is bounded by ``steps``. The trust
     exponents train only if ``learn_trust``; parameters named in ``frozen`` keep their starting
     values (see ``trainable_mask``). ``l2`` > 0 adds ``l2`` times the squared distance of the
     unconstrained parameters from their starting values to the loss (a prior centred on them).
     """
-    check_l2(l2)
+    check_settings(
+        steps=steps,
+        learning_rate=learning_rate,
+        temperature=temperature,
+        l2=l2,
+        batch_size=batch_size,
+        eval_every=eval_every,
+        patience=patience,
+    )
     mask = trainable_mask(learn_trust=learn_trust, frozen=frozen)
     model = fit_model(
         train.frames,
@@ -238,15 +271,18 @@ def learn_parameters(
     params, state = start, optimiser.init(start)
     history = [Step(0, float("nan"), validate(params))]
     best = (history[0].val_f05, params, 0)
-    stale, started = 0, time.perf_counter()
+    stale, started, stopped = 0, time.perf_counter(), f"after {steps} steps"
     for step in range(1, steps + 1):
         loss, grads = loss_and_grad(params, batches[(step - 1) % len(batches)])
         train_f05 = 1.0 - float(loss)
+        if not np.isfinite(train_f05):
+            stopped = f"at step {step}: the loss is not finite (try a smaller learning rate)"
+            break
         grads = with_pull(grads, params, start, l2)
         updates, state = optimiser.update(grads, state, params)
         updates = jax.tree.map(jnp.multiply, updates, mask)
         params = optax.apply_updates(params, updates)
-        val_f05 = validate(params) if step % eval_every == 0 else None
+        val_f05 = validate(params) if step % eval_every == 0 or step == steps else None
         history.append(Step(step, train_f05, val_f05))
         if progress is not None:
             progress(1)
@@ -254,11 +290,12 @@ def learn_parameters(
             stale = 0 if val_f05 > best[0] else stale + 1
             best = (val_f05, params, step) if val_f05 > best[0] else best
             if stale >= patience:
+                stopped = f"at step {step}: {patience} validations without improvement"
                 break
     seconds = (time.perf_counter() - started) / max(len(history) - 1, 1)
     learned = model.with_params(best[1])
     validation = "validation frames" if val is not None else "training frames, cross-validated"
-    return Learned(learned, history, best[2], seconds, validation)
+    return Learned(learned, history, best[2], seconds, validation, stopped)
 
 
 def parameter_table(learned: Params, reference: Params) -> list[tuple[str, float, float]]:

@@ -152,6 +152,7 @@ def test_learn_writes_a_model_and_its_curve(tmp_path, capsys, synthetic_frames):
     assert (
         "sigma_hue" in printed and "posterior_sigma" in printed and "validation frames" in printed
     )
+    assert "stopped after 3 steps" in printed
     assert load_model(model).info["learned"] is True
     assert cv2.imread(str(tmp_path / "learned.curve.png")) is not None
     assert main(arguments) == 2  # the model exists now: no overwrite without --force
@@ -159,8 +160,15 @@ def test_learn_writes_a_model_and_its_curve(tmp_path, capsys, synthetic_frames):
     other = [*arguments[:-1], str(tmp_path / "other.json")]
     assert main([*other, "--freeze", "sigma_color"]) == 2  # before any frame is read
     assert "cannot freeze 'sigma_color'" in capsys.readouterr().err
-    assert main([*other, "--l2", "-0.5"]) == 2
-    assert "l2 must be a finite number >= 0, got -0.5" in capsys.readouterr().err
+    for setting, message in [
+        (["--l2", "-0.5"], "l2 must be a finite number >= 0, got -0.5"),
+        (["--learning-rate", "nan"], "learning_rate must be a finite number > 0, got nan"),
+        (["--temperature", "0"], "temperature must be a finite number > 0, got 0.0"),
+        (["--batch-size", "0"], "batch_size must be a whole number >= 1, got 0"),
+        (["--steps", "0"], "steps must be a whole number >= 1, got 0"),
+    ]:
+        assert main([*other, *setting]) == 2  # before any frame is read
+        assert message in capsys.readouterr().err
     assert not (tmp_path / "other.json").exists()
     assert main([*other, "--frames", "lab-train"]) == 2
     assert "bad frame selection 'lab-train'" in capsys.readouterr().err

@@ -181,6 +181,14 @@ def test_the_pull_is_the_gradient_of_l2_times_the_squared_distance(small):
         learn_parameters(small[0], steps=1, l2=-1.0)
 
 
+def test_training_stops_when_the_loss_is_no_longer_finite(small):
+    train, _, _ = small
+    learned = learn_parameters(train, steps=6, learning_rate=1e6, batch_size=4, eval_every=10)
+    assert "the loss is not finite" in learned.stopped
+    assert len(learned.history) < 7 and learned.best_step == 0
+    assert all(np.isfinite(leaf).all() for leaf in jax.tree.leaves(learned.model.params))
+
+
 def test_importing_jaxseg_does_not_start_jax():
     """The learning stages decide their compiler options at their first call, not on import
     (a user may still pick JAX's platform after ``import jaxseg``)."""
