@@ -181,13 +181,18 @@ def check_settings(
     jaxseg.errors.JaxsegError: learning_rate must be a finite number > 0, got -1.0
     """
     positive = {"learning_rate": learning_rate, "temperature": temperature}
-    counts = {"steps": steps, "batch_size": batch_size, "eval_every": eval_every}
+    counts = {
+        "steps": steps,
+        "batch_size": batch_size,
+        "eval_every": eval_every,
+        "patience": patience,
+    }
     for name, value in positive.items():
         if not (np.isfinite(value) and value > 0):
             raise JaxsegError(f"{name} must be a finite number > 0, got {value}")
     if not (np.isfinite(l2) and l2 >= 0):
         raise JaxsegError(f"l2 must be a finite number >= 0, got {l2}")
-    for name, value in (counts | {"patience": patience}).items():
+    for name, value in counts.items():
         if int(value) != value or value < 1:
             raise JaxsegError(f"{name} must be a whole number >= 1, got {value}")
 
