@@ -2,7 +2,8 @@
 # Every figure of experiments/README.md, on apc2016-mit-binB, the demo generator's frames and the
 # warehouse benchmark. Run from the repository root:
 #   bash experiments/run_all.sh [binB|synthetic|benchmark|learned|all]
-# (learned: the committed learned models of experiments/models/ against hand-tuned ones)
+# (learned: the committed learned models of experiments/models/ against hand-tuned ones, and how
+# far learning can go on binB)
 # The benchmark is read from $WAREHOUSE (default: warehouse, made by `jaxseg benchmark -o warehouse`
 # when missing).
 set -euo pipefail
@@ -58,6 +59,7 @@ if [[ "$which" == learned || "$which" == all ]]; then
       --model "learned, colour sigmas frozen=$M/$data-learned-colour-frozen.json"
     run experiments/ablate_learned.py --test "$D:8-14" --name "$D" --model "$M/$data-learned.json"
   done
+  run experiments/learning_ceiling.py --train apc2016-mit-binB:0-7 --test apc2016-mit-binB:8-14
   run experiments/compare_models.py --train "$W:lab-train" --test "$W:lab-test" \
     --test "$W:venue-test" --name benchmark --figure learned \
     --model "learned=$M/benchmark-learned.json" \

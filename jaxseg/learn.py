@@ -74,13 +74,18 @@ def cross_validated_f05(models: Sequence[Model], prepared: Prepared, params: Par
 
 
 def make_batches(
-    prepared: Prepared, model: Model, *, batch_size: int = BATCH_SIZE
+    prepared: Prepared, model: Model, *, batch_size: int = BATCH_SIZE, leave_one_out: bool = True
 ) -> list[LearnBatch]:
     """Leave-one-frame-out training batches grouped by canvas; every batch has as many candidate
     slots as the most crowded training frame (so one compile serves all), and short batches are
-    filled with copies that count no pairs."""
-    per_frame = all_frame_counts(prepared, model)
-    total = np.sum(per_frame, axis=0)
+    filled with copies that count no pairs. With ``leave_one_out=False`` every frame is scored
+    with ``model``'s own tables (for frames the model was not fitted on)."""
+    if leave_one_out:
+        per_frame = all_frame_counts(prepared, model)
+        total = np.sum(per_frame, axis=0)
+    else:
+        total = np.asarray(model.counts)
+        per_frame = [np.zeros_like(total)] * len(prepared.frames)
     slots = max(len(frame.candidates) for frame in prepared.frames)
     groups: dict[tuple, list[int]] = {}
     for index, features in enumerate(prepared.features):

@@ -12,6 +12,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "experiments"))
 
 import ablate_learned  # noqa: E402
 import fig4_objects  # noqa: E402
+import learning_ceiling  # noqa: E402
 
 from jaxseg import make_params, paper_params  # noqa: E402
 
@@ -49,3 +50,18 @@ def test_ablation_resets_one_group_at_a_time():
     np.testing.assert_array_equal(colour[:2], paper.log_table_sigma[:2])
     np.testing.assert_array_equal(colour[2:], learned.log_table_sigma[2:])
     assert float(colour[3]) != float(paper.log_table_sigma[3])  # height3d stays learned
+
+
+def test_learning_ceiling_records_both_curves_from_the_same_start(tmp_path, synthetic_prepared):
+    argv = ["--train", "synthetic:0-5", "--test", "synthetic:6-11"]
+    argv += ["--synthetic-frames", "12", "--synthetic-seed", "3"]
+    argv += ["--learning-rate", "0.1", "--steps", "2", "--every", "1"]
+    learning_ceiling.main([*argv, "--out", str(tmp_path), "-q"])
+    runs = json.loads((tmp_path / "learning_ceiling.json").read_text())["runs"]["0.1"]
+    on_train, on_test = runs["soft loss on train"], runs["soft loss on test"]
+    assert [point[0] for point in on_train["curve"]] == [0, 1, 2]
+    assert [point[0] for point in on_test["curve"]] == [0, 1, 2]
+    assert on_train["curve"][0][2] == on_test["curve"][0][2]  # both start at the paper's values
+    for run in (on_train, on_test):
+        assert 0 <= run["final_f05"] <= run["best_f05"] <= 1
+        assert 0 < run["final_soft_f05"] <= 1

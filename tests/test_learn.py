@@ -69,6 +69,14 @@ def test_batches_count_leave_one_frame_out(small):
     assert batch.true_counts[:, 0].sum() == 0 and (batch.true_counts[:, 1:] > 0).sum() >= 4
 
 
+def test_batches_without_leave_one_out_use_the_models_tables(small):
+    train, model, (loo,) = small
+    (batch,) = make_batches(train, model, batch_size=4, leave_one_out=False)
+    for index in range(4):
+        np.testing.assert_allclose(batch.counts[index], model.counts)
+    np.testing.assert_array_equal(batch.targets, loo.targets)
+
+
 def _float64(tree):
     def convert(x):
         floating = jnp.issubdtype(jnp.asarray(x).dtype, jnp.floating)
