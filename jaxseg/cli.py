@@ -8,7 +8,6 @@ may be written again).
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import json
 import sys
 import time
@@ -24,10 +23,18 @@ from .extras import add_extra_candidates
 from .features import FEATURES
 from .forest import MIN_SAMPLES_LEAF, N_TREES, Forests, ForestSegmenter
 from .frame import SHELF
-from .io import describe_dataset, open_dataset, select_frames, write_generic_dataset
+from .io import (
+    describe_dataset,
+    is_generic_dataset,
+    open_dataset,
+    resolve_data_path,
+    select_frames,
+    write_generic_dataset,
+)
 from .learn import (
     BATCH_SIZE,
     TEMPERATURE,
+    check_frames,
     check_settings,
     learn_parameters,
     learning_curve_png,
@@ -70,6 +77,17 @@ def parse_features(text: str | None) -> tuple[str, ...]:
     return names
 
 
+def at_least_one(text: str) -> int:
+    """An argparse type: a whole number >= 1."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a whole number >= 1, got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be a whole number >= 1, got {value}")
+    return value
+
+
 def check_new_file(path: Path, force: bool) -> None:
     if path.exists() and not force:
         raise JaxsegError(f"{path} exists; pass --force to overwrite it")
@@ -85,6 +103,28 @@ def prepare_output_dir(path: Path, force: bool) -> None:
         raise JaxsegError(f"{path} is not empty; pass --force to write into it, or pick another -o")
     path.mkdir(parents=True, exist_ok=True)
     (path / OUTPUT_MARKER).write_text("written by jaxseg; it may overwrite files here\n")
+
+
+def check_dataset_folder(path: Path, force: bool) -> None:
+    """Refuse, before any work, a data set folder that ``write_generic_dataset`` would replace
+    without ``--force`` (its own message names the Python option)."""
+    if path.exists() and not path.is_dir():
+        raise JaxsegError(f"{path} exists and is not a folder")
+    if path.is_dir() and any(path.iterdir()) and not force:
+        kind = "a generic data set" if is_generic_dataset(path) else "not empty"
+        raise JaxsegError(f"{path} is {kind}; pass --force to replace it")
+
+
+def check_apart(source: Path, dest: Path) -> None:
+    """Refuse a destination that is the source folder, inside it, or holds it (writing it
+    would replace the source's frames), whatever ``--force`` says."""
+    source, dest = source.resolve(), dest.resolve()
+    if dest == source or dest.is_relative_to(source) or source.is_relative_to(dest):
+        where = "is" if dest == source else "is inside" if dest.is_relative_to(source) else "holds"
+        raise JaxsegError(
+            f"{dest} {where} the source data set {source}: writing it would destroy the "
+            "source's frames; pick another DEST"
+        )
 
 
 def segment_config(args) -> SegmentConfig:
@@ -110,7 +150,11 @@ def open_with_notes(args):
 
 def load_selected(args, selection: str | None, quiet: bool):
     dataset = open_with_notes(args)
-    indices = select_frames(dataset, selection)
+    return load_indices(dataset, select_frames(dataset, selection), quiet)
+
+
+def load_indices(dataset, indices: list[int], quiet: bool):
+    """The frames ``indices`` of an open data set, with their features."""
     with progress_bar(len(indices), f"loading {dataset.name}", quiet) as step:
         frames = []
         for index in indices:
@@ -138,11 +182,16 @@ def forest_training(args, model):
     )
 
 
+def variant_model(args, model):
+    """``model`` using only ``--features`` of its features where given (names it was not fitted
+    with are refused; the commands call this before reading any frame)."""
+    return model.with_features(parse_features(args.features)) if args.features else model
+
+
 def variant_setup(args, model, prepared):
     """The segmenter and the frames the variant options ask for (features, extra candidates,
     random-forest posteriors)."""
-    if args.features:
-        model = dataclasses.replace(model, features=parse_features(args.features))
+    model = variant_model(args, model)
     if args.extra_candidates:
         frames = add_extra_candidates(
             prepared.frames, model.objects, args.extra_candidates, seed=args.seed
@@ -198,7 +247,7 @@ def write_segments(output: Path, prepared, results, quiet: bool) -> None:
 
 
 def command_segment(args) -> None:
-    model = load_model(args.model)
+    model = variant_model(args, load_model(args.model))
     output = Path(args.output)
     prepare_output_dir(output, args.force)
     prepared = load_selected(args, args.frames, args.quiet)
@@ -225,7 +274,7 @@ def print_evaluation(evaluation: Evaluation) -> None:
 
 
 def command_evaluate(args) -> None:
-    model = load_model(args.model)
+    model = variant_model(args, load_model(args.model))
     if args.json:
         check_new_file(Path(args.json), args.force)
     prepared = load_selected(args, args.frames, args.quiet)
@@ -281,8 +330,15 @@ def command_learn(args) -> None:
         batch_size=args.batch_size,
     )
     init = load_model(args.init) if args.init else None
-    train = load_selected(args, args.frames, args.quiet)
-    val = load_selected(args, args.val_frames, args.quiet) if args.val_frames else None
+    dataset = open_with_notes(args)
+    train_indices = select_frames(dataset, args.frames)
+    val_indices = select_frames(dataset, args.val_frames) if args.val_frames else None
+    check_frames(
+        [dataset.frame_names[i] for i in train_indices],
+        None if val_indices is None else [dataset.frame_names[i] for i in val_indices],
+    )
+    train = load_indices(dataset, train_indices, args.quiet)
+    val = None if val_indices is None else load_indices(dataset, val_indices, args.quiet)
     with progress_bar(args.steps, "learning", args.quiet, unit="step") as step:
         learned = learn_parameters(
             train,
@@ -321,12 +377,15 @@ def command_learn(args) -> None:
 
 
 def command_convert(args) -> None:
+    dest = Path(args.dest)
+    check_apart(resolve_data_path(args.data), dest)
+    check_dataset_folder(dest, args.force)
     dataset = open_with_notes(args)
     indices = select_frames(dataset, args.frames)
     with progress_bar(len(indices), f"converting {dataset.name}", args.quiet) as step:
         path = write_generic_dataset(
             (dataset[index] for index in indices),
-            Path(args.dest),
+            dest,
             name=dataset.name,
             notes=dataset.notes,
             overwrite=args.force,
@@ -352,6 +411,7 @@ def command_benchmark(args) -> None:
     sizes = benchmark.parse_split_sizes(args.frames_per_split)
     benchmark.check_split_sizes(sizes)
     height, width = benchmark.parse_image_size(args.size)
+    check_dataset_folder(Path(args.output), args.force)
     benchmark.generic_writer()  # fails before minutes of rendering where it is missing
     with progress_bar(sum(sizes.values()), "rendering", args.quiet) as step:
         output = benchmark.write_benchmark(
@@ -420,9 +480,15 @@ def add_variant_arguments(parser) -> None:
         metavar="DATA[:FRAMES]",
         help="the forest's labelled training frames (default: those the model was fitted on)",
     )
-    group.add_argument("--forest-trees", type=int, default=N_TREES, metavar="N")
     group.add_argument(
-        "--forest-leaf", type=int, default=MIN_SAMPLES_LEAF, metavar="N", help="min_samples_leaf"
+        "--forest-trees", type=at_least_one, default=N_TREES, metavar="N", help="trees per forest"
+    )
+    group.add_argument(
+        "--forest-leaf",
+        type=at_least_one,
+        default=MIN_SAMPLES_LEAF,
+        metavar="N",
+        help="min_samples_leaf",
     )
     group.add_argument(
         "--seed", type=int, default=0, help="seed of extra candidates and random forests"

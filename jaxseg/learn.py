@@ -78,8 +78,10 @@ def make_batches(
 ) -> list[LearnBatch]:
     """Leave-one-frame-out training batches grouped by canvas; every batch has as many candidate
     slots as the most crowded training frame (so one compile serves all), and short batches are
-    filled with copies that count no pairs. With ``leave_one_out=False`` every frame is scored
-    with ``model``'s own tables (for frames the model was not fitted on)."""
+    filled with copies that count no pairs; a batch holds at most as many frames as there are.
+    With ``leave_one_out=False`` every frame is scored with ``model``'s own tables (for frames
+    the model was not fitted on)."""
+    batch_size = min(batch_size, len(prepared.frames))  # no padding beyond the frames there are
     if leave_one_out:
         per_frame = all_frame_counts(prepared, model)
         total = np.sum(per_frame, axis=0)
@@ -202,6 +204,32 @@ def check_settings(
             raise JaxsegError(f"{name} must be a whole number >= 1, got {value}")
 
 
+def check_frames(train: Sequence[str], val: Sequence[str] | None = None) -> None:
+    """Raise ``JaxsegError`` unless early stopping has frames to measure on: validation frames
+    (``val``, names) apart from the training frames (``train``, names of the same data set), or,
+    without them, at least 2 training frames to cross-validate on.
+
+    >>> check_frames(["frame-0", "frame-1"], ["frame-1", "frame-2"])  # doctest: +ELLIPSIS
+    Traceback (most recent call last):
+    ...
+    jaxseg.errors.JaxsegError: the validation frames include 1 training frame (frame-1): ...
+    """
+    if val is None and len(train) < 2:
+        raise JaxsegError(
+            f"cross-validation needs at least 2 training frames, got {len(train)}: select more "
+            "training frames, or validation frames (--val-frames)"
+        )
+    training = set(train)
+    shared = [name for name in val or () if name in training]
+    if shared:
+        listed = ", ".join(shared[:5]) + (f" and {len(shared) - 5} more" if len(shared) > 5 else "")
+        raise JaxsegError(
+            f"the validation frames include {len(shared)} training frame"
+            f"{'s' * (len(shared) > 1)} ({listed}): validation on training frames makes early "
+            "stopping meaningless"
+        )
+
+
 def with_pull(grads: Params, params: Params, start: Params, l2: float) -> Params:
     """``grads`` plus the gradient of ``l2 * |params - start|^2`` (the pull towards ``start``).
 
@@ -239,7 +267,8 @@ def learn_parameters(
     measured on ``val``, or, without ``val``, cross-validated on the training frames (each frame
     segmented by the model of the others); the best parameters are kept and training stops after
     ``patience`` measurements without improvement, or when the loss is no longer finite (the
-    learning rate too large). Every loop is bounded by ``steps``. The trust
+    learning rate too large or the temperature too small). Cross-validation needs at least 2
+    training frames (``check_frames``). Every loop is bounded by ``steps``. The trust
     exponents train only if ``learn_trust``; parameters named in ``frozen`` keep their starting
     values (see ``trainable_mask``). ``l2`` > 0 adds ``l2`` times the squared distance of the
     unconstrained parameters from their starting values to the loss (a prior centred on them).
@@ -253,6 +282,8 @@ def learn_parameters(
         eval_every=eval_every,
         patience=patience,
     )
+    if val is None:
+        check_frames([frame.name for frame in train.frames])
     mask = trainable_mask(learn_trust=learn_trust, frozen=frozen)
     model = fit_model(
         train.frames,
@@ -286,7 +317,10 @@ def learn_parameters(
         loss, grads = loss_and_grad(params, batches[(step - 1) % len(batches)])
         train_f05 = 1.0 - float(loss)
         if not np.isfinite(train_f05):
-            stopped = f"at step {step}: the loss is not finite (try a smaller learning rate)"
+            stopped = (
+                f"at step {step}: the loss is not finite (the learning rate may be too large, "
+                "or the temperature too small)"
+            )
             break
         grads = with_pull(grads, params, start, l2)
         updates, state = optimiser.update(grads, state, params)

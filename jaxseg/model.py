@@ -16,7 +16,7 @@ from pathlib import Path
 import jax.numpy as jnp
 import numpy as np
 
-from .errors import DataError, ModelFileError, UnknownObjectError
+from .errors import DataError, JaxsegError, ModelFileError, UnknownObjectError
 from .features import FEATURES, N_BINS, FeatureImages
 from .files import umask_mode
 from .frame import SHELF, Frame
@@ -51,6 +51,9 @@ class Model:
     def __post_init__(self):
         if SHELF not in self.objects:
             raise ModelFileError("a model must have a 'shelf' entry")
+        twice = [name for name in self.objects if self.objects.count(name) > 1]
+        if twice:
+            raise ModelFileError(f"a model lists each object once; {twice[0]!r} is listed twice")
         if self.counts.shape != (len(self.objects), len(FEATURES), MAX_BINS):
             raise ModelFileError(
                 f"counts have shape {self.counts.shape}, expected "
@@ -86,6 +89,21 @@ class Model:
     def with_params(self, params: Params) -> Model:
         return Model(self.objects, self.counts, self.sizes, params, self.features, self.info)
 
+    def with_features(self, names: Sequence[str]) -> Model:
+        """The model using only ``names`` of its features; a name it was not fitted with is a
+        ``JaxsegError`` (its tables for that feature were never meant to be used)."""
+        fitted = ",".join(self.features)
+        if not names:
+            raise JaxsegError(f"no features given; the model's features are {fitted}")
+        unknown = [name for name in names if name not in self.features]
+        if unknown:
+            raise JaxsegError(
+                f"the model was not fitted with feature{'s' * (len(unknown) > 1)} "
+                f"{','.join(unknown)}; its features are {fitted}"
+            )
+        features = tuple(name for name in self.features if name in names)
+        return Model(self.objects, self.counts, self.sizes, self.params, features, self.info)
+
 
 def training_masks(frame: Frame, features: FeatureImages) -> dict[str, np.ndarray]:
     """Crop-sized masks of a labelled frame's objects, plus the shelf's: the frame's explicit
@@ -114,7 +132,8 @@ def fit_model(
     """Learn histograms and segment sizes from labelled frames (SPEC section 2).
 
     Objects that are candidates but never visible keep empty histograms (uniform likelihoods, no
-    size statistics); ``Model.objects`` lists the shelf first, then objects by name.
+    size statistics); ``Model.objects`` lists the shelf first, then objects by name. Frames in
+    which no object is visible at all are a ``DataError`` (nothing to learn).
     """
     if not frames:
         raise DataError("no training frames")
@@ -125,6 +144,11 @@ def fit_model(
         for name, mask in frame_masks.items():
             if name != SHELF and mask.any():
                 sizes[name].append(int(mask.sum()))
+    if not any(sizes.values()):
+        raise DataError(
+            f"no object is visible in the {len(frames)} training frame{'s' * (len(frames) != 1)} "
+            "(every object mask is empty inside the bin): the model would learn nothing"
+        )
     return Model(
         objects=objects,
         counts=count_histograms(features, masks, objects),
@@ -158,7 +182,109 @@ def model_to_json(model: Model) -> dict:
     }
 
 
+class _Damage(Exception):
+    """What is wrong with one field of a model file (``model_from_json`` names the file)."""
+
+    def __init__(self, field: str, problem: str):
+        super().__init__(f"field {field!r}: {problem}")
+
+
+def _is_count(value) -> bool:
+    return isinstance(value, int) and not isinstance(value, bool) and value >= 1
+
+
+def _numbers(value) -> np.ndarray | None:
+    """``value`` as a float64 array, or None where it is not all numbers (strings, true/false,
+    null, ragged lists)."""
+    try:
+        array = np.asarray(value)
+    except (TypeError, ValueError):
+        return None
+    return array.astype(np.float64) if array.dtype.kind in "iuf" else None
+
+
+def _objects(value) -> tuple[str, ...]:
+    if not isinstance(value, list) or not all(isinstance(name, str) for name in value):
+        raise _Damage("objects", "must be a list of object names")
+    twice = [name for name in value if value.count(name) > 1]
+    if twice:
+        raise _Damage("objects", f"{twice[0]!r} is listed twice")
+    if SHELF not in value:
+        raise _Damage("objects", f"has no {SHELF!r} entry")
+    return tuple(value)
+
+
+def _counts(value, objects: tuple[str, ...]) -> np.ndarray:
+    if not isinstance(value, dict):
+        raise _Damage("counts", "must map each object to its histograms")
+    missing = [name for name in objects if name not in value]
+    if missing:
+        raise _Damage("counts", f"has no histograms for {missing[0]!r}")
+    extra = [name for name in value if name not in objects]
+    if extra:
+        raise _Damage("counts", f"has histograms for {extra[0]!r}, which 'objects' does not list")
+    counts = np.zeros((len(objects), len(FEATURES), MAX_BINS))
+    for row, name in enumerate(objects):
+        histograms = value[name]
+        if not isinstance(histograms, dict):
+            raise _Damage("counts", f"the entry of {name!r} must map features to histograms")
+        for f, feature in enumerate(FEATURES):
+            values = _numbers(histograms.get(feature))
+            if values is None or values.shape != (N_BINS[feature],) or not np.all(values >= 0):
+                raise _Damage(
+                    "counts",
+                    f"the {feature} histogram of {name!r} must be {N_BINS[feature]} counts >= 0",
+                )
+            if not np.all(np.isfinite(values)):
+                raise _Damage("counts", f"the {feature} histogram of {name!r} is not finite")
+            counts[row, f, : N_BINS[feature]] = values
+    return counts
+
+
+def _sizes(value, objects: tuple[str, ...]) -> dict[str, list[int]]:
+    if not isinstance(value, dict):
+        raise _Damage("sizes", "must map objects to lists of pixel counts")
+    extra = [name for name in value if name not in objects]
+    if extra:
+        raise _Damage("sizes", f"has sizes for {extra[0]!r}, which 'objects' does not list")
+    sizes = {}
+    for name, values in value.items():
+        bad = [values] if not isinstance(values, list) else [v for v in values if not _is_count(v)]
+        if bad:
+            raise _Damage(
+                "sizes", f"the sizes of {name!r} must be whole pixel counts >= 1, got {bad[0]!r}"
+            )
+        sizes[name] = list(values)
+    return sizes
+
+
+def _params(value) -> Params:
+    if not isinstance(value, dict):
+        raise _Damage("params", "must map parameter names to values")
+    fields = {}
+    for key, reference in paper_params()._asdict().items():
+        if key not in value:
+            raise _Damage("params", f"has no {key}")
+        numbers = _numbers(value[key])
+        shape = np.shape(reference)
+        what = "a finite number" if shape == () else f"{int(np.prod(shape))} finite numbers"
+        array = None if numbers is None else jnp.asarray(numbers, jnp.float32)
+        if array is None or array.shape != shape or not bool(jnp.all(jnp.isfinite(array))):
+            raise _Damage("params", f"{key} must be {what}")
+        fields[key] = array
+    return Params(**fields)
+
+
+def _features(value) -> tuple[str, ...]:
+    names = value if isinstance(value, list) and all(isinstance(n, str) for n in value) else None
+    if not names or any(name not in FEATURES for name in names) or len(set(names)) != len(names):
+        raise _Damage("features", f"must list some of {','.join(FEATURES)}, each once")
+    return tuple(names)
+
+
 def model_from_json(data: dict, source: str = "model") -> Model:
+    """The model a ``model_to_json`` dict describes; damage is a ``ModelFileError`` naming
+    ``source`` and the field that is wrong."""
     if not isinstance(data, dict) or data.get("format") != FORMAT:
         raise ModelFileError(f"{source} is not a jaxseg model file")
     if data.get("version") != VERSION:
@@ -167,33 +293,24 @@ def model_from_json(data: dict, source: str = "model") -> Model:
             f"this jaxseg reads version {VERSION}"
         )
     try:
-        objects = tuple(data["objects"])
-        counts = np.zeros((len(objects), len(FEATURES), MAX_BINS))
-        for row, name in enumerate(objects):
-            for f, feature in enumerate(FEATURES):
-                values = np.asarray(data["counts"][name][feature], dtype=np.float64)
-                if values.shape != (N_BINS[feature],) or not np.all(values >= 0):
-                    raise ValueError(f"bad {feature} histogram of {name!r}")
-                counts[row, f, : N_BINS[feature]] = values
-        reference = paper_params()
-        fields = {}
-        for key, value in reference._asdict().items():
-            array = jnp.asarray(np.asarray(data["params"][key], dtype=np.float64), jnp.float32)
-            if array.shape != value.shape or not bool(jnp.all(jnp.isfinite(array))):
-                raise ValueError(f"bad parameter {key}")
-            fields[key] = array
-        sizes = {
-            str(name): [int(size) for size in values] for name, values in data["sizes"].items()
-        }
+        missing = [
+            key for key in ("objects", "counts", "sizes", "params", "features") if key not in data
+        ]
+        if missing:
+            raise _Damage(missing[0], "missing")
+        objects = _objects(data["objects"])
+        info = data.get("info", {})
+        if not isinstance(info, dict):
+            raise _Damage("info", "must be a mapping")
         return Model(
             objects,
-            counts,
-            sizes,
-            Params(**fields),
-            tuple(data["features"]),
-            dict(data.get("info", {})),
+            _counts(data["counts"], objects),
+            _sizes(data["sizes"], objects),
+            _params(data["params"]),
+            _features(data["features"]),
+            dict(info),
         )
-    except (KeyError, TypeError, ValueError) as error:
+    except _Damage as error:
         raise ModelFileError(f"{source} is damaged: {error}") from None
 
 

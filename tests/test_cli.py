@@ -172,3 +172,97 @@ def test_learn_writes_a_model_and_its_curve(tmp_path, capsys, synthetic_frames):
     assert not (tmp_path / "other.json").exists()
     assert main([*other, "--frames", "lab-train"]) == 2
     assert "bad frame selection 'lab-train'" in capsys.readouterr().err
+
+
+def _files(folder):
+    return sorted(str(path.relative_to(folder)) for path in folder.rglob("*"))
+
+
+def test_convert_never_writes_over_its_source(tmp_path, capsys, synthetic_frames):
+    from jaxseg.io import write_generic_dataset
+
+    source = write_generic_dataset(synthetic_frames[:1], tmp_path / "source")
+    before = _files(tmp_path)
+    for dest, where in [
+        (source, "is the source data set"),
+        (source / "frames", "is inside the source data set"),
+        (tmp_path, "holds the source data set"),
+    ]:
+        assert main(["-q", "convert", str(source), str(dest), "--force"]) == 2
+        error = capsys.readouterr().err
+        assert (
+            error.startswith(f"jaxseg: error: {dest.resolve()} {where}") and error.count("\n") == 1
+        )
+    assert _files(tmp_path) == before
+    # a folder of other files without --force: the CLI's words, not the Python API's
+    photos = tmp_path / "photos"
+    photos.mkdir()
+    (photos / "holiday.png").write_text("keep")
+    assert main(["-q", "convert", str(source), str(photos)]) == 2
+    error = capsys.readouterr().err
+    assert "not empty; pass --force to replace it" in error and "overwrite" not in error
+    assert main(["-q", "convert", str(source), str(tmp_path / "source")]) == 2
+    error = capsys.readouterr().err
+    assert "is the source data set" in error
+    assert _files(photos) == ["holiday.png"]
+
+
+def test_benchmark_refuses_a_folder_of_other_files_in_cli_words(tmp_path, capsys):
+    photos = tmp_path / "photos"
+    photos.mkdir()
+    (photos / "holiday.png").write_text("keep")
+    arguments = ["-q", "benchmark", "-o", str(photos), "--frames-per-split", "25,1,1"]
+    assert main([*arguments, "--size", "80x60"]) == 2  # before any rendering
+    error = capsys.readouterr().err
+    assert "not empty; pass --force to replace it" in error and "overwrite" not in error
+    assert _files(photos) == ["holiday.png"]
+
+
+@pytest.mark.parametrize("option", ["--forest-trees", "--forest-leaf"])
+def test_forest_sizes_below_one_are_refused_when_parsing(tmp_path, capsys, option):
+    out = tmp_path / "out"
+    arguments = ["segment", "no-model.json", "no-data", "-o", str(out), "--posterior", "forest"]
+    with pytest.raises(SystemExit) as stop:
+        main([*arguments, option, "0"])
+    assert stop.value.code == 2
+    assert f"argument {option}: must be a whole number >= 1, got 0" in capsys.readouterr().err
+    assert not out.exists()
+
+
+def test_features_the_model_was_not_fitted_with_are_refused(tmp_path, capsys, synthetic_model):
+    import dataclasses
+
+    from jaxseg import save_model
+
+    model = tmp_path / "colour.json"
+    save_model(dataclasses.replace(synthetic_model, features=("color", "edge")), model)
+    out = tmp_path / "out"
+    for verb in (["segment", "-o", str(out)], ["evaluate"]):
+        arguments = [verb[0], str(model), str(tmp_path / "nowhere"), *verb[1:]]
+        assert main(["-q", *arguments, "--features", "color,height3d"]) == 2  # before reading
+        error = capsys.readouterr().err
+        assert error == (
+            "jaxseg: error: the model was not fitted with feature height3d; its features are "
+            "color,edge\n"
+        )
+    assert not out.exists()
+
+
+def test_learn_refuses_frames_that_cannot_validate(tmp_path, capsys, synthetic_frames):
+    from jaxseg.io import write_generic_dataset
+
+    data = write_generic_dataset(synthetic_frames[:3], tmp_path / "three")
+    model = tmp_path / "learned.json"
+    for frames, message in [
+        (["--frames", "0"], "cross-validation needs at least 2 training frames, got 1"),
+        (
+            ["--frames", "0-1", "--val-frames", "1-2"],
+            f"the validation frames include 1 training frame ({synthetic_frames[1].name}): "
+            "validation on training frames makes early stopping meaningless",
+        ),
+        (["--val-frames", "2"], "the validation frames include 1 training frame"),  # all frames
+    ]:
+        assert main(["-q", "learn", str(data), *frames, "--steps", "1", "-o", str(model)]) == 2
+        error = capsys.readouterr().err
+        assert error.startswith("jaxseg: error:") and message in error and error.count("\n") == 1
+    assert not model.exists() and not model.with_suffix(".curve.png").exists()

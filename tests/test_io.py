@@ -1,12 +1,15 @@
-"""The MIT-Princeton loader on the real files, and its errors on damaged copies."""
+"""The MIT-Princeton loader on the real files, and the readers' errors on damaged copies."""
 
+import json
 import shutil
 
+import cv2
 import numpy as np
 import pytest
 
 from jaxseg import DataError, open_dataset, parse_frame_selection
-from jaxseg.io.mit import decode_depth
+from jaxseg.io.generic import read_frame
+from jaxseg.io.mit import decode_depth, read_image
 
 from .conftest import BIN_B, shared_path
 
@@ -67,6 +70,97 @@ def test_damaged_scenes_give_clear_errors(tmp_path):
         open_dataset(scene)
     with pytest.raises(DataError, match="no data set folder"):
         open_dataset(tmp_path / "nowhere")
+
+
+def test_mit_depth_must_be_single_channel_16_bit(tmp_path):
+    scene = _copy_scene(tmp_path)
+    depth = scene / "frame-000002.depth.png"
+    raw = cv2.imread(str(depth), cv2.IMREAD_UNCHANGED)
+    for image, kind in [(np.dstack([raw] * 3), "3-channel uint16"), (raw >> 8, "1-channel uint8")]:
+        cv2.imwrite(str(depth), image.astype(kind.split()[1]))
+        with pytest.raises(DataError, match=f"frame-000002.depth.png: .*16-bit, not {kind}"):
+            open_dataset(scene)[0]  # every frame's depth goes into the bin's box fit
+
+
+def test_mit_label_values_must_be_listed_objects(tmp_path):
+    scene = _copy_scene(tmp_path)
+    segm = scene / "segm" / "frame-000001.segm.png"
+    labels = cv2.imread(str(segm), cv2.IMREAD_UNCHANGED)
+    dataset = open_dataset(scene)
+    assert set(dataset[1].masks) == set(dataset.candidates)
+    stray = labels.copy()
+    stray[:10, :10] = 7
+    cv2.imwrite(str(segm), stray)
+    with pytest.raises(DataError, match="frame-000001.segm.png: label value 7 .*no object.*48 "):
+        dataset[1]
+    moved = np.where(labels == 48, 180, labels)  # the chenille stems relabelled as the pencil cup
+    cv2.imwrite(str(segm), moved)
+    with pytest.raises(DataError, match="label value 180 \\(rolodex_jumbo_pencil_cup\\) is"):
+        dataset[1]
+    cv2.imwrite(str(segm), labels)
+    info = scene / "cam.info.txt"
+    info.write_text(info.read_text().replace('"kleenex_tissue_box",', ""))
+    with pytest.raises(DataError, match="label value 132 \\(kleenex_tissue_box\\)"):
+        open_dataset(scene)[1]
+
+
+def test_truncated_jpeg_is_refused(tmp_path):
+    source = shared_path("rbo-apc2016-sample")
+    folder = tmp_path / "rbo"
+    shutil.copytree(source, folder)
+    jpeg = next(folder.glob("*.jpg"))
+    jpeg.chmod(0o644)
+    whole = jpeg.read_bytes()
+    jpeg.write_bytes(whole + b"\x00\x00 \n")  # padding after the end marker is fine
+    assert read_image(jpeg, cv2.IMREAD_COLOR).shape == (480, 640, 3)
+    jpeg.write_bytes(whole[:4000])
+    with pytest.raises(DataError, match="_bin_i.jpg: truncated JPEG"):
+        open_dataset(folder)[0]
+
+
+def _tiny_frame(folder, **changes):
+    """A 4x4 generic frame folder with a bin mask, the entries of its frame.json changed."""
+    folder.mkdir(exist_ok=True)
+    cv2.imwrite(str(folder / "color.png"), np.zeros((4, 4, 3), np.uint8))
+    cv2.imwrite(str(folder / "bin.png"), np.full((4, 4), 255, np.uint8))
+    info = {"candidates": ["duck"], "color": "color.png", "bin_mask": "bin.png", **changes}
+    (folder / "frame.json").write_text(json.dumps(info))
+    return folder
+
+
+def test_generic_flags_must_be_json_booleans(tmp_path):
+    frame = read_frame(_tiny_frame(tmp_path, pose_is_estimate=True, fully_labelled=False), "f")
+    assert frame.pose_is_estimate and not frame.fully_labelled
+    for key in ("pose_is_estimate", "fully_labelled"):
+        for value in ("false", 1, None):
+            folder = _tiny_frame(tmp_path, **{key: value})
+            with pytest.raises(DataError, match=f"frame.json: {key} must be true or false"):
+                read_frame(folder, "f")
+
+
+def test_generic_bin_box_must_be_a_box(tmp_path):
+    box = {"depth": 0.42, "right": -0.15, "left": 0.15, "floor": 0.0, "ceiling": 0.24}
+    assert read_frame(_tiny_frame(tmp_path, bin_box=box), "f").bin_box.width == 0.3
+    for changes, message in [
+        ({"depth": -1}, "bin_box depth is -1.0: the back wall's x must be > 0"),
+        ({"depth": 0}, "bin_box depth is 0.0"),
+        ({"right": 0.15, "left": -0.15}, "bin_box right \\(0.15\\) must be less than left"),
+        ({"floor": 0.24, "ceiling": 0.0}, "bin_box floor \\(0.24\\) must be less than ceiling"),
+        ({"depth": float("nan")}, "bin_box depth is nan, not a finite number"),
+        ({"depth": True}, "bin_box needs numbers"),
+    ]:
+        folder = _tiny_frame(tmp_path, bin_box={**box, **changes})
+        with pytest.raises(DataError, match=f"frame.json: {message}"):
+            read_frame(folder, "f")
+
+
+def test_generic_depth_npy_must_be_float_metres(tmp_path):
+    folder = _tiny_frame(tmp_path, depth="depth.npy")
+    np.save(folder / "depth.npy", np.full((4, 4), 0.8, np.float32))
+    assert read_frame(folder, "f").depth[0, 0] == np.float32(0.8)
+    np.save(folder / "depth.npy", np.full((4, 4), 800, np.int32))
+    with pytest.raises(DataError, match="depth.npy holds int32: .*float metres.*/ 1000"):
+        read_frame(folder, "f")
 
 
 def test_frame_selection():

@@ -10,6 +10,7 @@ from jaxseg import JaxsegError, Segmenter, load_model, paper_params, save_model
 from jaxseg.gradient import loss_and_grad, step_data
 from jaxseg.learn import (
     Learned,
+    check_frames,
     frame_counts,
     learn_parameters,
     learning_curve_png,
@@ -67,6 +68,24 @@ def test_batches_count_leave_one_frame_out(small):
         )
         np.testing.assert_allclose(batch.counts[index], others)
     assert batch.true_counts[:, 0].sum() == 0 and (batch.true_counts[:, 1:] > 0).sum() >= 4
+
+
+def test_a_batch_holds_no_more_frames_than_there_are(small):
+    train, model, _ = small
+    (batch,) = make_batches(train, model, batch_size=99)
+    assert batch.targets.shape[0] == batch.counts.shape[0] == 4
+
+
+def test_cross_validation_needs_two_training_frames(small):
+    train, _, _ = small
+    one = train._replace(frames=train.frames[:1], features=train.features[:1])
+    with pytest.raises(
+        JaxsegError, match="cross-validation needs at least 2 training frames, got 1"
+    ):
+        learn_parameters(one, steps=1)  # refused before fitting or compiling
+    with pytest.raises(JaxsegError, match=r"include 2 training frames \(b, a\): validation on"):
+        check_frames(["a", "b", "c"], ["b", "a", "d"])
+    check_frames(["a"], ["b"])  # validation frames apart: fine
 
 
 def test_batches_without_leave_one_out_use_the_models_tables(small):
@@ -192,7 +211,9 @@ def test_the_pull_is_the_gradient_of_l2_times_the_squared_distance(small):
 def test_training_stops_when_the_loss_is_no_longer_finite(small):
     train, _, _ = small
     learned = learn_parameters(train, steps=6, learning_rate=1e6, batch_size=4, eval_every=10)
-    assert "the loss is not finite" in learned.stopped
+    assert learned.stopped.endswith(
+        "the loss is not finite (the learning rate may be too large, or the temperature too small)"
+    )
     assert len(learned.history) < 7 and learned.best_step == 0
     assert all(np.isfinite(leaf).all() for leaf in jax.tree.leaves(learned.model.params))
 

@@ -1,11 +1,20 @@
 """Model fitting, the model file (versioned, atomic, damage reported), unknown objects."""
 
 import json
+import re
 
 import numpy as np
 import pytest
 
-from jaxseg import DataError, ModelFileError, UnknownObjectError, fit_model, load_model, save_model
+from jaxseg import (
+    DataError,
+    JaxsegError,
+    ModelFileError,
+    UnknownObjectError,
+    fit_model,
+    load_model,
+    save_model,
+)
 from jaxseg.model import VERSION, Model
 from jaxseg.params import make_params
 
@@ -98,3 +107,63 @@ def test_a_never_visible_candidate_gets_uniform_tables_and_no_sizes(synthetic_pr
     assert model.size_stats("ghost") is None
     assert model.counts[model.objects.index("ghost")].sum() == 0
     assert isinstance(model, Model)
+
+
+def _damage(data: dict, field: str) -> None:
+    """Damage one field of a saved model's JSON (``data``, changed in place)."""
+    name = next(name for name in data["objects"] if name != "shelf")
+    if field == "negative size":
+        data["sizes"][name] = [-5, *data["sizes"][name]]
+    elif field == "size not a number":
+        data["sizes"][name] = ["a"]
+    elif field == "size of an unknown object":
+        data["sizes"]["ghost"] = [100]
+    elif field == "object twice":
+        data["objects"].append("shelf")
+    elif field == "counts of an unknown object":
+        data["counts"]["ghost"] = data["counts"][name]
+    elif field == "counts missing an object":
+        del data["counts"][name]
+    elif field == "parameter not a number":
+        data["params"]["log_shelf_prior"] = "a"
+
+
+@pytest.mark.parametrize(
+    "damage, message",
+    [
+        ("negative size", "field 'sizes': the sizes of '.+' must be whole pixel counts >= 1"),
+        ("size not a number", "field 'sizes': the sizes of '.+' must be .+, got 'a'"),
+        ("size of an unknown object", "field 'sizes': has sizes for 'ghost', which 'objects'"),
+        ("object twice", "field 'objects': 'shelf' is listed twice"),
+        ("counts of an unknown object", "field 'counts': has histograms for 'ghost', which"),
+        ("counts missing an object", "field 'counts': has no histograms for '.+'"),
+        ("parameter not a number", "field 'params': log_shelf_prior must be a finite number"),
+    ],
+)
+def test_a_damaged_field_is_named(tmp_path, synthetic_model, damage, message):
+    path = tmp_path / "b17.json"
+    save_model(synthetic_model, path)
+    data = json.loads(path.read_text())
+    _damage(data, damage)
+    path.write_text(json.dumps(data))
+    with pytest.raises(ModelFileError, match=f"^{re.escape(str(path))} is damaged: {message}"):
+        load_model(path)
+
+
+def test_frames_without_any_visible_object_are_refused(synthetic_prepared):
+    import dataclasses
+
+    frame = synthetic_prepared.frames[0]
+    empty = {name: np.zeros_like(mask) for name, mask in frame.masks.items()}
+    blank = dataclasses.replace(frame, masks=empty)
+    with pytest.raises(DataError, match="no object is visible in the 1 training frame "):
+        fit_model([blank], synthetic_prepared.features[:1])
+
+
+def test_with_features_keeps_only_the_models_features(synthetic_model):
+    colour = synthetic_model.with_features(["edge", "color"])
+    assert colour.features == ("color", "edge")
+    with pytest.raises(
+        JaxsegError, match="not fitted with feature height3d; its features are color,edge$"
+    ):
+        colour.with_features(["color", "height3d"])

@@ -96,6 +96,11 @@ def read_depth(path: Path) -> np.ndarray:
             raise DataError(f"{path}: a depth PNG must be single-channel 16-bit millimetres")
         return np.where(raw > 0, raw / 1000.0, np.nan).astype(np.float32)
     depth = read_array(path)
+    if depth.dtype.kind != "f":
+        raise DataError(
+            f"{path} holds {depth.dtype}: depth.npy must be float metres (NaN = no depth); "
+            "convert millimetres with depth.astype(np.float32) / 1000"
+        )
     return np.where(depth > 0, depth, np.nan).astype(np.float32)
 
 
@@ -127,12 +132,43 @@ def _matrix(value, shape, what: str, source: Path) -> np.ndarray | None:
 
 
 def _bin_box(value, source: Path) -> BinBox | None:
+    """The box, checked: finite numbers, the back wall behind the open front (depth > 0),
+    right < left and floor < ceiling (see ``BinBox``)."""
     if value is None:
         return None
     try:
-        return BinBox(**{field: float(value[field]) for field in BinBox._fields})
+        if any(isinstance(value[field], bool) for field in BinBox._fields):
+            raise TypeError
+        box = BinBox(**{field: float(value[field]) for field in BinBox._fields})
     except (KeyError, TypeError, ValueError):
         raise DataError(f"{source}: bin_box needs numbers {', '.join(BinBox._fields)}") from None
+    for field, number in box._asdict().items():
+        if not np.isfinite(number):
+            raise DataError(f"{source}: bin_box {field} is {number}, not a finite number")
+    if box.depth <= 0:
+        raise DataError(
+            f"{source}: bin_box depth is {box.depth}: the back wall's x must be > 0 (the open "
+            "front is x = 0)"
+        )
+    for low, high, axis in (
+        ("right", "left", "y points to the left"),
+        ("floor", "ceiling", "z points up"),
+    ):
+        if not getattr(box, low) < getattr(box, high):
+            raise DataError(
+                f"{source}: bin_box {low} ({getattr(box, low)}) must be less than {high} "
+                f"({getattr(box, high)}): in the bin frame {axis}"
+            )
+    return box
+
+
+def _flag(info: dict, key: str, default: bool, source: Path) -> bool:
+    """A JSON true/false entry (absent: ``default``); anything else, "false" included, is an
+    error."""
+    value = info.get(key, default)
+    if not isinstance(value, bool):
+        raise DataError(f"{source}: {key} must be true or false (JSON), not {value!r}")
+    return value
 
 
 def read_frame(folder: Path, name: str) -> Frame:
@@ -167,13 +203,13 @@ def read_frame(folder: Path, name: str) -> Frame:
         masks=None
         if masks is None
         else {obj: read_mask(_file(folder, file, source)) for obj, file in masks.items()},
-        fully_labelled=bool(info.get("fully_labelled", True)),
+        fully_labelled=_flag(info, "fully_labelled", True, source),
         bin_mask=optional("bin_mask", read_mask),
         precomputed={
             key: read_array(_file(folder, file, source)) for key, file in precomputed.items()
         },
         shelf_mask=optional("shelf_mask", read_mask),
-        pose_is_estimate=bool(info.get("pose_is_estimate", False)),
+        pose_is_estimate=_flag(info, "pose_is_estimate", False, source),
     )
 
 

@@ -3,7 +3,8 @@
 Depth PNGs hold 16-bit values with their bits rotated: ``d = ((v << 13) | (v >> 3)) & 0xFFFF``,
 metres = d / 10000, 0 = no depth; they are registered to the colour image. Label images hold
 6 x the object's 1-based index in the APC 2016 object list (``apc2016-object-names.txt``, looked up
-in the scene folder and its parent).
+in the scene folder and its parent) for the objects of the scene's ``# Objects:`` list, 0 for
+everything else; any other value is refused.
 """
 
 from __future__ import annotations
@@ -31,6 +32,8 @@ from .ply import read_ply_points
 OBJECT_NAMES_FILE = "apc2016-object-names.txt"
 SHELF_MODELS_DIR = "apc2016-mit-bins"
 LABEL_STEP = 6
+BACKGROUND_LABEL = 0
+JPEG_START = b"\xff\xd8\xff"
 
 
 def is_mit_scene(path: Path) -> bool:
@@ -50,13 +53,34 @@ def decode_depth(raw: np.ndarray) -> np.ndarray:
 
 
 def read_image(path: Path, flags: int) -> np.ndarray:
-    """cv2.imread that raises DataError for a missing or unreadable file."""
+    """cv2.imread that raises DataError for a missing, unreadable or truncated file (every
+    reader's images come through here)."""
     if not path.is_file():
         raise DataError(f"missing file {path}")
-    image = cv2.imread(str(path), flags)
+    try:
+        data = path.read_bytes()
+    except OSError as error:
+        raise DataError(f"cannot read {path}: {error.strerror}") from None
+    if data.startswith(JPEG_START) and not jpeg_is_complete(data):
+        raise DataError(f"{path}: truncated JPEG (no end-of-image marker after its image data)")
+    image = cv2.imdecode(np.frombuffer(data, np.uint8), flags) if data else None
     if image is None:
         raise DataError(f"cannot decode image {path} (corrupt or not an image)")
     return image
+
+
+def jpeg_is_complete(data: bytes) -> bool:
+    """Whether a JPEG file's bytes hold its end-of-image marker (FF D9) after its last
+    start-of-scan marker (FF DA). OpenCV decodes a truncated JPEG without complaint (grey below
+    the cut); neither marker can occur inside entropy-coded data, and whatever follows the end
+    marker (padding, a maker's trailer) is allowed.
+
+    >>> whole = bytes.fromhex("ffd8 ffda 0102 ffd9 0a")
+    >>> jpeg_is_complete(whole), jpeg_is_complete(whole[:6])
+    (True, False)
+    """
+    scan = data.rfind(b"\xff\xda")
+    return scan >= 0 and data.find(b"\xff\xd9", scan + 2) >= 0
 
 
 def parse_cam_info(text: str, source: str = "cam.info.txt") -> dict:
@@ -169,7 +193,15 @@ class MitScene:
         )
 
     def _depth(self, name: str) -> np.ndarray:
-        return decode_depth(read_image(self.path / f"{name}.depth.png", cv2.IMREAD_UNCHANGED))
+        path = self.path / f"{name}.depth.png"
+        raw = read_image(path, cv2.IMREAD_UNCHANGED)
+        if raw.dtype != np.uint16 or raw.ndim != 2:
+            channels = 1 if raw.ndim == 2 else raw.shape[2]
+            raise DataError(
+                f"{path}: a MIT depth PNG must be single-channel 16-bit, not {channels}-channel "
+                f"{raw.dtype}"
+            )
+        return decode_depth(raw)
 
     @cached_property
     def _shelf(self) -> tuple[np.ndarray, BinBox, Refinement | None]:
@@ -217,12 +249,26 @@ class MitScene:
         labels = read_image(path, cv2.IMREAD_UNCHANGED)
         if labels.ndim == 3:
             labels = labels[..., 0]
-        masks = {}
+        values = {}
         for obj in self.candidates:
             if obj not in self.object_names:
                 raise DataError(f"{self.path}: object {obj!r} is not in {OBJECT_NAMES_FILE}")
-            masks[obj] = labels == LABEL_STEP * (self.object_names.index(obj) + 1)
-        return masks
+            values[obj] = LABEL_STEP * (self.object_names.index(obj) + 1)
+        unknown = sorted(set(np.unique(labels).tolist()) - {BACKGROUND_LABEL, *values.values()})
+        if unknown:
+            listed = ", ".join(f"{value} {obj}" for obj, value in values.items())
+            raise DataError(
+                f"{path}: label value {unknown[0]} ({self._label_name(unknown[0])}) is neither "
+                f"{BACKGROUND_LABEL} (background) nor one of the scene's # Objects: {listed}"
+            )
+        return {obj: labels == value for obj, value in values.items()}
+
+    def _label_name(self, value: int) -> str:
+        """What a label value stands for in the object list, for error messages."""
+        index, step = divmod(value, LABEL_STEP)
+        if step == 0 and 1 <= index <= len(self.object_names):
+            return self.object_names[index - 1]
+        return f"no object: labels are {LABEL_STEP} x an index in {OBJECT_NAMES_FILE}"
 
     def __getitem__(self, index: int) -> Frame:
         name = self.frame_names[index]
