@@ -8,6 +8,7 @@ may be written again).
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import sys
 import time
@@ -177,9 +178,17 @@ def forest_training(args, model):
         data, selection = model.info["data"], None if frames in (None, "all") else frames
     else:
         data, _, selection = spec.partition(":")
-    return load_selected(
-        argparse.Namespace(**{**vars(args), "data": data}), selection or None, args.quiet
-    )
+    try:
+        return load_selected(
+            argparse.Namespace(**{**vars(args), "data": data}), selection or None, args.quiet
+        )
+    except JaxsegError as error:
+        if spec is not None:
+            raise
+        raise JaxsegError(
+            f"{error} (the model says it was fitted on {data!r}, as typed then; pass "
+            "--forest-train DATA[:FRAMES])"
+        ) from None
 
 
 def variant_model(args, model):
@@ -330,6 +339,11 @@ def command_learn(args) -> None:
         batch_size=args.batch_size,
     )
     init = load_model(args.init) if args.init else None
+    if init is not None and args.features:  # the start's parameters, the features asked for
+        init = dataclasses.replace(init, features=parse_features(args.features))
+    elif init is not None and init.features != FEATURES:
+        features = ",".join(init.features)
+        print(f"features of {args.init}: {features} (--features to choose)", file=sys.stderr)
     dataset = open_with_notes(args)
     train_indices = select_frames(dataset, args.frames)
     val_indices = select_frames(dataset, args.val_frames) if args.val_frames else None
@@ -533,7 +547,11 @@ def build_parser() -> argparse.ArgumentParser:
     learning = verbs.add_parser("learn", help="learn the parameters by gradient descent on F0.5")
     add_data_arguments(learning, "training frames, e.g. 0-7 (default: all)")
     learning.add_argument("--val-frames", help="validation frames for early stopping, e.g. 6-7")
-    learning.add_argument("--init", metavar="MODEL", help="start from this model's parameters")
+    learning.add_argument(
+        "--init",
+        metavar="MODEL",
+        help="start from this model's parameters (and its features, unless --features)",
+    )
     learning.add_argument("--features", help=f"comma-separated subset of {','.join(FEATURES)}")
     learning.add_argument("--steps", type=int, default=150, help="at most this many steps")
     learning.add_argument("--batch-size", type=int, default=BATCH_SIZE, help="frames per step")

@@ -157,6 +157,11 @@ def test_learn_writes_a_model_and_its_curve(tmp_path, capsys, synthetic_frames):
     assert cv2.imread(str(tmp_path / "learned.curve.png")) is not None
     assert main(arguments) == 2  # the model exists now: no overwrite without --force
     assert "exists" in capsys.readouterr().err
+    subset = tmp_path / "subset.json"
+    restart = [*arguments[:-1], str(subset), "--init", str(model), "--steps", "1"]
+    assert main([*restart, "--features", "color,edge"]) == 0
+    assert load_model(subset).features == ("color", "edge")
+    capsys.readouterr()
     other = [*arguments[:-1], str(tmp_path / "other.json")]
     assert main([*other, "--freeze", "sigma_color"]) == 2  # before any frame is read
     assert "cannot freeze 'sigma_color'" in capsys.readouterr().err

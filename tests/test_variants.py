@@ -1,5 +1,6 @@
 """Extra candidates, models with added objects, and the variant options of the command line."""
 
+import dataclasses
 import json
 
 import numpy as np
@@ -82,6 +83,9 @@ def test_variant_options_reach_the_segmenter(synthetic_prepared, synthetic_model
     args.posterior = "forest"
     with pytest.raises(JaxsegError, match="pass --forest-train"):
         variant_setup(args, synthetic_model, prepared)
+    moved = dataclasses.replace(synthetic_model, info={"data": "no-such-data-set-here"})
+    with pytest.raises(JaxsegError, match="fitted on 'no-such-data-set-here'.*--forest-train"):
+        variant_setup(args, moved, prepared)
 
 
 def test_forest_and_depth_cut_from_the_command_line(tmp_path, capsys):
