@@ -100,8 +100,18 @@ def prepare_output_dir(path: Path, force: bool) -> None:
     """Create ``path``, or reuse it if empty, written by jaxseg before, or ``force``."""
     if path.exists() and not path.is_dir():
         raise JaxsegError(f"{path} exists and is not a folder")
-    if path.is_dir() and any(path.iterdir()) and not (path / OUTPUT_MARKER).exists() and not force:
+    earlier = (
+        [entry for entry in path.iterdir() if entry.name != OUTPUT_MARKER] if path.is_dir() else []
+    )
+    if earlier and not (path / OUTPUT_MARKER).exists() and not force:
         raise JaxsegError(f"{path} is not empty; pass --force to write into it, or pick another -o")
+    if earlier:
+        print(
+            f"note: {path} holds earlier output ({len(earlier)} "
+            f"entr{'y' if len(earlier) == 1 else 'ies'}); files this run writes replace "
+            "those of the same names, the others stay",
+            file=sys.stderr,
+        )
     path.mkdir(parents=True, exist_ok=True)
     (path / OUTPUT_MARKER).write_text("written by jaxseg; it may overwrite files here\n")
 

@@ -126,6 +126,18 @@ def test_a_foreign_output_folder_is_not_written_into(tmp_path, capsys):
     assert sorted(p.name for p in out.iterdir()) == ["holiday.png"]
 
 
+def test_writing_into_an_earlier_output_folder_says_what_stays(tmp_path, capsys):
+    from jaxseg.cli import prepare_output_dir
+
+    out = tmp_path / "segments"
+    prepare_output_dir(out, force=False)
+    assert capsys.readouterr().err == ""
+    (out / "frame-7").mkdir()  # an earlier run's frame
+    prepare_output_dir(out, force=False)
+    assert "holds earlier output (1 entry)" in capsys.readouterr().err
+    assert (out / "frame-7").is_dir()
+
+
 def test_learn_writes_a_model_and_its_curve(tmp_path, capsys, synthetic_frames):
     from jaxseg import load_model
     from jaxseg.io import write_generic_dataset
