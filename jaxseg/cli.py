@@ -522,16 +522,20 @@ def add_variant_arguments(parser) -> None:
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="jaxseg", description=__doc__.splitlines()[0])
     parser.add_argument("-q", "--quiet", action="store_true", help="no progress bars")
+    quiet = argparse.ArgumentParser(add_help=False)  # -q after the verb too
+    quiet.add_argument(
+        "-q", "--quiet", action="store_true", default=argparse.SUPPRESS, help="no progress bars"
+    )
     verbs = parser.add_subparsers(dest="verb", required=True)
 
-    fit = verbs.add_parser("fit", help="learn likelihoods from labelled frames")
+    fit = verbs.add_parser("fit", parents=[quiet], help="learn likelihoods from labelled frames")
     add_data_arguments(fit, "training frames, e.g. 0-7 (default: all)")
     fit.add_argument("--features", help=f"comma-separated subset of {','.join(FEATURES)}")
     fit.add_argument("-o", "--output", required=True, metavar="MODEL")
     fit.add_argument("--force", action="store_true", help="overwrite MODEL")
     fit.set_defaults(run=command_fit)
 
-    segment = verbs.add_parser("segment", help="write masks and overlays")
+    segment = verbs.add_parser("segment", parents=[quiet], help="write masks and overlays")
     segment.add_argument("model")
     add_data_arguments(segment, "frames to segment, e.g. 8-14 (default: all)")
     segment.add_argument("-o", "--output", required=True, metavar="OUTDIR")
@@ -539,7 +543,9 @@ def build_parser() -> argparse.ArgumentParser:
     add_variant_arguments(segment)
     segment.set_defaults(run=command_segment)
 
-    evaluation = verbs.add_parser("evaluate", help="score against ground truth (SPEC section 5)")
+    evaluation = verbs.add_parser(
+        "evaluate", parents=[quiet], help="score against ground truth (SPEC section 5)"
+    )
     evaluation.add_argument("model")
     add_data_arguments(evaluation, "test frames, e.g. 8-14 (default: all)")
     evaluation.add_argument("--json", metavar="FILE", help="also write the scores as JSON")
@@ -547,14 +553,18 @@ def build_parser() -> argparse.ArgumentParser:
     add_variant_arguments(evaluation)
     evaluation.set_defaults(run=command_evaluate)
 
-    demo = verbs.add_parser("demo", help="generate synthetic frames, fit, segment, evaluate")
+    demo = verbs.add_parser(
+        "demo", parents=[quiet], help="generate synthetic frames, fit, segment, evaluate"
+    )
     demo.add_argument("-o", "--output", default="jaxseg-demo", metavar="OUTDIR")
     demo.add_argument("--frames", type=int, default=24, help="frames to generate (half train)")
     demo.add_argument("--seed", type=int, default=0)
     demo.add_argument("--force", action="store_true", help="write into a non-empty OUTDIR")
     demo.set_defaults(run=command_demo)
 
-    learning = verbs.add_parser("learn", help="learn the parameters by gradient descent on F0.5")
+    learning = verbs.add_parser(
+        "learn", parents=[quiet], help="learn the parameters by gradient descent on F0.5"
+    )
     add_data_arguments(learning, "training frames, e.g. 0-7 (default: all)")
     learning.add_argument("--val-frames", help="validation frames for early stopping, e.g. 6-7")
     learning.add_argument(
@@ -590,20 +600,26 @@ def build_parser() -> argparse.ArgumentParser:
     learning.add_argument("--force", action="store_true", help="overwrite MODEL and its curve")
     learning.set_defaults(run=command_learn)
 
-    convert = verbs.add_parser("convert", help="write a data set in the generic format")
+    convert = verbs.add_parser(
+        "convert", parents=[quiet], help="write a data set in the generic format"
+    )
     add_data_arguments(convert, "frames to convert, e.g. 0-1 (default: all)")
     convert.add_argument("dest", metavar="DEST", help="the generic data set folder to write")
     convert.add_argument("--force", action="store_true", help="replace DEST's data set")
     convert.set_defaults(run=command_convert)
 
-    show = verbs.add_parser("show", help="draw each frame's inputs and six feature images")
+    show = verbs.add_parser(
+        "show", parents=[quiet], help="draw each frame's inputs and six feature images"
+    )
     add_data_arguments(show, "frames to draw, e.g. 0 (default: all)")
     show.add_argument("-o", "--output", required=True, metavar="OUTDIR")
     show.add_argument("--force", action="store_true", help="write into a non-empty OUTDIR")
     show.set_defaults(run=command_show)
 
     bench = verbs.add_parser(
-        "benchmark", help="write the synthetic warehouse benchmark (lab / venue lighting)"
+        "benchmark",
+        parents=[quiet],
+        help="write the synthetic warehouse benchmark (lab / venue lighting)",
     )
     bench.add_argument("-o", "--output", required=True, metavar="OUTDIR")
     bench.add_argument("--seed", type=int, default=0)

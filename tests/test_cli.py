@@ -283,3 +283,11 @@ def test_learn_refuses_frames_that_cannot_validate(tmp_path, capsys, synthetic_f
         error = capsys.readouterr().err
         assert error.startswith("jaxseg: error:") and message in error and error.count("\n") == 1
     assert not model.exists() and not model.with_suffix(".curve.png").exists()
+
+
+def test_quiet_goes_before_or_after_the_verb():
+    from jaxseg.cli import build_parser
+
+    parser = build_parser()
+    assert parser.parse_args(["-q", "demo"]).quiet and parser.parse_args(["demo", "-q"]).quiet
+    assert not parser.parse_args(["demo"]).quiet
