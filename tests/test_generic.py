@@ -63,6 +63,12 @@ def test_synthetic_round_trip_with_splits(tmp_path, synthetic_frames):
     assert jaxseg.select_frames(dataset, "train:1") == [1]
     with pytest.raises(DataError, match="or name a split: train, test"):
         jaxseg.select_frames(dataset, "validation")
+    with pytest.raises(DataError, match="split 'train' has frames 0-1"):
+        jaxseg.select_frames(dataset, "train:2")
+    with pytest.raises(DataError, match="names no frames after the colon"):
+        jaxseg.select_frames(dataset, "train:")
+    with pytest.raises(DataError, match="has no named splits"):
+        jaxseg.select_frames(list(names), "train")
     for index, frame in enumerate(frames):
         assert_same_frame(frame, dataset[index])
 

@@ -101,21 +101,27 @@ def select_frames(dataset: Dataset, text: str | None) -> list[int]:
     [1, 2]
     """
     splits = getattr(dataset, "splits", {})
-    split, _, within = (text or "").partition(":")
+    split, colon, within = (text or "").partition(":")
     if split in splits:
+        if colon and not within:
+            raise DataError(f"frame selection {text!r} names no frames after the colon")
         index = {name: i for i, name in enumerate(dataset.frame_names)}
         members = [index[name] for name in splits[split]]
-        return [members[i] for i in parse_frame_selection(within or None, len(members))]
+        chosen = parse_frame_selection(within or None, len(members), what=f"split {split!r}")
+        return [members[i] for i in chosen]
     try:
         return parse_frame_selection(text, len(dataset))
     except DataError as error:
-        if not splits:
-            raise
-        raise DataError(f"{error}; or name a split: {', '.join(splits)}") from None
+        if splits:
+            raise DataError(f"{error}; or name a split: {', '.join(splits)}") from None
+        if any(character.isalpha() for character in text or ""):
+            raise DataError(f"{error} (this data set has no named splits)") from None
+        raise
 
 
-def parse_frame_selection(text: str | None, count: int) -> list[int]:
-    """Frame indices from "0-7", "8,10,12" or "0-3,9" (None: all), checked against ``count``.
+def parse_frame_selection(text: str | None, count: int, what: str = "the data set") -> list[int]:
+    """Frame indices from "0-7", "8,10,12" or "0-3,9" (None: all), checked against ``count``
+    (the frames of ``what``, for the message).
 
     >>> parse_frame_selection("0-2,5", 8)
     [0, 1, 2, 5]
@@ -139,9 +145,7 @@ def parse_frame_selection(text: str | None, count: int) -> list[int]:
             ) from None
     outside = [index for index in indices if not 0 <= index < count]
     if outside:
-        raise DataError(
-            f"frame {outside[0]} is out of range: the data set has frames 0-{count - 1}"
-        )
+        raise DataError(f"frame {outside[0]} is out of range: {what} has frames 0-{count - 1}")
     if len(set(indices)) != len(indices):
         raise DataError(f"frame selection {text!r} lists a frame twice")
     return indices
