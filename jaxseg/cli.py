@@ -89,17 +89,23 @@ def at_least_one(text: str) -> int:
     return value
 
 
+def check_parent(path: Path) -> None:
+    """Outputs go into existing folders only (a mistyped path must not grow a tree)."""
+    if not path.absolute().parent.is_dir():
+        raise JaxsegError(f"folder {path.parent} does not exist")
+
+
 def check_new_file(path: Path, force: bool) -> None:
     if path.exists() and not force:
         raise JaxsegError(f"{path} exists; pass --force to overwrite it")
-    if not path.parent.is_dir():
-        raise JaxsegError(f"folder {path.parent} does not exist")
+    check_parent(path)
 
 
 def prepare_output_dir(path: Path, force: bool) -> None:
     """Create ``path``, or reuse it if empty, written by jaxseg before, or ``force``."""
     if path.exists() and not path.is_dir():
         raise JaxsegError(f"{path} exists and is not a folder")
+    check_parent(path)
     earlier = (
         [entry for entry in path.iterdir() if entry.name != OUTPUT_MARKER] if path.is_dir() else []
     )
@@ -112,7 +118,7 @@ def prepare_output_dir(path: Path, force: bool) -> None:
             "those of the same names, the others stay",
             file=sys.stderr,
         )
-    path.mkdir(parents=True, exist_ok=True)
+    path.mkdir(exist_ok=True)
     (path / OUTPUT_MARKER).write_text("written by jaxseg; it may overwrite files here\n")
 
 
@@ -121,6 +127,7 @@ def check_dataset_folder(path: Path, force: bool) -> None:
     without ``--force`` (its own message names the Python option)."""
     if path.exists() and not path.is_dir():
         raise JaxsegError(f"{path} exists and is not a folder")
+    check_parent(path)
     if path.is_dir() and any(path.iterdir()) and not force:
         kind = "a generic data set" if is_generic_dataset(path) else "not empty"
         raise JaxsegError(f"{path} is {kind}; pass --force to replace it")

@@ -94,6 +94,8 @@ def test_real_split_fit_evaluate_segment(tmp_path, capsys):
         (["fit", "{tmp}/nowhere", "-o", "{tmp}/m.json"], "no data set folder"),
         (["fit", "{data}", "-o", "{existing}"], "exists; pass --force"),
         (["segment", "{corrupt}", "{data}", "-o", "{tmp}/out"], "not valid JSON"),
+        (["demo", "-o", "{tmp}/typo/out"], "folder {tmp}/typo does not exist"),
+        (["convert", "{data}", "{tmp}/typo/copy"], "folder {tmp}/typo does not exist"),
     ],
 )
 def test_bad_input_ends_with_one_line(tmp_path, capsys, arguments, message):
@@ -113,8 +115,9 @@ def test_bad_input_ends_with_one_line(tmp_path, capsys, arguments, message):
         values["data"] = str(shared_path(BIN_B))
     assert main(["-q", *[a.format(**values) for a in arguments]]) == 2
     error = capsys.readouterr().err.strip()
-    assert error.startswith("jaxseg: error:") and message in error and "\n" not in error
-    assert existing.read_text() == "mine"
+    assert error.startswith("jaxseg: error:") and message.format(**values) in error
+    assert "\n" not in error and existing.read_text() == "mine"
+    assert not (tmp_path / "typo").exists()
 
 
 def test_a_foreign_output_folder_is_not_written_into(tmp_path, capsys):
