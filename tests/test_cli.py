@@ -294,3 +294,15 @@ def test_quiet_goes_before_or_after_the_verb():
     parser = build_parser()
     assert parser.parse_args(["-q", "demo"]).quiet and parser.parse_args(["demo", "-q"]).quiet
     assert not parser.parse_args(["demo"]).quiet
+
+
+@pytest.mark.parametrize("status, hard_exit", [(130, True), (2, False), (0, False)])
+def test_the_command_ends_at_once_after_an_interrupt(monkeypatch, status, hard_exit):
+    from jaxseg import cli
+
+    ended = []
+    monkeypatch.setattr(cli, "main", lambda: status)
+    monkeypatch.setattr(cli.os, "_exit", ended.append)
+    with pytest.raises(SystemExit) as exit_:
+        cli.run()
+    assert exit_.value.code == status and ended == ([status] if hard_exit else [])
