@@ -17,10 +17,7 @@ Neither is a test score: both look at the test frames. They bound what learning 
 
 from __future__ import annotations
 
-import functools
-
 import harness
-import jax.numpy as jnp
 import matplotlib.pyplot as plt
 import numpy as np
 import optax
@@ -29,15 +26,10 @@ from jaxseg import JaxsegError, gradient, learn
 from jaxseg.evaluation import evaluate
 
 
-def test_curve(model, test, *, learning_rate: float, steps: int, every: int, bar):
+def curve_on_test(model, test, *, learning_rate: float, steps: int, every: int, bar):
     """(steps, soft F0.5 of the test frames, hard test F0.5) of Adam on the test frames' loss."""
     batches = [gradient.step_data(b) for b in learn.make_batches(test, model, leave_one_out=False)]
-    loss_and_grad = functools.partial(
-        gradient.loss_and_grad,
-        shelf_row=model.shelf_row,
-        feature_weights=jnp.asarray(model.feature_weights),
-        temperature=learn.TEMPERATURE,
-    )
+    loss_and_grad = learn.loss_function(model)
     optimiser = optax.adam(learning_rate)
     params = model.params
     state = optimiser.init(params)
@@ -56,7 +48,7 @@ def test_curve(model, test, *, learning_rate: float, steps: int, every: int, bar
     return curve
 
 
-def train_curve(train, test, *, learning_rate: float, steps: int, every: int, bar):
+def curve_on_train(train, test, *, learning_rate: float, steps: int, every: int, bar):
     """The same for ``jaxseg learn``'s loss (the training frames), validated on the test frames."""
     learned = learn.learn_parameters(
         train,
@@ -103,9 +95,9 @@ def main(argv=None) -> None:
             options = dict(learning_rate=rate, steps=args.steps, every=args.every, bar=bar)
             runs[rate] = {
                 "soft loss on train": summary(
-                    train_curve(train.prepared, test.prepared, **options)
+                    curve_on_train(train.prepared, test.prepared, **options)
                 ),
-                "soft loss on test": summary(test_curve(model, test.prepared, **options)),
+                "soft loss on test": summary(curve_on_test(model, test.prepared, **options)),
             }
 
     fig, axes = plt.subplots(1, len(rates), figsize=(4.2 * len(rates), 3.4), squeeze=False)

@@ -230,6 +230,17 @@ def check_frames(train: Sequence[str], val: Sequence[str] | None = None) -> None
         )
 
 
+def loss_function(model: Model, temperature: float = TEMPERATURE) -> Callable:
+    """``(params, step data) -> (loss, gradient)`` for ``model``'s shelf row and features
+    (``gradient.loss_and_grad``) at ``temperature``."""
+    return functools.partial(
+        gradient.loss_and_grad,
+        shelf_row=model.shelf_row,
+        feature_weights=jnp.asarray(model.feature_weights),
+        temperature=temperature,
+    )
+
+
 def with_pull(grads: Params, params: Params, start: Params, l2: float) -> Params:
     """``grads`` plus the gradient of ``l2 * |params - start|^2`` (the pull towards ``start``).
 
@@ -294,12 +305,7 @@ def learn_parameters(
     )
     batches = [gradient.step_data(b) for b in make_batches(train, model, batch_size=batch_size)]
     optimiser = optax.adam(learning_rate)
-    loss_and_grad = functools.partial(
-        gradient.loss_and_grad,
-        shelf_row=model.shelf_row,
-        feature_weights=jnp.asarray(model.feature_weights),
-        temperature=temperature,
-    )
+    loss_and_grad = loss_function(model, temperature)
 
     held_out = None if val is not None else leave_one_out_models(train, model)
 
