@@ -13,6 +13,7 @@ import json
 import os
 import sys
 import time
+from collections import defaultdict
 from contextlib import contextmanager
 from pathlib import Path
 
@@ -24,7 +25,7 @@ from .evaluation import Evaluation, evaluate, prepare, segment_timed
 from .extras import add_extra_candidates
 from .features import FEATURES
 from .forest import MIN_SAMPLES_LEAF, N_TREES, Forests, ForestSegmenter
-from .frame import SHELF
+from .frame import SHELF, frame_warnings
 from .io import (
     describe_dataset,
     is_generic_dataset,
@@ -180,11 +181,26 @@ def load_indices(dataset, indices: list[int], quiet: bool):
         for index in indices:
             frames.append(dataset[index])
             step(1)
+    warn_about_frames(frames)
     refinement = getattr(dataset, "shelf_refinement", None)
     if refinement is not None:
         print(refinement.report.line())
     with progress_bar(len(frames), "features", quiet) as step:
         return prepare(frames, step)
+
+
+def warn_about_frames(frames, shown: int = 3) -> None:
+    """One warning per kind of lack (``frame_warnings``), naming the first few frames."""
+    lacking = defaultdict(list)
+    for frame in frames:
+        for warning in frame_warnings(frame):
+            lacking[warning].append(frame.name)
+    for warning, names in lacking.items():
+        listed = ", ".join(names[:shown]) + (", ..." if len(names) > shown else "")
+        count = f"{len(names)} of {len(frames)} frames ({listed}) " + (
+            "has" if len(names) == 1 else "have"
+        )
+        print(f"jaxseg: warning: {count} {warning}", file=sys.stderr)
 
 
 def forest_training(args, model):

@@ -125,6 +125,27 @@ class Frame:
         return np.linalg.inv(self.bin_pose) @ self.camera_pose
 
 
+def frame_warnings(frame: Frame) -> tuple[str, ...]:
+    """What a frame lacks that the method needs, without being wrong: its depth has no valid
+    pixel, or its colour is grey (every pixel R = G = B). Each is what the frame has, to
+    follow "has" or "have".
+
+    >>> grey = Frame("g", np.full((2, 2, 3), 90, np.uint8), ("duck",), bin_mask=np.ones((2, 2)))
+    >>> [warning.split(":")[0] for warning in frame_warnings(grey)]
+    ['a grey colour image (R = G = B everywhere)']
+    """
+    found = []
+    if frame.depth is not None and not np.isfinite(frame.depth).any():
+        found.append("no valid depth (every pixel NaN): the 3D features are missing there")
+    pixels = frame.color.reshape(-1, 3)
+    if np.all(pixels == pixels[:, :1]):
+        found.append(
+            "a grey colour image (R = G = B everywhere): hue is undefined, colour sees "
+            "only white, gray and black"
+        )
+    return tuple(found)
+
+
 def _check_image(image: np.ndarray, shape: tuple[int, int], what: str) -> None:
     if image.shape != shape:
         raise DataError(f"{what} has shape {image.shape}, the colour image {shape}")

@@ -306,3 +306,30 @@ def test_the_command_ends_at_once_after_an_interrupt(monkeypatch, status, hard_e
     with pytest.raises(SystemExit) as exit_:
         cli.run()
     assert exit_.value.code == status and ended == ([status] if hard_exit else [])
+
+
+def test_frames_without_depth_or_colour_are_named_in_one_warning(
+    tmp_path, capsys, synthetic_frames, synthetic_model
+):
+    import dataclasses
+
+    import numpy as np
+
+    from jaxseg import save_model
+    from jaxseg.io import write_generic_dataset
+
+    first, second, third = synthetic_frames[:3]
+    blind = dataclasses.replace(first, depth=np.full(first.shape, np.nan, np.float32))
+    grey = second.color.mean(axis=2, keepdims=True).astype(np.uint8).repeat(3, axis=2)
+    both = dataclasses.replace(blind, name="both", color=grey)
+    data = write_generic_dataset([blind, both, third], tmp_path / "data")
+    model = tmp_path / "model.json"
+    save_model(synthetic_model, model)
+    assert main(["-q", "evaluate", str(model), str(data)]) == 0
+    warnings = [line for line in capsys.readouterr().err.splitlines() if "warning" in line]
+    assert warnings == [
+        f"jaxseg: warning: 2 of 3 frames ({first.name}, both) have no valid depth (every pixel "
+        "NaN): the 3D features are missing there",
+        "jaxseg: warning: 1 of 3 frames (both) has a grey colour image (R = G = B everywhere): "
+        "hue is undefined, colour sees only white, gray and black",
+    ]
