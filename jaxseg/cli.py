@@ -203,14 +203,25 @@ def warn_about_frames(frames, shown: int = 3) -> None:
         print(f"jaxseg: warning: {count} {warning}", file=sys.stderr)
 
 
+def training_info(args) -> dict:
+    """What a model records of its training data: the data set as typed, the folder it was
+    (absolute), the frames."""
+    folder = str(resolve_data_path(args.data).resolve())
+    return {"data": str(args.data), "data_path": folder, "frames": args.frames or "all"}
+
+
 def forest_training(args, model):
-    """The forest's training frames: ``--forest-train DATA[:FRAMES]``, else the model's own."""
+    """The forest's training frames: ``--forest-train DATA[:FRAMES]``, else the model's own
+    (the folder it recorded, wherever the command runs; older models: the name as typed)."""
     spec = args.forest_train
     if spec is None:
         if "data" not in model.info:
             raise JaxsegError("the model does not say what it was fitted on; pass --forest-train")
         frames = model.info.get("frames")
-        data, selection = model.info["data"], None if frames in (None, "all") else frames
+        data = model.info.get("data_path", model.info["data"])
+        selection = None if frames in (None, "all") else frames
+        if not args.quiet:
+            print(f"forest trained on the model's training frames: {data}, frames {frames}")
     else:
         data, _, selection = spec.partition(":")
     try:
@@ -221,8 +232,7 @@ def forest_training(args, model):
         if spec is not None:
             raise
         raise JaxsegError(
-            f"{error} (the model says it was fitted on {data!r}, as typed then; pass "
-            "--forest-train DATA[:FRAMES])"
+            f"{error} (the model says it was fitted on {data!r}; pass --forest-train DATA[:FRAMES])"
         ) from None
 
 
@@ -261,9 +271,11 @@ def command_fit(args) -> None:
     output = Path(args.output)
     check_new_file(output, args.force)
     prepared = load_selected(args, args.frames, args.quiet)
-    info = {"data": str(args.data), "frames": args.frames or "all"}
     model = fit_model(
-        prepared.frames, prepared.features, use_features=parse_features(args.features), info=info
+        prepared.frames,
+        prepared.features,
+        use_features=parse_features(args.features),
+        info=training_info(args),
     )
     save_model(model, output)
     objects = [name for name in model.objects if name != SHELF]
@@ -402,8 +414,7 @@ def command_learn(args) -> None:
             l2=args.l2,
             batch_size=args.batch_size,
             info={
-                "data": str(args.data),
-                "frames": args.frames or "all",
+                **training_info(args),
                 "val_frames": args.val_frames,
                 "frozen": list(frozen),
                 "l2": args.l2,

@@ -2,6 +2,7 @@
 
 import dataclasses
 import json
+import os
 
 import numpy as np
 import pytest
@@ -88,10 +89,14 @@ def test_variant_options_reach_the_segmenter(synthetic_prepared, synthetic_model
         variant_setup(args, moved, prepared)
 
 
-def test_forest_and_depth_cut_from_the_command_line(tmp_path, capsys):
-    data = str(shared_path(BIN_B))
+def test_forest_and_depth_cut_from_the_command_line(tmp_path, capsys, monkeypatch):
+    data = str(shared_path(BIN_B).resolve())
     model = tmp_path / "model.json"
-    assert main(["-q", "fit", data, "--frames", "0-1", "-o", str(model)]) == 0
+    typed = os.path.relpath(data)  # the forest finds it again from another folder
+    assert main(["-q", "fit", typed, "--frames", "0-1", "-o", str(model)]) == 0
+    info = json.loads(model.read_text())["info"]
+    assert (info["data"], info["data_path"]) == (typed, data)
+    monkeypatch.chdir(tmp_path)
     report = tmp_path / "scores.json"
     argv = ["-q", "evaluate", str(model), data, "--frames", "8", "--json", str(report)]
     variant = ["--posterior", "forest", "--forest-trees", "5", "--labelling", "graph_cut_depth"]
