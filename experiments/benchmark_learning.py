@@ -85,4 +85,4 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    harness.run(main)
+    harness.run(main, cache=False)  # it times the first, compiling run

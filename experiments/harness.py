@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import shlex
 import subprocess
 import sys
@@ -31,6 +32,7 @@ import numpy as np  # noqa: E402
 from tqdm import tqdm  # noqa: E402
 
 import jaxseg  # noqa: E402
+from jaxseg.cli import compilation_cache_dir, use_compilation_cache  # noqa: E402
 from jaxseg.evaluation import Evaluation, Prepared  # noqa: E402
 from jaxseg.synthetic import SyntheticObject, generate_frames  # noqa: E402
 
@@ -46,8 +48,12 @@ class Split(NamedTuple):
     prepared: Prepared
 
 
-def run(main: Callable[[], object]) -> None:
-    """Run a script's ``main``; bad input ends it with one line (exit status 2), no traceback."""
+def run(main: Callable[[], object], *, cache: bool = True) -> None:
+    """Run a script's ``main``; bad input ends it with one line (exit status 2), no traceback.
+    Compiled programs are cached between runs, as the ``jaxseg`` command's, unless ``cache`` is
+    False (a script that times compiling)."""
+    if cache:
+        use_compilation_cache(compilation_cache_dir(os.environ))
     try:
         main()
     except jaxseg.JaxsegError as error:
