@@ -55,6 +55,7 @@ from .synthetic import DEMO_CATALOGUE, generate_frames
 
 OUTPUT_MARKER = ".jaxseg-output"
 INTERRUPTED = 130  # the exit status after Ctrl-C
+SEGMENT_CHUNK = 32  # frames that `jaxseg segment` holds in memory at a time
 CACHE_ENV = "JAXSEG_CACHE"
 CACHE_MAX_BYTES = 512 * 2**20  # least recently used programs go first beyond this
 
@@ -184,26 +185,41 @@ def load_indices(dataset, indices: list[int], quiet: bool):
         for index in indices:
             frames.append(dataset[index])
             step(1)
-    warn_about_frames(frames)
-    refinement = getattr(dataset, "shelf_refinement", None)
-    if refinement is not None:
-        print(refinement.report.line())
+    lacking = FrameWarnings()
+    lacking.add(frames)
+    lacking.print()
+    print_refinement(dataset)
     with progress_bar(len(frames), "features", quiet) as step:
         return prepare(frames, step)
 
 
-def warn_about_frames(frames, shown: int = 3) -> None:
-    """One warning per kind of lack (``frame_warnings``), naming the first few frames."""
-    lacking = defaultdict(list)
-    for frame in frames:
-        for warning in frame_warnings(frame):
-            lacking[warning].append(frame.name)
-    for warning, names in lacking.items():
-        listed = ", ".join(names[:shown]) + (", ..." if len(names) > shown else "")
-        count = f"{len(names)} of {len(frames)} frames ({listed}) " + (
-            "has" if len(names) == 1 else "have"
-        )
-        print(f"jaxseg: warning: {count} {warning}", file=sys.stderr)
+class FrameWarnings:
+    """``frame_warnings`` collected over the frames of a run; ``print`` writes one line per
+    kind of lack, naming the first few frames."""
+
+    def __init__(self, shown: int = 3):
+        self.shown, self.frames, self.lacking = shown, 0, defaultdict(list)
+
+    def add(self, frames) -> None:
+        self.frames += len(frames)
+        for frame in frames:
+            for warning in frame_warnings(frame):
+                self.lacking[warning].append(frame.name)
+
+    def print(self) -> None:
+        for warning, names in self.lacking.items():
+            listed = ", ".join(names[: self.shown]) + (", ..." if len(names) > self.shown else "")
+            count = f"{len(names)} of {self.frames} frames ({listed}) " + (
+                "has" if len(names) == 1 else "have"
+            )
+            print(f"jaxseg: warning: {count} {warning}", file=sys.stderr)
+
+
+def print_refinement(dataset) -> None:
+    """The shelf tracking's report line, where the data set's pose was refined."""
+    refinement = getattr(dataset, "shelf_refinement", None)
+    if refinement is not None:
+        print(refinement.report.line())
 
 
 def training_info(args) -> dict:
@@ -245,18 +261,13 @@ def variant_model(args, model):
     return model.with_features(parse_features(args.features)) if args.features else model
 
 
-def variant_setup(args, model, prepared):
-    """The segmenter and the frames the variant options ask for (features, extra candidates,
+def variant_segmenter(args, model):
+    """The segmenter the variant options ask for (features, labelling, post-processing,
     random-forest posteriors)."""
     model = variant_model(args, model)
-    if args.extra_candidates:
-        frames = add_extra_candidates(
-            prepared.frames, model.objects, args.extra_candidates, seed=args.seed
-        )
-        prepared = prepared._replace(frames=frames)
     config = segment_config(args)
     if args.posterior == "likelihoods":
-        return Segmenter(model, config), prepared
+        return Segmenter(model, config)
     train = forest_training(args, model)
     forests = Forests(
         train.frames,
@@ -267,7 +278,23 @@ def variant_setup(args, model, prepared):
         n_trees=args.forest_trees,
         min_samples_leaf=args.forest_leaf,
     )
-    return ForestSegmenter(model, forests, config), prepared
+    return ForestSegmenter(model, forests, config)
+
+
+def with_extra_candidates(args, model, prepared, start: int = 0):
+    """``prepared`` with ``--extra-candidates`` added (``start``: the position of its first
+    frame in the selection)."""
+    if not args.extra_candidates:
+        return prepared
+    frames = add_extra_candidates(
+        prepared.frames, model.objects, args.extra_candidates, seed=args.seed, start=start
+    )
+    return prepared._replace(frames=frames)
+
+
+def variant_setup(args, model, prepared):
+    """The segmenter and the frames the variant options ask for."""
+    return variant_segmenter(args, model), with_extra_candidates(args, model, prepared)
 
 
 def command_fit(args) -> None:
@@ -293,28 +320,40 @@ def command_fit(args) -> None:
         print(f"  {name}: {note}")
 
 
-def write_segments(output: Path, prepared, results, quiet: bool) -> None:
-    with progress_bar(len(results), "writing", quiet) as step:
-        for frame, result in zip(prepared.frames, results):
-            folder = output / frame.name
-            folder.mkdir(exist_ok=True)
-            masks = result.full_masks()
-            for name, mask in masks.items():
-                write_png(folder / f"{name}.png", mask.astype("uint8") * 255)
-            write_png(folder / "overlay.png", overlay_image(frame.color, masks, frame.masks))
-            step(1)
+def write_segments(output: Path, frames, results) -> None:
+    """Per frame, a mask PNG per object and shelf and an overlay, in ``output/<frame>/``."""
+    for frame, result in zip(frames, results, strict=True):
+        folder = output / frame.name
+        folder.mkdir(exist_ok=True)
+        masks = result.full_masks()
+        for name, mask in masks.items():
+            write_png(folder / f"{name}.png", mask.astype("uint8") * 255)
+        write_png(folder / "overlay.png", overlay_image(frame.color, masks, frame.masks))
 
 
 def command_segment(args) -> None:
+    """Read, segment and write ``SEGMENT_CHUNK`` frames at a time: memory stays flat however
+    many frames, and the frames done are on disk if the run stops."""
     model = variant_model(args, load_model(args.model))
     output = Path(args.output)
     prepare_output_dir(output, args.force)
-    prepared = load_selected(args, args.frames, args.quiet)
-    segmenter, prepared = variant_setup(args, model, prepared)
-    with progress_bar(len(prepared.frames), "segmenting", args.quiet) as step:
-        results, seconds = segment_timed(segmenter, prepared, step)
-    write_segments(output, prepared, results, args.quiet)
-    print(f"segmented {len(results)} frames ({seconds * 1000:.1f} ms per frame) -> {output}")
+    dataset = open_with_notes(args)
+    indices = select_frames(dataset, args.frames)
+    segmenter = variant_segmenter(args, model)
+    lacking, seconds = FrameWarnings(), 0.0
+    with progress_bar(len(indices), f"segmenting {dataset.name}", args.quiet) as step:
+        for start in range(0, len(indices), SEGMENT_CHUNK):
+            frames = [dataset[index] for index in indices[start : start + SEGMENT_CHUNK]]
+            lacking.add(frames)
+            prepared = with_extra_candidates(args, model, prepare(frames), start)
+            results, per_frame = segment_timed(segmenter, prepared)
+            seconds += per_frame * len(frames)
+            write_segments(output, prepared.frames, results)
+            step(len(frames))
+    lacking.print()
+    print_refinement(dataset)
+    per_frame = seconds / max(len(indices), 1)
+    print(f"segmented {len(indices)} frames ({per_frame * 1000:.1f} ms per frame) -> {output}")
 
 
 def print_evaluation(evaluation: Evaluation) -> None:
@@ -366,7 +405,7 @@ def command_demo(args) -> None:
         f"{len(frames) - half}"
     )
     print_evaluation(evaluation)
-    write_segments(output, test, evaluation.results, quiet=True)
+    write_segments(output, test.frames, evaluation.results)
     (output / "evaluation.json").write_text(json.dumps(evaluation.to_json(), indent=1))
     print(
         f"overlays, masks, model.json and evaluation.json in {output}/ "

@@ -19,10 +19,12 @@ from .model import Model
 
 
 def add_extra_candidates(
-    frames: Sequence[Frame], known: Sequence[str], count: int, *, seed: int = 0
+    frames: Sequence[Frame], known: Sequence[str], count: int, *, seed: int = 0, start: int = 0
 ) -> list[Frame]:
     """Copies of ``frames`` with ``count`` random extra names from ``known`` (the shelf and the
-    frame's own candidates excluded) appended to each candidate list.
+    frame's own candidates excluded) appended to each candidate list. Frame ``i``'s draw
+    depends on ``seed`` and ``start + i`` only, so a selection handled in chunks (``start``
+    the chunk's first position) gets the same extras as handled whole.
 
     >>> import jaxseg
     >>> frame = jaxseg.generate_frames(1, seed=0)[0]
@@ -41,7 +43,7 @@ def add_extra_candidates(
                 f"frame {frame.name!r}: {count} extra candidates asked for, but only "
                 f"{len(pool)} known objects are not already candidates"
             )
-        order = np.random.default_rng([seed, index]).permutation(len(pool))
+        order = np.random.default_rng([seed, start + index]).permutation(len(pool))
         extras = tuple(pool[i] for i in order[:count])
         result.append(dataclasses.replace(frame, candidates=frame.candidates + extras))
     return result

@@ -97,6 +97,7 @@ class Segmenter:
         self.counts = jnp.asarray(model.counts, jnp.float32)
         self.weights = jnp.asarray(model.feature_weights)
         self.sigma = float(constrain(model.params).posterior_sigma)
+        self._compiled: set[tuple] = set()  # canvas shapes warmed up
 
     def smooth(self, image: np.ndarray) -> np.ndarray:
         """The posterior smoothing of one crop-sized image (OpenCV; equals the JAX blur)."""
@@ -167,12 +168,12 @@ class Segmenter:
     def warm_up(
         self, features: Sequence[FeatureImages], candidates: Sequence[Sequence[str]]
     ) -> None:
-        """Compile every canvas shape these frames need (one batch per shape)."""
-        seen = set()
+        """Compile every canvas shape these frames need and no earlier call compiled (one
+        batch per new shape)."""
         for _, canvas in self._batches(features, candidates):
             key = (canvas.appearance.shape, canvas.candidates.shape)
-            if key not in seen:
-                seen.add(key)
+            if key not in self._compiled:
+                self._compiled.add(key)
                 self._dispatch(canvas)[1].block_until_ready()
 
     def segment(

@@ -333,3 +333,25 @@ def test_frames_without_depth_or_colour_are_named_in_one_warning(
         "jaxseg: warning: 1 of 3 frames (both) has a grey colour image (R = G = B everywhere): "
         "hue is undefined, colour sees only white, gray and black",
     ]
+
+
+def test_segment_in_chunks_writes_what_a_whole_run_writes(
+    tmp_path, monkeypatch, synthetic_frames, synthetic_model
+):
+    from jaxseg import cli, save_model
+    from jaxseg.io import write_generic_dataset
+
+    data = write_generic_dataset(synthetic_frames[:5], tmp_path / "five")
+    model = tmp_path / "model.json"
+    save_model(synthetic_model, model)
+    outputs = {}
+    for chunk in (2, 32):  # 2, 2 and 1 frames; then all five at once
+        monkeypatch.setattr(cli, "SEGMENT_CHUNK", chunk)
+        outputs[chunk] = tmp_path / f"chunks-of-{chunk}"
+        arguments = [str(model), str(data), "-o", str(outputs[chunk]), "--extra-candidates", "1"]
+        assert main(["-q", "segment", *arguments]) == 0
+    written = _files(outputs[2])
+    assert written == _files(outputs[32]) and len(written) > 5 * 3
+    for name in written:
+        if name.endswith(".png"):
+            assert (outputs[2] / name).read_bytes() == (outputs[32] / name).read_bytes(), name

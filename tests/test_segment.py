@@ -123,3 +123,18 @@ def test_cv2_hull_helper_agrees_with_all_points_hull():
     points = np.argwhere(region)[:, ::-1].astype(np.int32)
     cv2.fillConvexPoly(hull, cv2.convexHull(points), 1)
     np.testing.assert_array_equal(convex_hull(region), hull.astype(bool))
+
+
+def test_warm_up_compiles_each_canvas_shape_once(synthetic_prepared, synthetic_model, monkeypatch):
+    segmenter = Segmenter(synthetic_model)
+    dispatched = []
+    original = segmenter._dispatch
+    monkeypatch.setattr(
+        segmenter, "_dispatch", lambda canvas: dispatched.append(1) or original(canvas)
+    )
+    features = synthetic_prepared.features[:4]
+    candidates = [frame.candidates for frame in synthetic_prepared.frames[:4]]
+    segmenter.warm_up(features, candidates)
+    first = len(dispatched)
+    segmenter.warm_up(features, candidates)  # the next chunk of a run: nothing new to compile
+    assert first >= 1 and len(dispatched) == first

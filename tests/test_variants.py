@@ -120,3 +120,13 @@ def test_forest_segmenter_is_built_for_forest_posteriors(tmp_path):
     segmenter, _ = variant_setup(args, model, prepared)
     assert isinstance(segmenter, ForestSegmenter) and segmenter.forests.kind == "raw"
     assert len(segmenter.forests.samples) == 5
+
+
+def test_extra_candidates_drawn_in_chunks_equal_those_drawn_whole(synthetic_frames):
+    known = sorted({name for frame in synthetic_frames for name in frame.candidates})
+    whole = add_extra_candidates(synthetic_frames[:5], known, 1, seed=7)
+    chunks = add_extra_candidates(synthetic_frames[:2], known, 1, seed=7)
+    chunks += add_extra_candidates(synthetic_frames[2:5], known, 1, seed=7, start=2)
+    assert [f.candidates for f in chunks] == [f.candidates for f in whole]
+    shifted = add_extra_candidates(synthetic_frames[2:5], known, 1, seed=7)
+    assert [f.candidates for f in shifted] != [f.candidates for f in whole[2:]]
