@@ -3,7 +3,7 @@
 # warehouse benchmark. Run from the repository root:
 #   bash experiments/run_all.sh [binB|synthetic|benchmark|learned|all]
 # (learned: the committed learned models of experiments/models/ against hand-tuned ones, and how
-# far learning can go on binB)
+# far learning can go on binB, and how much of a learning run is chance)
 # The benchmark is read from $WAREHOUSE (default: warehouse, made by `jaxseg benchmark -o warehouse`
 # when missing).
 set -euo pipefail
@@ -60,6 +60,7 @@ if [[ "$which" == learned || "$which" == all ]]; then
     run experiments/ablate_learned.py --test "$D:8-14" --name "$D" --model "$M/$data-learned.json"
   done
   run experiments/learning_ceiling.py --train apc2016-mit-binB:0-7 --test apc2016-mit-binB:8-14
+  run experiments/learning_spread.py --train apc2016-mit-binB:0-7 --test apc2016-mit-binB:8-14
   run experiments/compare_models.py --train "$W:lab-train" --test "$W:lab-test" \
     --test "$W:venue-test" --name benchmark --figure learned \
     --model "learned=$M/benchmark-learned.json" \

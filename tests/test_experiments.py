@@ -13,6 +13,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "experiments"))
 import ablate_learned  # noqa: E402
 import fig4_objects  # noqa: E402
 import learning_ceiling  # noqa: E402
+import learning_spread  # noqa: E402
 
 from jaxseg import make_params, paper_params  # noqa: E402
 
@@ -65,3 +66,21 @@ def test_learning_ceiling_records_both_curves_from_the_same_start(tmp_path, synt
     for run in (on_train, on_test):
         assert 0 <= run["final_f05"] <= run["best_f05"] <= 1
         assert 0 < run["final_soft_f05"] <= 1
+
+
+def test_learning_spread_restarts_from_the_start_and_from_nudged_starts(
+    tmp_path, synthetic_prepared
+):
+    argv = ["--train", "synthetic:0-5", "--test", "synthetic:6-11"]
+    argv += ["--synthetic-frames", "12", "--synthetic-seed", "3"]
+    argv += ["--learning-rate", "0.1", "--steps", "2", "--restarts", "1", "--nudge", "0.5"]
+    learning_spread.main([*argv, "--out", str(tmp_path), "-q"])
+    runs = json.loads((tmp_path / "learning_spread.json").read_text())["runs"]["0.1"]
+    assert [run["seed"] for run in runs] == [0, 1]
+    for run in runs:
+        assert 0 <= run["kept_step"] <= 2 and 0 <= run["cv_f05"] <= 1 and 0 <= run["f05"] <= 1
+    params = paper_params()
+    assert learning_spread.nudged(params, 0.5, 0) is params
+    moved = learning_spread.nudged(params, 1e-4, 1)
+    difference = np.abs(np.asarray(moved.log_trust) - np.asarray(params.log_trust))
+    assert 0 < difference.max() < 1e-3
