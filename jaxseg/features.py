@@ -14,7 +14,7 @@ import numpy as np
 
 from .errors import DataError
 from .frame import Frame
-from .geometry import backproject, distance_to_shelf, front_plane_hits, transform_points
+from .geometry import backproject_where, distance_to_shelf, front_plane_hits, transform_points
 
 FEATURES = ("color", "edge", "miss3d", "dist2shelf", "height3d", "height2d")
 N_BINS = {"color": 183, "edge": 2, "miss3d": 2, "dist2shelf": 101, "height3d": 256, "height2d": 256}
@@ -113,7 +113,7 @@ def geometry_images(frame: Frame) -> dict[str, np.ndarray]:
         return result | {"dist2shelf": nothing, "height3d": nothing, "height2d": nothing}
     has_depth = np.isfinite(frame.depth)
     points = transform_points(
-        bin_from_camera, backproject(frame.depth, frame.intrinsics)[has_depth]
+        bin_from_camera, backproject_where(frame.depth, frame.intrinsics, has_depth)
     )
     dist2shelf = np.full(frame.shape, np.nan)
     dist2shelf[has_depth] = 1000.0 * distance_to_shelf(box, points)

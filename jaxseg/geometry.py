@@ -7,6 +7,7 @@ in metres (as the MIT-Princeton bin models). Cameras follow OpenCV: x right, y d
 
 from __future__ import annotations
 
+import functools
 from typing import NamedTuple
 
 import numpy as np
@@ -61,11 +62,19 @@ def transform_points(pose: np.ndarray, points: np.ndarray) -> np.ndarray:
 
 
 def pixel_rays(intrinsics: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
-    """Camera-frame ray directions (z = 1) of every pixel centre, shape (H, W, 3)."""
+    """Camera-frame ray directions (z = 1) of every pixel centre, shape (H, W, 3), read-only
+    (the frames of a camera share one array: computing it was a sixth of the features' time)."""
+    fx, fy, cx, cy = intrinsics[0, 0], intrinsics[1, 1], intrinsics[0, 2], intrinsics[1, 2]
+    return _pixel_rays(float(fx), float(fy), float(cx), float(cy), tuple(shape))
+
+
+@functools.lru_cache(maxsize=8)
+def _pixel_rays(fx: float, fy: float, cx: float, cy: float, shape: tuple[int, int]):
     height, width = shape
     u, v = np.meshgrid(np.arange(width, dtype=np.float64), np.arange(height, dtype=np.float64))
-    fx, fy, cx, cy = intrinsics[0, 0], intrinsics[1, 1], intrinsics[0, 2], intrinsics[1, 2]
-    return np.stack([(u - cx) / fx, (v - cy) / fy, np.ones_like(u)], axis=-1)
+    rays = np.stack([(u - cx) / fx, (v - cy) / fy, np.ones_like(u)], axis=-1)
+    rays.flags.writeable = False
+    return rays
 
 
 def backproject(depth: np.ndarray, intrinsics: np.ndarray) -> np.ndarray:
@@ -78,14 +87,26 @@ def backproject(depth: np.ndarray, intrinsics: np.ndarray) -> np.ndarray:
     return pixel_rays(intrinsics, depth.shape) * depth[..., None]
 
 
-def _rectangle_distance(points, axis, level, extents):
-    """Distance from points (N, 3) to an axis-aligned rectangle at ``points[:, axis] == level``."""
+def backproject_where(depth: np.ndarray, intrinsics: np.ndarray, where: np.ndarray) -> np.ndarray:
+    """The camera-frame points (N, 3) of the pixels ``where`` (bool (H, W)) only, in row-major
+    order: ``backproject(depth, intrinsics)[where]`` without the whole image's points.
+
+    >>> K = np.array([[100.0, 0, 1], [0, 100.0, 1], [0, 0, 1]])
+    >>> backproject_where(np.full((3, 3), 2.0), K, np.eye(3, dtype=bool))[1].tolist()
+    [0.0, 0.0, 2.0]
+    """
+    return pixel_rays(intrinsics, depth.shape)[where] * depth[where][:, None]
+
+
+def _rectangle_squared_distance(points, axis, level, extents):
+    """Squared distance from points (N, 3) to an axis-aligned rectangle at
+    ``points[:, axis] == level``."""
     others = [a for a in range(3) if a != axis]
     squared = (points[:, axis] - level) ** 2
     for other, (low, high) in zip(others, extents):
         outside = np.maximum(np.maximum(low - points[:, other], points[:, other] - high), 0.0)
         squared = squared + outside**2
-    return np.sqrt(squared)
+    return squared
 
 
 SHELF_FACES = ("floor", "ceiling", "right", "left", "back", "front")
@@ -100,6 +121,10 @@ def face_distances(box: BinBox, points: np.ndarray) -> np.ndarray:
     >>> face_distances(box, np.array([[0.2, 0.0, 0.05]])).round(3).tolist()
     [[0.05, 0.15, 0.1, 0.1, 0.2, 0.206]]
     """
+    return np.sqrt(np.stack(_face_squared_distances(box, points), axis=1))
+
+
+def _face_squared_distances(box: BinBox, points: np.ndarray) -> list[np.ndarray]:
     points = np.asarray(points, dtype=np.float64)
     across = (box.right, box.left)
     along = (0.0, box.depth)
@@ -107,18 +132,15 @@ def face_distances(box: BinBox, points: np.ndarray) -> np.ndarray:
     y, z = points[:, 1], points[:, 2]
     inside_opening = (y > box.right) & (y < box.left) & (z > box.floor) & (z < box.ceiling)
     to_edge = np.minimum.reduce([y - box.right, box.left - y, z - box.floor, box.ceiling - z])
-    front = np.where(
-        inside_opening, np.hypot(points[:, 0], np.maximum(to_edge, 0.0)), np.abs(points[:, 0])
-    )
-    faces = [
-        _rectangle_distance(points, 2, box.floor, (along, across)),
-        _rectangle_distance(points, 2, box.ceiling, (along, across)),
-        _rectangle_distance(points, 1, box.right, (along, vertical)),
-        _rectangle_distance(points, 1, box.left, (along, vertical)),
-        _rectangle_distance(points, 0, box.depth, (across, vertical)),
+    front = points[:, 0] ** 2 + np.where(inside_opening, np.maximum(to_edge, 0.0) ** 2, 0.0)
+    return [
+        _rectangle_squared_distance(points, 2, box.floor, (along, across)),
+        _rectangle_squared_distance(points, 2, box.ceiling, (along, across)),
+        _rectangle_squared_distance(points, 1, box.right, (along, vertical)),
+        _rectangle_squared_distance(points, 1, box.left, (along, vertical)),
+        _rectangle_squared_distance(points, 0, box.depth, (across, vertical)),
         front,
     ]
-    return np.stack(faces, axis=1)
 
 
 def distance_to_shelf(box: BinBox, points: np.ndarray) -> np.ndarray:
@@ -128,7 +150,7 @@ def distance_to_shelf(box: BinBox, points: np.ndarray) -> np.ndarray:
     >>> distance_to_shelf(box, np.array([[0.2, 0.0, 0.05], [0.39, 0.0, 0.1]])).round(3).tolist()
     [0.05, 0.01]
     """
-    return face_distances(box, points).min(axis=1)
+    return np.sqrt(functools.reduce(np.minimum, _face_squared_distances(box, points)))
 
 
 def front_plane_hits(

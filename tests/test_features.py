@@ -15,7 +15,16 @@ from jaxseg.features import (
     edge_code,
     height_code,
 )
-from jaxseg.geometry import BinBox, distance_to_shelf, fit_bin_box, front_plane_hits
+from jaxseg.geometry import (
+    BinBox,
+    backproject,
+    backproject_where,
+    distance_to_shelf,
+    face_distances,
+    fit_bin_box,
+    front_plane_hits,
+    pixel_rays,
+)
 from jaxseg.synthetic import BOX, intrinsics_for, look_at
 
 
@@ -89,6 +98,20 @@ def test_distance_to_shelf_matches_brute_force():
     points = rng.uniform([-0.05, -0.12, -0.05], [0.25, 0.11, 0.16], (300, 3))
     brute = np.array([np.min(np.linalg.norm(surface - p, axis=1)) for p in points])
     np.testing.assert_allclose(distance_to_shelf(box, points), brute, atol=0.0015)
+    nearest_face = face_distances(box, points).min(axis=1)  # the same faces, one sqrt each
+    np.testing.assert_allclose(distance_to_shelf(box, points), nearest_face, rtol=1e-12)
+
+
+def test_back_projection_of_some_pixels_equals_that_of_all():
+    intrinsics = intrinsics_for((48, 64))
+    rng = np.random.default_rng(2)
+    depth = rng.uniform(0.3, 1.0, (48, 64))
+    depth[rng.random((48, 64)) < 0.6] = np.nan
+    valid = np.isfinite(depth)
+    expected = backproject(depth, intrinsics)[valid]
+    np.testing.assert_array_equal(backproject_where(depth, intrinsics, valid), expected)
+    rays = pixel_rays(intrinsics, (48, 64))
+    assert rays is pixel_rays(intrinsics.copy(), (48, 64)) and not rays.flags.writeable
 
 
 def test_front_plane_hits_give_the_opening_and_the_crossing_height():
