@@ -14,15 +14,16 @@ import os
 import sys
 import time
 from collections import defaultdict
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from contextlib import contextmanager
 from pathlib import Path
+from typing import NamedTuple
 
 from tqdm import tqdm
 
 from . import benchmark
 from .errors import JaxsegError
-from .evaluation import Evaluation, evaluate, prepare, segment_timed
+from .evaluation import Evaluation, evaluate, prepare, score_results, scored, segment_timed
 from .extras import add_extra_candidates
 from .features import FEATURES
 from .forest import MIN_SAMPLES_LEAF, N_TREES, Forests, ForestSegmenter
@@ -292,11 +293,6 @@ def with_extra_candidates(args, model, prepared, start: int = 0):
     return prepared._replace(frames=frames)
 
 
-def variant_setup(args, model, prepared):
-    """The segmenter and the frames the variant options ask for."""
-    return variant_segmenter(args, model), with_extra_candidates(args, model, prepared)
-
-
 def command_fit(args) -> None:
     output = Path(args.output)
     check_new_file(output, args.force)
@@ -331,29 +327,51 @@ def write_segments(output: Path, frames, results) -> None:
         write_png(folder / "overlay.png", overlay_image(frame.color, masks, frame.masks))
 
 
-def command_segment(args) -> None:
-    """Read, segment and write ``SEGMENT_CHUNK`` frames at a time: memory stays flat however
-    many frames, and the frames done are on disk if the run stops."""
-    model = variant_model(args, load_model(args.model))
-    output = Path(args.output)
-    prepare_output_dir(output, args.force)
+class Timing(NamedTuple):
+    """Seconds per frame of segmentation (after compiling) and of feature extraction."""
+
+    segmentation: float
+    features: float
+
+
+def segment_in_chunks(args, model, handle: Callable) -> Timing:
+    """Read, prepare and segment the selected frames ``SEGMENT_CHUNK`` at a time and hand each
+    chunk's ``(prepared, results)`` to ``handle``: memory stays flat however many frames. The
+    frames' warnings and the shelf tracking's report are printed at the end."""
     dataset = open_with_notes(args)
     indices = select_frames(dataset, args.frames)
     segmenter = variant_segmenter(args, model)
-    lacking, seconds = FrameWarnings(), 0.0
+    lacking, seconds, feature_seconds = FrameWarnings(), 0.0, 0.0
     with progress_bar(len(indices), f"segmenting {dataset.name}", args.quiet) as step:
         for start in range(0, len(indices), SEGMENT_CHUNK):
             frames = [dataset[index] for index in indices[start : start + SEGMENT_CHUNK]]
             lacking.add(frames)
             prepared = with_extra_candidates(args, model, prepare(frames), start)
             results, per_frame = segment_timed(segmenter, prepared)
+            handle(prepared, results)
             seconds += per_frame * len(frames)
-            write_segments(output, prepared.frames, results)
+            feature_seconds += prepared.feature_seconds_per_frame * len(frames)
             step(len(frames))
     lacking.print()
     print_refinement(dataset)
-    per_frame = seconds / max(len(indices), 1)
-    print(f"segmented {len(indices)} frames ({per_frame * 1000:.1f} ms per frame) -> {output}")
+    count = max(len(indices), 1)
+    return Timing(seconds / count, feature_seconds / count)
+
+
+def command_segment(args) -> None:
+    """Masks and overlays, written chunk by chunk: the frames done are on disk if a run stops."""
+    model = variant_model(args, load_model(args.model))
+    output = Path(args.output)
+    prepare_output_dir(output, args.force)
+    written = []
+
+    def write(prepared, results):
+        write_segments(output, prepared.frames, results)
+        written.extend(frame.name for frame in prepared.frames)
+
+    timing = segment_in_chunks(args, model, write)
+    per_frame = f"{timing.segmentation * 1000:.1f} ms per frame"
+    print(f"segmented {len(written)} frames ({per_frame}) -> {output}")
 
 
 def print_evaluation(evaluation: Evaluation) -> None:
@@ -375,12 +393,13 @@ def command_evaluate(args) -> None:
     model = variant_model(args, load_model(args.model))
     if args.json:
         check_new_file(Path(args.json), args.force)
-    prepared = load_selected(args, args.frames, args.quiet)
-    segmenter, prepared = variant_setup(args, model, prepared)
-    with progress_bar(len(prepared.frames), "segmenting", args.quiet) as step:
-        evaluation = evaluate(model, prepared, progress=step, segmenter=segmenter)
-    if evaluation.summary.n_pairs == 0:
+    pairs = []
+    timing = segment_in_chunks(
+        args, model, lambda prepared, results: pairs.extend(score_results(prepared.frames, results))
+    )
+    if not pairs:
         raise JaxsegError("the selected frames have no labelled objects to score")
+    evaluation = scored(pairs, timing.segmentation, timing.features)
     print_evaluation(evaluation)
     if args.json:
         Path(args.json).write_text(json.dumps(evaluation.to_json(), indent=1))

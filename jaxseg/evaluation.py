@@ -46,7 +46,7 @@ class Evaluation(NamedTuple):
     per_frame: dict[str, Summary]
     seconds_per_frame: float
     feature_seconds_per_frame: float
-    results: list[Segmented]
+    results: list[Segmented]  # empty where a run did not keep them (``jaxseg evaluate``)
 
     def to_json(self) -> dict:
         def table(summaries):
@@ -104,12 +104,22 @@ def evaluate(
     segmenter = segmenter if segmenter is not None else Segmenter(model, config)
     results, seconds = segment_timed(segmenter, prepared, progress)
     pairs = score_results(prepared.frames, results)
+    return scored(pairs, seconds, prepared.feature_seconds_per_frame, results)
+
+
+def scored(
+    pairs: list[PairScore],
+    seconds_per_frame: float,
+    feature_seconds_per_frame: float,
+    results: Sequence[Segmented] = (),
+) -> Evaluation:
+    """The ``Evaluation`` of scored pairs (``results``: the segments, where kept)."""
     return Evaluation(
         summary=summarize(pairs),
         pairs=pairs,
         per_object=summarize_by(pairs, "target"),
         per_frame=summarize_by(pairs, "frame"),
-        seconds_per_frame=seconds,
-        feature_seconds_per_frame=prepared.feature_seconds_per_frame,
-        results=results,
+        seconds_per_frame=seconds_per_frame,
+        feature_seconds_per_frame=feature_seconds_per_frame,
+        results=list(results),
     )

@@ -335,7 +335,7 @@ def test_frames_without_depth_or_colour_are_named_in_one_warning(
     ]
 
 
-def test_segment_in_chunks_writes_what_a_whole_run_writes(
+def test_segment_and_evaluate_in_chunks_give_what_a_whole_run_gives(
     tmp_path, monkeypatch, synthetic_frames, synthetic_model
 ):
     from jaxseg import cli, save_model
@@ -350,8 +350,13 @@ def test_segment_in_chunks_writes_what_a_whole_run_writes(
         outputs[chunk] = tmp_path / f"chunks-of-{chunk}"
         arguments = [str(model), str(data), "-o", str(outputs[chunk]), "--extra-candidates", "1"]
         assert main(["-q", "segment", *arguments]) == 0
+        scores = tmp_path / f"scores-{chunk}.json"
+        assert main(["-q", "evaluate", *arguments[:2], *arguments[4:], "--json", str(scores)]) == 0
     written = _files(outputs[2])
     assert written == _files(outputs[32]) and len(written) > 5 * 3
     for name in written:
         if name.endswith(".png"):
             assert (outputs[2] / name).read_bytes() == (outputs[32] / name).read_bytes(), name
+    chunked, whole = (json.loads((tmp_path / f"scores-{c}.json").read_text()) for c in (2, 32))
+    assert chunked["pairs"] == whole["pairs"] and len(whole["pairs"]) >= 5
+    assert chunked["f05"] == whole["f05"] and chunked["objects"] == whole["objects"]

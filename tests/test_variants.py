@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from jaxseg import fit_model, open_dataset, prepare
-from jaxseg.cli import build_parser, main, variant_setup
+from jaxseg.cli import build_parser, main, variant_segmenter, with_extra_candidates
 from jaxseg.errors import DataError, JaxsegError
 from jaxseg.extras import add_extra_candidates, with_objects
 from jaxseg.forest import ForestSegmenter
@@ -72,7 +72,8 @@ def test_variant_options_reach_the_segmenter(synthetic_prepared, synthetic_model
     prepared = synthetic_prepared._replace(
         frames=synthetic_prepared.frames[6:8], features=synthetic_prepared.features[6:8]
     )
-    segmenter, extended = variant_setup(args, synthetic_model, prepared)
+    segmenter = variant_segmenter(args, synthetic_model)
+    extended = with_extra_candidates(args, synthetic_model, prepared)
     config = segmenter.config
     assert (config.labelling, config.selection) == ("graph_cut_depth", "largest")
     assert config.convex and not config.shrink and config.greedy
@@ -83,10 +84,10 @@ def test_variant_options_reach_the_segmenter(synthetic_prepared, synthetic_model
     assert [f.candidates for f in extended.frames] == [f.candidates for f in expected]
     args.posterior = "forest"
     with pytest.raises(JaxsegError, match="pass --forest-train"):
-        variant_setup(args, synthetic_model, prepared)
+        variant_segmenter(args, synthetic_model)
     moved = dataclasses.replace(synthetic_model, info={"data": "no-such-data-set-here"})
     with pytest.raises(JaxsegError, match="fitted on 'no-such-data-set-here'.*--forest-train"):
-        variant_setup(args, moved, prepared)
+        variant_segmenter(args, moved)
 
 
 def test_forest_and_depth_cut_from_the_command_line(tmp_path, capsys, monkeypatch):
@@ -117,7 +118,7 @@ def test_forest_segmenter_is_built_for_forest_posteriors(tmp_path):
     frame = open_dataset(data)[0]
     prepared = prepare([frame])
     model = fit_model(prepared.frames, prepared.features)
-    segmenter, _ = variant_setup(args, model, prepared)
+    segmenter = variant_segmenter(args, model)
     assert isinstance(segmenter, ForestSegmenter) and segmenter.forests.kind == "raw"
     assert len(segmenter.forests.samples) == 5
 
