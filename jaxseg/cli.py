@@ -56,7 +56,7 @@ from .synthetic import DEMO_CATALOGUE, generate_frames
 
 OUTPUT_MARKER = ".jaxseg-output"
 INTERRUPTED = 130  # the exit status after Ctrl-C
-SEGMENT_CHUNK = 32  # frames that `jaxseg segment` holds in memory at a time
+SEGMENT_CHUNK = 32  # frames that segment and evaluate hold in memory at a time
 CACHE_ENV = "JAXSEG_CACHE"
 CACHE_MAX_BYTES = 512 * 2**20  # least recently used programs go first beyond this
 
