@@ -347,11 +347,10 @@ def segment_in_chunks(args, model, handle: Callable) -> Timing:
             frames = [dataset[index] for index in indices[start : start + SEGMENT_CHUNK]]
             lacking.add(frames)
             prepared = with_extra_candidates(args, model, prepare(frames), start)
-            results, per_frame = segment_timed(segmenter, prepared)
+            results, per_frame = segment_timed(segmenter, prepared, step)
             handle(prepared, results)
             seconds += per_frame * len(frames)
             feature_seconds += prepared.feature_seconds_per_frame * len(frames)
-            step(len(frames))
     lacking.print()
     print_refinement(dataset)
     count = max(len(indices), 1)
