@@ -19,6 +19,7 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import NamedTuple
 
+import jax
 from tqdm import tqdm
 
 from . import benchmark
@@ -328,8 +329,10 @@ def write_segments(output: Path, frames, results) -> None:
 
 
 class Timing(NamedTuple):
-    """Seconds per frame of segmentation (after compiling) and of feature extraction."""
+    """How many frames a run segmented, and its seconds per frame of segmentation (after
+    compiling) and of feature extraction."""
 
+    frames: int
     segmentation: float
     features: float
 
@@ -354,7 +357,7 @@ def segment_in_chunks(args, model, handle: Callable) -> Timing:
     lacking.print()
     print_refinement(dataset)
     count = max(len(indices), 1)
-    return Timing(seconds / count, feature_seconds / count)
+    return Timing(len(indices), seconds / count, feature_seconds / count)
 
 
 def command_segment(args) -> None:
@@ -362,15 +365,11 @@ def command_segment(args) -> None:
     model = variant_model(args, load_model(args.model))
     output = Path(args.output)
     prepare_output_dir(output, args.force)
-    written = []
-
-    def write(prepared, results):
-        write_segments(output, prepared.frames, results)
-        written.extend(frame.name for frame in prepared.frames)
-
-    timing = segment_in_chunks(args, model, write)
+    timing = segment_in_chunks(
+        args, model, lambda prepared, results: write_segments(output, prepared.frames, results)
+    )
     per_frame = f"{timing.segmentation * 1000:.1f} ms per frame"
-    print(f"segmented {len(written)} frames ({per_frame}) -> {output}")
+    print(f"segmented {timing.frames} frames ({per_frame}) -> {output}")
 
 
 def print_evaluation(evaluation: Evaluation) -> None:
@@ -776,8 +775,6 @@ def use_compilation_cache(folder: Path | None) -> None:
             file=sys.stderr,
         )
         return
-    import jax
-
     jax.config.update("jax_compilation_cache_dir", str(folder))
     jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.2)
     jax.config.update("jax_compilation_cache_max_size", CACHE_MAX_BYTES)
