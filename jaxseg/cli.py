@@ -23,7 +23,7 @@ import jax
 from tqdm import tqdm
 
 from . import benchmark
-from .errors import JaxsegError
+from .errors import JaxsegError, UnknownObjectError
 from .evaluation import Evaluation, evaluate, prepare, score_results, scored, segment_timed
 from .extras import add_extra_candidates
 from .features import FEATURES
@@ -337,25 +337,39 @@ class Timing(NamedTuple):
     features: float
 
 
+def check_known_objects(model, frames) -> None:
+    """Refuse, naming the frame, a frame whose candidates the model does not know (before its
+    features are computed)."""
+    for frame in frames:
+        try:
+            model.rows(frame.candidates)
+        except UnknownObjectError as error:
+            raise UnknownObjectError(f"frame {frame.name!r}: {error}") from None
+
+
 def segment_in_chunks(args, model, handle: Callable) -> Timing:
     """Read, prepare and segment the selected frames ``SEGMENT_CHUNK`` at a time and hand each
     chunk's ``(prepared, results)`` to ``handle``: memory stays flat however many frames. The
-    frames' warnings and the shelf tracking's report are printed at the end."""
+    frames' warnings and the shelf tracking's report are printed at the end, also when a run
+    stops on an error."""
     dataset = open_with_notes(args)
     indices = select_frames(dataset, args.frames)
     segmenter = variant_segmenter(args, model)
     lacking, seconds, feature_seconds = FrameWarnings(), 0.0, 0.0
-    with progress_bar(len(indices), f"segmenting {dataset.name}", args.quiet) as step:
-        for start in range(0, len(indices), SEGMENT_CHUNK):
-            frames = [dataset[index] for index in indices[start : start + SEGMENT_CHUNK]]
-            lacking.add(frames)
-            prepared = with_extra_candidates(args, model, prepare(frames), start)
-            results, per_frame = segment_timed(segmenter, prepared, step)
-            handle(prepared, results)
-            seconds += per_frame * len(frames)
-            feature_seconds += prepared.feature_seconds_per_frame * len(frames)
-    lacking.print()
-    print_refinement(dataset)
+    try:
+        with progress_bar(len(indices), f"segmenting {dataset.name}", args.quiet) as step:
+            for start in range(0, len(indices), SEGMENT_CHUNK):
+                frames = [dataset[index] for index in indices[start : start + SEGMENT_CHUNK]]
+                lacking.add(frames)
+                check_known_objects(model, frames)
+                prepared = with_extra_candidates(args, model, prepare(frames), start)
+                results, per_frame = segment_timed(segmenter, prepared, step)
+                handle(prepared, results)
+                seconds += per_frame * len(frames)
+                feature_seconds += prepared.feature_seconds_per_frame * len(frames)
+    finally:
+        lacking.print()
+        print_refinement(dataset)
     count = max(len(indices), 1)
     return Timing(len(indices), seconds / count, feature_seconds / count)
 

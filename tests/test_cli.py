@@ -335,6 +335,33 @@ def test_frames_without_depth_or_colour_are_named_in_one_warning(
     ]
 
 
+def test_a_run_stopped_by_a_later_chunk_keeps_the_earlier_chunks_and_the_warnings(
+    tmp_path, monkeypatch, capsys, synthetic_frames, synthetic_model
+):
+    import dataclasses
+
+    import numpy as np
+
+    from jaxseg import cli, save_model
+    from jaxseg.io import write_generic_dataset
+
+    first, second = synthetic_frames[:2]
+    blind = dataclasses.replace(first, depth=np.full(first.shape, np.nan, np.float32))
+    odd = dataclasses.replace(second, name="odd", candidates=("no_such_object",), masks=None)
+    data = write_generic_dataset([blind, odd], tmp_path / "data")
+    model = tmp_path / "model.json"
+    save_model(synthetic_model, model)
+    monkeypatch.setattr(cli, "SEGMENT_CHUNK", 1)
+    output = tmp_path / "masks"
+    assert main(["-q", "segment", str(model), str(data), "-o", str(output)]) == 2
+    errors = capsys.readouterr().err.splitlines()
+    assert any("no valid depth" in line and blind.name in line for line in errors), errors
+    assert any(
+        "frame 'odd': object 'no_such_object' is not in the model" in line for line in errors
+    ), errors
+    assert (output / blind.name / "overlay.png").is_file() and not (output / "odd").exists()
+
+
 def test_segment_and_evaluate_in_chunks_give_what_a_whole_run_gives(
     tmp_path, monkeypatch, synthetic_frames, synthetic_model
 ):
