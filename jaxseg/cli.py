@@ -586,8 +586,20 @@ def add_data_arguments(parser, frames_help: str) -> None:
 
 def add_variant_arguments(parser) -> None:
     group = parser.add_argument_group("variant (defaults: the paper's configuration)")
-    group.add_argument("--labelling", choices=LABELLINGS, default="max_smooth")
-    group.add_argument("--selection", choices=SELECTIONS, default="max_smooth")
+    group.add_argument(
+        "--labelling",
+        choices=LABELLINGS,
+        default="max_smooth",
+        help="each pixel to the object of highest posterior (max) or smoothed posterior "
+        "(max_smooth, the paper's), or a graph cut with uniform or depth-edge weights",
+    )
+    group.add_argument(
+        "--selection",
+        choices=SELECTIONS,
+        default="max_smooth",
+        help="per object keep all its pixels, its largest region, or the region holding its "
+        "highest smoothed posterior (max_smooth, the paper's)",
+    )
     group.add_argument("--no-convex", action="store_true", help="skip the convex hull")
     group.add_argument("--no-shrink", action="store_true", help="skip shrinking oversized segments")
     group.add_argument("--no-greedy", action="store_true", help="skip greedy relabelling")
@@ -645,7 +657,7 @@ def build_parser() -> argparse.ArgumentParser:
     fit.set_defaults(run=command_fit)
 
     segment = verbs.add_parser("segment", parents=[quiet], help="write masks and overlays")
-    segment.add_argument("model")
+    segment.add_argument("model", help="a model file written by fit or learn")
     add_data_arguments(segment, "frames to segment, e.g. 8-14 (default: all)")
     segment.add_argument("-o", "--output", required=True, metavar="OUTDIR")
     segment.add_argument("--force", action="store_true", help="write into a non-empty OUTDIR")
@@ -655,7 +667,7 @@ def build_parser() -> argparse.ArgumentParser:
     evaluation = verbs.add_parser(
         "evaluate", parents=[quiet], help="score against ground truth (SPEC section 5)"
     )
-    evaluation.add_argument("model")
+    evaluation.add_argument("model", help="a model file written by fit or learn")
     add_data_arguments(evaluation, "test frames, e.g. 8-14 (default: all)")
     evaluation.add_argument("--json", metavar="FILE", help="also write the scores as JSON")
     evaluation.add_argument("--force", action="store_true", help="overwrite the JSON file")
