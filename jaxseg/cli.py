@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import hashlib
 import json
 import os
 import sys
@@ -56,6 +57,7 @@ from .show import frame_figure
 from .synthetic import DEMO_CATALOGUE, generate_frames
 
 OUTPUT_MARKER = ".jaxseg-output"
+FRAME_SETTINGS = "settings.json"  # in a frame's output folder, written last: what made it
 INTERRUPTED = 130  # the exit status after Ctrl-C
 SEGMENT_CHUNK = 32  # frames that segment and evaluate hold in memory at a time
 CACHE_ENV = "JAXSEG_CACHE"
@@ -110,8 +112,9 @@ def check_new_file(path: Path, force: bool) -> None:
     check_parent(path)
 
 
-def prepare_output_dir(path: Path, force: bool) -> None:
-    """Create ``path``, or reuse it if empty, written by jaxseg before, or ``force``."""
+def prepare_output_dir(path: Path, force: bool, resuming: bool = False) -> None:
+    """Create ``path``, or reuse it if empty, written by jaxseg before, or ``force``
+    (``resuming``: the caller says what stays)."""
     if path.exists() and not path.is_dir():
         raise JaxsegError(f"{path} exists and is not a folder")
     check_parent(path)
@@ -120,7 +123,7 @@ def prepare_output_dir(path: Path, force: bool) -> None:
     )
     if earlier and not (path / OUTPUT_MARKER).exists() and not force:
         raise JaxsegError(f"{path} is not empty; pass --force to write into it, or pick another -o")
-    if earlier:
+    if earlier and not resuming:
         print(
             f"note: {path} holds earlier output ({len(earlier)} "
             f"entr{'y' if len(earlier) == 1 else 'ies'}); files this run writes replace "
@@ -283,14 +286,17 @@ def variant_segmenter(args, model):
     return ForestSegmenter(model, forests, config)
 
 
-def with_extra_candidates(args, model, prepared, start: int = 0):
-    """``prepared`` with ``--extra-candidates`` added (``start``: the position of its first
-    frame in the selection)."""
+def with_extra_candidates(args, model, prepared, positions: list[int]):
+    """``prepared`` with ``--extra-candidates`` added (``positions``: its frames' places in the
+    selection, on which their draws depend)."""
     if not args.extra_candidates:
         return prepared
-    frames = add_extra_candidates(
-        prepared.frames, model.objects, args.extra_candidates, seed=args.seed, start=start
-    )
+    frames = [
+        add_extra_candidates(
+            [frame], model.objects, args.extra_candidates, seed=args.seed, start=position
+        )[0]
+        for frame, position in zip(prepared.frames, positions, strict=True)
+    ]
     return prepared._replace(frames=frames)
 
 
@@ -317,15 +323,19 @@ def command_fit(args) -> None:
         print(f"  {name}: {note}")
 
 
-def write_segments(output: Path, frames, results) -> None:
-    """Per frame, a mask PNG per object and shelf and an overlay, in ``output/<frame>/``."""
+def write_segments(output: Path, frames, results, settings: dict | None = None) -> None:
+    """Per frame, a mask PNG per object and shelf and an overlay, in ``output/<frame>/``; last,
+    where given, the ``settings`` that made them (``FRAME_SETTINGS``: the frame is complete)."""
     for frame, result in zip(frames, results, strict=True):
         folder = output / frame.name
         folder.mkdir(exist_ok=True)
+        (folder / FRAME_SETTINGS).unlink(missing_ok=True)
         masks = result.full_masks()
         for name, mask in masks.items():
             write_png(folder / f"{name}.png", mask.astype("uint8") * 255)
         write_png(folder / "overlay.png", overlay_image(frame.color, masks, frame.masks))
+        if settings is not None:
+            (folder / FRAME_SETTINGS).write_text(json.dumps(settings, indent=1))
 
 
 class Timing(NamedTuple):
@@ -347,22 +357,29 @@ def check_known_objects(model, frames) -> None:
             raise UnknownObjectError(f"frame {frame.name!r}: {error}") from None
 
 
-def segment_in_chunks(args, model, handle: Callable) -> Timing:
+def segment_in_chunks(
+    args, model, handle: Callable, skip: Callable[[list[str]], set[str]] | None = None
+) -> Timing:
     """Read, prepare and segment the selected frames ``SEGMENT_CHUNK`` at a time and hand each
-    chunk's ``(prepared, results)`` to ``handle``: memory stays flat however many frames. The
-    frames' warnings and the shelf tracking's report are printed at the end, also when a run
-    stops on an error."""
+    chunk's ``(prepared, results)`` to ``handle``: memory stays flat however many frames.
+    ``skip`` gets the selected frames' names and returns those not to segment (each other
+    frame's extra candidates are drawn as in a whole run). The frames' warnings and the shelf
+    tracking's report are printed at the end, also when a run stops on an error."""
     dataset = open_with_notes(args)
     indices = select_frames(dataset, args.frames)
+    names = [dataset.frame_names[index] for index in indices]
+    skipped = skip(names) if skip else set()
+    positions = [place for place, name in enumerate(names) if name not in skipped]
     segmenter = variant_segmenter(args, model)
     lacking, seconds, feature_seconds = FrameWarnings(), 0.0, 0.0
     try:
-        with progress_bar(len(indices), f"segmenting {dataset.name}", args.quiet) as step:
-            for start in range(0, len(indices), SEGMENT_CHUNK):
-                frames = [dataset[index] for index in indices[start : start + SEGMENT_CHUNK]]
+        with progress_bar(len(positions), f"segmenting {dataset.name}", args.quiet) as step:
+            for start in range(0, len(positions), SEGMENT_CHUNK):
+                chunk = positions[start : start + SEGMENT_CHUNK]
+                frames = [dataset[indices[place]] for place in chunk]
                 lacking.add(frames)
                 check_known_objects(model, frames)
-                prepared = with_extra_candidates(args, model, prepare(frames), start)
+                prepared = with_extra_candidates(args, model, prepare(frames), chunk)
                 results, per_frame = segment_timed(segmenter, prepared, step)
                 handle(prepared, results)
                 seconds += per_frame * len(frames)
@@ -370,20 +387,60 @@ def segment_in_chunks(args, model, handle: Callable) -> Timing:
     finally:
         lacking.print()
         print_refinement(dataset)
-    count = max(len(indices), 1)
-    return Timing(len(indices), seconds / count, feature_seconds / count)
+    count = max(len(positions), 1)
+    return Timing(len(positions), seconds / count, feature_seconds / count)
+
+
+def segment_settings(args) -> dict:
+    """What decides a segment run's files: the model's contents, the data folder and every
+    option but the output's and the display's."""
+    ignored = {"run", "verb", "quiet", "force", "resume", "output", "model", "data"}
+    options = {key: value for key, value in vars(args).items() if key not in ignored}
+    if options.get("shelf_models"):
+        options["shelf_models"] = str(Path(options["shelf_models"]).resolve())
+    return {
+        "model_sha256": hashlib.sha256(Path(args.model).read_bytes()).hexdigest(),
+        "data": str(resolve_data_path(args.data).resolve()),
+        **dict(sorted(options.items())),
+    }
+
+
+def recorded_settings(folder: Path) -> dict | None:
+    """The settings a frame's output folder records; None if it has none (the frame is not
+    complete) or they cannot be read."""
+    try:
+        return json.loads((folder / FRAME_SETTINGS).read_text())
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError):
+        return None
+
+
+def frames_written(output: Path, names: list[str], settings: dict) -> set[str]:
+    """The frames of ``names`` that ``output`` holds complete and made with ``settings``."""
+    recorded = [recorded_settings(output / name) for name in names]
+    done = {name for name, made in zip(names, recorded) if made == settings}
+    other = sum(made not in (None, settings) for made in recorded)
+    again = f"; {other} made with other settings are segmented again" if other else ""
+    print(
+        f"resuming: {len(done)} of {len(names)} frames are in {output} already{again}",
+        file=sys.stderr,
+    )
+    return done
 
 
 def command_segment(args) -> None:
     """Masks and overlays, written chunk by chunk: the frames done are on disk if a run stops."""
     model = variant_model(args, load_model(args.model))
     output = Path(args.output)
-    prepare_output_dir(output, args.force)
+    settings = segment_settings(args)
+    prepare_output_dir(output, args.force, resuming=args.resume)
     timing = segment_in_chunks(
-        args, model, lambda prepared, results: write_segments(output, prepared.frames, results)
+        args,
+        model,
+        lambda prepared, results: write_segments(output, prepared.frames, results, settings),
+        skip=(lambda names: frames_written(output, names, settings)) if args.resume else None,
     )
-    per_frame = f"{timing.segmentation * 1000:.1f} ms per frame"
-    print(f"segmented {timing.frames} frames ({per_frame}) -> {output}")
+    per_frame = f" ({timing.segmentation * 1000:.1f} ms per frame)" if timing.frames else ""
+    print(f"segmented {timing.frames} frames{per_frame} -> {output}")
 
 
 def print_evaluation(evaluation: Evaluation) -> None:
@@ -661,6 +718,12 @@ def build_parser() -> argparse.ArgumentParser:
     add_data_arguments(segment, "frames to segment, e.g. 8-14 (default: all)")
     segment.add_argument("-o", "--output", required=True, metavar="OUTDIR")
     segment.add_argument("--force", action="store_true", help="write into a non-empty OUTDIR")
+    segment.add_argument(
+        "--resume",
+        action="store_true",
+        help="go on with a stopped run: skip the frames OUTDIR holds complete and made with "
+        "the same model, data and options",
+    )
     add_variant_arguments(segment)
     segment.set_defaults(run=command_segment)
 

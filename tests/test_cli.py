@@ -77,8 +77,12 @@ def test_real_split_fit_evaluate_segment(tmp_path, capsys):
         "kleenex_tissue_box.png",
         "laugh_out_loud_joke_book.png",
         "overlay.png",
+        "settings.json",
         "shelf.png",
     ]
+    made = json.loads((out / "frame-000008" / "settings.json").read_text())
+    assert made["frames"] == "8,9" and made["labelling"] == made["selection"] == "max_smooth"
+    assert made["data"] == str(shared_path(BIN_B).resolve()) and len(made["model_sha256"]) == 64
     capsys.readouterr()
 
 
@@ -387,3 +391,67 @@ def test_segment_and_evaluate_in_chunks_give_what_a_whole_run_gives(
     chunked, whole = (json.loads((tmp_path / f"scores-{c}.json").read_text()) for c in (2, 32))
     assert chunked["pairs"] == whole["pairs"] and len(whole["pairs"]) >= 5
     assert chunked["f05"] == whole["f05"] and chunked["objects"] == whole["objects"]
+
+
+def test_a_stopped_segment_run_resumes_where_it_stopped(
+    tmp_path, monkeypatch, capsys, synthetic_frames, synthetic_model
+):
+    from jaxseg import cli, save_model
+    from jaxseg.io import write_generic_dataset
+
+    data = write_generic_dataset(synthetic_frames[:5], tmp_path / "five")
+    names = [frame.name for frame in synthetic_frames[:5]]
+    model = tmp_path / "model.json"
+    save_model(synthetic_model, model)
+    monkeypatch.setattr(cli, "SEGMENT_CHUNK", 2)
+    options = ["--extra-candidates", "1"]  # drawn per place in the selection: kept on resume
+    whole, resumed = tmp_path / "whole", tmp_path / "resumed"
+    assert main(["-q", "segment", str(model), str(data), "-o", str(whole), *options]) == 0
+
+    write_png = cli.write_png
+
+    def stop_at_the_fourth_overlay(path, image):
+        if path.name == "overlay.png" and path.parent.name == names[3]:
+            raise KeyboardInterrupt
+        write_png(path, image)
+
+    monkeypatch.setattr(cli, "write_png", stop_at_the_fourth_overlay)
+    arguments = ["-q", "segment", str(model), str(data), "-o", str(resumed), *options]
+    assert main(arguments) == cli.INTERRUPTED
+    monkeypatch.setattr(cli, "write_png", write_png)
+    assert not (resumed / names[3] / cli.FRAME_SETTINGS).exists()  # masks, no overlay
+    assert not (resumed / names[4]).exists()
+    other = resumed / names[2] / cli.FRAME_SETTINGS  # as if another model had made frame 2
+    other.write_text(other.read_text().replace('"model_sha256": "', '"model_sha256": "0'))
+    kept = {name: (resumed / name / "overlay.png").stat().st_mtime_ns for name in names[:2]}
+    capsys.readouterr()
+
+    assert main([*arguments, "--resume"]) == 0
+    printed = capsys.readouterr()
+    assert (
+        f"resuming: 2 of 5 frames are in {resumed} already; 1 made with other settings are "
+        "segmented again" in printed.err
+    ), printed.err
+    assert "segmented 3 frames" in printed.out
+    assert {name: (resumed / name / "overlay.png").stat().st_mtime_ns for name in kept} == kept
+    assert _files(resumed) == _files(whole)
+    for name in _files(whole):
+        if name.endswith((".png", ".json")):
+            assert (resumed / name).read_bytes() == (whole / name).read_bytes(), name
+
+
+def test_resume_does_not_open_a_folder_jaxseg_did_not_write(
+    tmp_path, capsys, synthetic_frames, synthetic_model
+):
+    from jaxseg import save_model
+    from jaxseg.io import write_generic_dataset
+
+    data = write_generic_dataset(synthetic_frames[:1], tmp_path / "one")
+    model = tmp_path / "model.json"
+    save_model(synthetic_model, model)
+    out = tmp_path / "photos"
+    out.mkdir()
+    (out / "holiday.png").write_text("keep")
+    assert main(["-q", "segment", str(model), str(data), "-o", str(out), "--resume"]) == 2
+    assert "not empty" in capsys.readouterr().err
+    assert sorted(p.name for p in out.iterdir()) == ["holiday.png"]

@@ -73,7 +73,7 @@ def test_variant_options_reach_the_segmenter(synthetic_prepared, synthetic_model
         frames=synthetic_prepared.frames[6:8], features=synthetic_prepared.features[6:8]
     )
     segmenter = variant_segmenter(args, synthetic_model)
-    extended = with_extra_candidates(args, synthetic_model, prepared)
+    extended = with_extra_candidates(args, synthetic_model, prepared, [0, 1])
     config = segmenter.config
     assert (config.labelling, config.selection) == ("graph_cut_depth", "largest")
     assert config.convex and not config.shrink and config.greedy
