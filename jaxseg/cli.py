@@ -291,12 +291,9 @@ def with_extra_candidates(args, model, prepared, positions: list[int]):
     selection, on which their draws depend)."""
     if not args.extra_candidates:
         return prepared
-    frames = [
-        add_extra_candidates(
-            [frame], model.objects, args.extra_candidates, seed=args.seed, start=position
-        )[0]
-        for frame, position in zip(prepared.frames, positions, strict=True)
-    ]
+    frames = add_extra_candidates(
+        prepared.frames, model.objects, args.extra_candidates, seed=args.seed, positions=positions
+    )
     return prepared._replace(frames=frames)
 
 

@@ -19,12 +19,18 @@ from .model import Model
 
 
 def add_extra_candidates(
-    frames: Sequence[Frame], known: Sequence[str], count: int, *, seed: int = 0, start: int = 0
+    frames: Sequence[Frame],
+    known: Sequence[str],
+    count: int,
+    *,
+    seed: int = 0,
+    positions: Sequence[int] | None = None,
 ) -> list[Frame]:
     """Copies of ``frames`` with ``count`` random extra names from ``known`` (the shelf and the
-    frame's own candidates excluded) appended to each candidate list. Frame ``i``'s draw
-    depends on ``seed`` and ``start + i`` only, so a selection handled in chunks (``start``
-    the chunk's first position) gets the same extras as handled whole.
+    frame's own candidates excluded) appended to each candidate list. A frame's draw depends
+    on ``seed`` and its position only (``positions``, default 0, 1, ...), so a selection
+    handled in chunks or in part (its frames' positions in the whole given) gets the same
+    extras as handled whole.
 
     >>> import jaxseg
     >>> frame = jaxseg.generate_frames(1, seed=0)[0]
@@ -35,15 +41,18 @@ def add_extra_candidates(
     """
     if count < 0:
         raise DataError(f"the number of extra candidates must be >= 0, got {count}")
+    positions = range(len(frames)) if positions is None else positions
+    if len(positions) != len(frames):
+        raise DataError(f"{len(positions)} positions given for {len(frames)} frames")
     result = []
-    for index, frame in enumerate(frames):
+    for position, frame in zip(positions, frames):
         pool = sorted(set(known) - {SHELF} - set(frame.candidates))
         if count > len(pool):
             raise DataError(
                 f"frame {frame.name!r}: {count} extra candidates asked for, but only "
                 f"{len(pool)} known objects are not already candidates"
             )
-        order = np.random.default_rng([seed, start + index]).permutation(len(pool))
+        order = np.random.default_rng([seed, position]).permutation(len(pool))
         extras = tuple(pool[i] for i in order[:count])
         result.append(dataclasses.replace(frame, candidates=frame.candidates + extras))
     return result

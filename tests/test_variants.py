@@ -123,11 +123,17 @@ def test_forest_segmenter_is_built_for_forest_posteriors(tmp_path):
     assert len(segmenter.forests.samples) == 5
 
 
-def test_extra_candidates_drawn_in_chunks_equal_those_drawn_whole(synthetic_frames):
+def test_extra_candidates_drawn_in_chunks_or_in_part_equal_those_drawn_whole(synthetic_frames):
     known = sorted({name for frame in synthetic_frames for name in frame.candidates})
     whole = add_extra_candidates(synthetic_frames[:5], known, 1, seed=7)
     chunks = add_extra_candidates(synthetic_frames[:2], known, 1, seed=7)
-    chunks += add_extra_candidates(synthetic_frames[2:5], known, 1, seed=7, start=2)
+    chunks += add_extra_candidates(synthetic_frames[2:5], known, 1, seed=7, positions=[2, 3, 4])
     assert [f.candidates for f in chunks] == [f.candidates for f in whole]
     shifted = add_extra_candidates(synthetic_frames[2:5], known, 1, seed=7)
     assert [f.candidates for f in shifted] != [f.candidates for f in whole[2:]]
+    part = add_extra_candidates(
+        [synthetic_frames[1], synthetic_frames[4]], known, 1, seed=7, positions=[1, 4]
+    )
+    assert [f.candidates for f in part] == [whole[1].candidates, whole[4].candidates]
+    with pytest.raises(DataError, match="1 positions given for 2 frames"):
+        add_extra_candidates(synthetic_frames[:2], known, 1, positions=[3])
