@@ -5,7 +5,9 @@ test sets with the paper's configuration.
         --test apc2016-mit-binB:8-14 --model learned=binB-learned.json
 
 The model fitted on ``--train`` with the paper's hand-tuned parameters is always included (as
-"hand-tuned"); ``--model NAME=FILE`` adds a saved model (``jaxseg fit``, ``jaxseg learn``).
+"hand-tuned"); ``--model NAME=FILE`` adds a saved model (``jaxseg fit``, ``jaxseg learn``), and
+``--params-of NAME=FILE`` the model fitted on ``--train`` with FILE's parameters and features
+(parameters learned on another scene, transferred to this one's tables).
 """
 
 from __future__ import annotations
@@ -13,20 +15,30 @@ from __future__ import annotations
 import harness
 import matplotlib.pyplot as plt
 
-from jaxseg import load_model
+from jaxseg import JaxsegError, load_model
 from jaxseg.params import describe
+
+
+def named_file(item: str) -> tuple[str, str]:
+    """``NAME=FILE`` split in two."""
+    name, equals, path = item.partition("=")
+    if not (name and equals and path):
+        raise JaxsegError(f"expected NAME=FILE, got {item!r}")
+    return name, path
 
 
 def main(argv=None) -> None:
     parser = harness.parser(__doc__.splitlines()[0])
     parser.add_argument("--model", action="append", default=[], metavar="NAME=FILE")
+    parser.add_argument("--params-of", action="append", default=[], metavar="NAME=FILE")
     parser.add_argument("--figure", default="models", help="output file name")
     args = harness.parse(parser, argv)
+    saved = {name: load_model(path) for name, path in map(named_file, args.model)}
+    donors = {name: load_model(path) for name, path in map(named_file, args.params_of)}
     train, tests = harness.setup(args)
-    models = {"hand-tuned": harness.fit(train)}
-    for item in args.model:
-        name, _, path = item.partition("=")
-        models[name] = load_model(path)
+    models = {"hand-tuned": harness.fit(train), **saved}
+    for name, donor in donors.items():
+        models[name] = harness.fit(train, params=donor.params, use_features=donor.features)
     results = {split.label: {} for split in tests}
     for name, model in models.items():
         for split in tests:

@@ -2,8 +2,9 @@
 # Every figure of experiments/README.md, on apc2016-mit-binB, the demo generator's frames and the
 # warehouse benchmark. Run from the repository root:
 #   bash experiments/run_all.sh [binB|synthetic|benchmark|learned|all]
-# (learned: the committed learned models of experiments/models/ against hand-tuned ones, and how
-# far learning can go on binB, and how much of a learning run is chance)
+# (learned: the committed learned models of experiments/models/ against hand-tuned ones, how far
+# learning can go on binB, how much of a learning run is chance, and whether learned parameters
+# carry over to another scene)
 # The benchmark is read from $WAREHOUSE (default: warehouse, made by `jaxseg benchmark -o warehouse`
 # when missing).
 set -euo pipefail
@@ -67,4 +68,20 @@ if [[ "$which" == learned || "$which" == all ]]; then
     --model "learned, colour sigmas frozen=$M/benchmark-learned-colour-frozen.json"
   run experiments/ablate_learned.py --test "$W:lab-test" --test "$W:venue-test" --name benchmark \
     --model "$M/benchmark-learned.json"
+  # each scene fitted with the parameters learned on the other two (the transfer figures)
+  transfer() {  # the scene's model name, then compare_models' data arguments
+    local own="$1" donor donors=()
+    shift
+    for donor in binB pencilcup benchmark; do
+      [[ "$donor" == "$own" ]] && continue
+      donors+=(--params-of "from $donor=$M/$donor-learned.json"
+        --params-of "from $donor, colour frozen=$M/$donor-learned-colour-frozen.json")
+    done
+    run experiments/compare_models.py "$@" --figure transfer \
+      --model "learned here=$M/$own-learned.json" "${donors[@]}"
+  }
+  transfer binB --train apc2016-mit-binB:0-7 --test apc2016-mit-binB:8-14
+  transfer pencilcup --train apc2016-mit-pencilcup:0-7 --test apc2016-mit-pencilcup:8-14
+  transfer benchmark --train "$W:lab-train" --test "$W:lab-test" --test "$W:venue-test" \
+    --name benchmark
 fi

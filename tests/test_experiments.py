@@ -7,15 +7,17 @@ from pathlib import Path
 
 import cv2
 import numpy as np
+import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "experiments"))
 
 import ablate_learned  # noqa: E402
+import compare_models  # noqa: E402
 import fig4_objects  # noqa: E402
 import learning_ceiling  # noqa: E402
 import learning_spread  # noqa: E402
 
-from jaxseg import make_params, paper_params  # noqa: E402
+from jaxseg import JaxsegError, fit_model, make_params, paper_params, save_model  # noqa: E402
 
 
 def test_a_figure_script_writes_png_table_and_json(tmp_path, synthetic_prepared):
@@ -84,3 +86,25 @@ def test_learning_spread_restarts_from_the_start_and_from_nudged_starts(
     moved = learning_spread.nudged(params, 1e-4, 1)
     difference = np.abs(np.asarray(moved.log_trust) - np.asarray(params.log_trust))
     assert 0 < difference.max() < 1e-3
+
+
+def test_parameters_of_another_model_are_fitted_on_the_training_frames(
+    tmp_path, synthetic_prepared
+):
+    frames, features = synthetic_prepared.frames[6:12], synthetic_prepared.features[6:12]
+    paper, moved = tmp_path / "paper.json", tmp_path / "moved.json"
+    save_model(fit_model(frames, features), paper)  # fitted on the test frames themselves
+    save_model(fit_model(frames, features, params=make_params(shelf_prior=9.0)), moved)
+    argv = ["--train", "synthetic:0-5", "--test", "synthetic:6-11"]
+    argv += ["--synthetic-frames", "12", "--synthetic-seed", "3"]
+    argv += ["--model", f"as saved={paper}", "--params-of", f"paper's={paper}"]
+    argv += ["--params-of", f"moved={moved}", "--figure", "transfer"]
+    compare_models.main([*argv, "--out", str(tmp_path), "-q"])
+    numbers = json.loads((tmp_path / "transfer.json").read_text())
+    scores = {name: row["f05"] for name, row in numbers["results"]["synthetic:6-11"].items()}
+    assert scores["paper's"] == scores["hand-tuned"] != scores["as saved"]  # tables of 0-5
+    assert numbers["params"]["moved"]["shelf_prior"] == 9.0
+    assert numbers["params"]["paper's"] == numbers["params"]["hand-tuned"]
+    assert compare_models.named_file("a=b=c") == ("a", "b=c")
+    with pytest.raises(JaxsegError, match="expected NAME=FILE, got 'moved.json'"):
+        compare_models.named_file("moved.json")
