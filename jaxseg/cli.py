@@ -24,7 +24,7 @@ import jax
 from tqdm import tqdm
 
 from . import benchmark
-from .errors import JaxsegError, UnknownObjectError
+from .errors import JaxsegError
 from .evaluation import Evaluation, evaluate, prepare, score_results, scored, segment_timed
 from .extras import add_extra_candidates
 from .features import FEATURES
@@ -344,29 +344,24 @@ class Timing(NamedTuple):
     features: float
 
 
-def check_known_objects(model, frames) -> None:
-    """Refuse, naming the frame, a frame whose candidates the model does not know (before its
-    features are computed)."""
-    for frame in frames:
-        try:
-            model.rows(frame.candidates)
-        except UnknownObjectError as error:
-            raise UnknownObjectError(f"frame {frame.name!r}: {error}") from None
-
-
 def segment_in_chunks(
     args, model, handle: Callable, skip: Callable[[list[str]], set[str]] | None = None
 ) -> Timing:
     """Read, prepare and segment the selected frames ``SEGMENT_CHUNK`` at a time and hand each
     chunk's ``(prepared, results)`` to ``handle``: memory stays flat however many frames.
     ``skip`` gets the selected frames' names and returns those not to segment (each other
-    frame's extra candidates are drawn as in a whole run). The frames' warnings and the shelf
-    tracking's report are printed at the end, also when a run stops on an error."""
+    frame's extra candidates are drawn as in a whole run). Frames with objects the model does
+    not know are refused before any is read. The frames' warnings and the shelf tracking's
+    report are printed at the end, also when a run stops on an error."""
     dataset = open_with_notes(args)
     indices = select_frames(dataset, args.frames)
     names = [dataset.frame_names[index] for index in indices]
     skipped = skip(names) if skip else set()
     positions = [place for place, name in enumerate(names) if name not in skipped]
+    model.check_known(
+        [dataset.frame_candidates(indices[place]) for place in positions],
+        [names[place] for place in positions],
+    )
     segmenter = variant_segmenter(args, model)
     lacking, seconds, feature_seconds = FrameWarnings(), 0.0, 0.0
     try:
@@ -375,7 +370,6 @@ def segment_in_chunks(
                 chunk = positions[start : start + SEGMENT_CHUNK]
                 frames = [dataset[indices[place]] for place in chunk]
                 lacking.add(frames)
-                check_known_objects(model, frames)
                 prepared = with_extra_candidates(args, model, prepare(frames), chunk)
                 results, per_frame = segment_timed(segmenter, prepared, step)
                 handle(prepared, results)

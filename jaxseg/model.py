@@ -9,6 +9,7 @@ from __future__ import annotations
 import json
 import os
 import tempfile
+from collections import defaultdict
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -72,15 +73,49 @@ class Model:
         """(6,) float32: 1 for the features in use, 0 for the others."""
         return np.array([name in self.features for name in FEATURES], np.float32)
 
+    @property
+    def known(self) -> str:
+        """The objects the model knows, for messages: "a, b, c"."""
+        return ", ".join(name for name in self.objects if name != SHELF)
+
     def rows(self, candidates: Sequence[str]) -> list[int]:
         """Table rows for a frame's slots: the shelf, then its candidates."""
         unknown = [name for name in candidates if name not in self.objects]
         if unknown:
-            known = ", ".join(name for name in self.objects if name != SHELF)
             raise UnknownObjectError(
-                f"object {unknown[0]!r} is not in the model (it knows: {known})"
+                f"object {unknown[0]!r} is not in the model (it knows: {self.known})"
             )
         return [self.shelf_row] + [self.objects.index(name) for name in candidates]
+
+    def check_known(
+        self, candidates: Sequence[Sequence[str]], names: Sequence[str] | None = None
+    ) -> None:
+        """Refuse frames whose candidates the model does not know before any work is done,
+        naming each unknown object and the first three frames that have it (by ``names``, else
+        by position: "#1").
+
+        >>> # model.check_known([("a",), ("zebra",)], ["f0", "f1"]) raises UnknownObjectError:
+        >>> # 1 of 2 frames name objects not in the model: zebra (in 1: 'f1'). It knows: a
+        """
+        if names is None:
+            labels = [f"#{index}" for index in range(len(candidates))]
+        else:
+            labels = [repr(name) for name in names]
+        frames_with = defaultdict(list)
+        for label, objects in zip(labels, candidates, strict=True):
+            for unknown in dict.fromkeys(obj for obj in objects if obj not in self.objects):
+                frames_with[unknown].append(label)
+        if frames_with:
+            bad = sum(any(obj not in self.objects for obj in objects) for objects in candidates)
+            listed = "; ".join(
+                f"{obj} (in {len(frames)}: {', '.join(frames[:3])}"
+                f"{', ...' if len(frames) > 3 else ''})"
+                for obj, frames in frames_with.items()
+            )
+            raise UnknownObjectError(
+                f"{bad} of {len(candidates)} frames name objects not in the model: {listed}. "
+                f"It knows: {self.known}"
+            )
 
     def size_stats(self, name: str) -> SizeStats | None:
         sizes = self.sizes.get(name, [])

@@ -186,7 +186,9 @@ class Segmenter:
     ) -> list[Segmented]:
         """Segment every candidate of every frame; ``progress(1)`` is called per frame done.
         ``frames`` (the frames of ``features``) are needed by the depth-edge graph cut and the
-        random-forest posteriors."""
+        random-forest posteriors. Frames with objects the model does not know are refused
+        before any is segmented."""
+        self.model.check_known(candidates, None if frames is None else [f.name for f in frames])
         results: list[Segmented | None] = [None] * len(features)
         for index, posterior, smoothed in self.posteriors(features, candidates, frames=frames):
             names = candidates[index]

@@ -343,6 +343,7 @@ def test_a_run_stopped_by_a_later_chunk_keeps_the_earlier_chunks_and_the_warning
     tmp_path, monkeypatch, capsys, synthetic_frames, synthetic_model
 ):
     import dataclasses
+    import json
 
     import numpy as np
 
@@ -351,8 +352,10 @@ def test_a_run_stopped_by_a_later_chunk_keeps_the_earlier_chunks_and_the_warning
 
     first, second = synthetic_frames[:2]
     blind = dataclasses.replace(first, depth=np.full(first.shape, np.nan, np.float32))
-    odd = dataclasses.replace(second, name="odd", candidates=("no_such_object",), masks=None)
-    data = write_generic_dataset([blind, odd], tmp_path / "data")
+    data = write_generic_dataset([blind, second], tmp_path / "data")
+    frame_folder = data / "frames" / second.name
+    colour = frame_folder / json.loads((frame_folder / "frame.json").read_text())["color"]
+    colour.write_bytes(b"not a PNG")
     model = tmp_path / "model.json"
     save_model(synthetic_model, model)
     monkeypatch.setattr(cli, "SEGMENT_CHUNK", 1)
@@ -360,10 +363,40 @@ def test_a_run_stopped_by_a_later_chunk_keeps_the_earlier_chunks_and_the_warning
     assert main(["-q", "segment", str(model), str(data), "-o", str(output)]) == 2
     errors = capsys.readouterr().err.splitlines()
     assert any("no valid depth" in line and blind.name in line for line in errors), errors
-    assert any(
-        "frame 'odd': object 'no_such_object' is not in the model" in line for line in errors
-    ), errors
-    assert (output / blind.name / "overlay.png").is_file() and not (output / "odd").exists()
+    assert any(f"cannot decode image {colour}" in line for line in errors), errors
+    assert (output / blind.name / "overlay.png").is_file()
+    assert not (output / second.name).exists()
+
+
+def test_frames_with_unknown_objects_are_refused_before_any_is_segmented(
+    tmp_path, capsys, synthetic_frames, synthetic_model
+):
+    import dataclasses
+
+    from jaxseg import save_model
+    from jaxseg.io import write_generic_dataset
+
+    frames = list(synthetic_frames[:3])
+    known = frames[1].candidates[0]
+    frames[1] = dataclasses.replace(
+        frames[1], name="odd", candidates=(known, "rubber_chicken"), masks=None
+    )
+    frames[2] = dataclasses.replace(frames[2], name="odder", candidates=("zebra",), masks=None)
+    data = write_generic_dataset(frames, tmp_path / "data")
+    model = tmp_path / "model.json"
+    save_model(synthetic_model, model)
+    output = tmp_path / "masks"
+    segment = ["segment", str(model), str(data), "-o", str(output)]
+    for command in (segment, ["evaluate", str(model), str(data)]):
+        assert main(["-q", *command]) == 2
+        error = capsys.readouterr().err
+        assert (
+            "2 of 3 frames name objects not in the model: rubber_chicken (in 1: 'odd'); "
+            "zebra (in 1: 'odder'). It knows: " in error
+        ), error
+    written = [path.name for path in output.iterdir()]
+    assert written == [".jaxseg-output"]  # nothing segmented, not even the good first frame
+    assert main(["-q", *segment, "--force", "--frames", "0"]) == 0
 
 
 def test_segment_and_evaluate_in_chunks_give_what_a_whole_run_gives(

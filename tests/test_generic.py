@@ -71,6 +71,7 @@ def test_synthetic_round_trip_with_splits(tmp_path, synthetic_frames):
         jaxseg.select_frames(list(names), "train")
     for index, frame in enumerate(frames):
         assert_same_frame(frame, dataset[index])
+        assert dataset.frame_candidates(index) == frame.candidates
 
 
 def test_mit_frames_round_trip(tmp_path, bin_b):

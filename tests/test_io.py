@@ -27,6 +27,7 @@ def test_bin_b_loads_with_geometry_and_labels(bin_b):
         "kleenex_tissue_box",
         "laugh_out_loud_joke_book",
     )
+    assert bin_b.frame_candidates(3) == frame.candidates
     sizes = {name: int(mask.sum()) for name, mask in frame.masks.items()}
     assert all(size > 1000 for size in sizes.values())
     box = frame.bin_box

@@ -10,6 +10,7 @@ from jaxseg import (
     DataError,
     JaxsegError,
     ModelFileError,
+    Segmenter,
     UnknownObjectError,
     fit_model,
     load_model,
@@ -78,9 +79,18 @@ def test_damaged_model_files_give_one_clear_error(tmp_path, synthetic_model, con
     assert VERSION == 1
 
 
-def test_unknown_objects_and_unlabelled_frames_are_refused(synthetic_model, synthetic_frames):
+def test_unknown_objects_and_unlabelled_frames_are_refused(
+    synthetic_model, synthetic_frames, synthetic_prepared
+):
     with pytest.raises(UnknownObjectError, match="'rubber_chicken' is not in the model"):
         synthetic_model.rows(["rubber_chicken"])
+    features, frames = synthetic_prepared.features[:2], synthetic_frames[:2]
+    candidates = [frames[0].candidates, ("rubber_chicken", frames[1].candidates[0])]
+    segmenter = Segmenter(synthetic_model)
+    with pytest.raises(UnknownObjectError, match=r"1 of 2 frames .*: rubber_chicken \(in 1: #1\)"):
+        segmenter.segment(features, candidates)
+    with pytest.raises(UnknownObjectError, match=f"rubber_chicken \\(in 1: '{frames[1].name}'\\)"):
+        segmenter.segment(features, candidates, frames=frames)
     unlabelled = synthetic_frames[0].__class__(
         "u", synthetic_frames[0].color, ("a",), bin_mask=np.ones(synthetic_frames[0].shape, bool)
     )

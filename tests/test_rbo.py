@@ -36,6 +36,7 @@ def test_rbo2016_sample_loads_its_precomputed_3d_images():
         "easter_turtle_sippy_cup",
         "laugh_out_loud_joke_book",
     )
+    assert dataset.frame_candidates(0) == frame.candidates
     assert frame.fully_labelled and frame.shelf_mask is None and frame.depth is None
     assert all(mask.sum() > 5000 for mask in frame.masks.values())
     assert frame.bin_mask.sum() == 63756  # the 8-bit P5 ".pbm"
@@ -62,6 +63,7 @@ def test_rbo2015_sample_loads_colour_only_and_says_so():
     assert len(dataset.notes) == 1 and "colour features only" in dataset.notes[0]
     frame = dataset[0]
     assert len(frame.candidates) == 5 and frame.fully_labelled
+    assert dataset.frame_candidates(0) == frame.candidates  # from the mask files' names
     assert frame.masks["champion_copper_plus_spark_plug"].sum() == 0  # empty: not in view
     assert frame.masks["oreo_mega_stuf"].sum() == 6253  # a 1-bit P4 file
     assert frame.shelf_mask is None  # its X_shelf.pbm is empty
@@ -106,7 +108,7 @@ def test_rbo2015_pickle_and_explicit_shelf_mask(tmp_path):
     dataset = open_dataset(folder)
     assert dataset.notes == ()
     frame = dataset[0]
-    assert frame.candidates == ("oreo_mega_stuf", "crayola_64_ct")
+    assert frame.candidates == dataset.frame_candidates(0) == ("oreo_mega_stuf", "crayola_64_ct")
     np.testing.assert_array_equal(np.isfinite(frame.depth), has3d)
     np.testing.assert_array_equal(frame.depth[has3d], depth[has3d])
     features = compute_features(frame)

@@ -28,6 +28,10 @@ class Dataset(Protocol):
 
     def __getitem__(self, index: int) -> Frame: ...
 
+    def frame_candidates(self, index: int) -> tuple[str, ...]:
+        """The frame's candidate objects, read without its images."""
+        ...
+
 
 DATA_ENV = "JAXSEG_DATA"
 

@@ -171,13 +171,23 @@ def _flag(info: dict, key: str, default: bool, source: Path) -> bool:
     return value
 
 
+def _candidates(info: dict, source: Path) -> tuple[str, ...]:
+    candidates = info.get("candidates")
+    if not isinstance(candidates, list) or not all(isinstance(c, str) for c in candidates):
+        raise DataError(f"{source}: 'candidates' must list object names")
+    return tuple(candidates)
+
+
+def read_candidates(folder: Path) -> tuple[str, ...]:
+    """A frame folder's candidate objects (frame.json only)."""
+    return _candidates(_read_json(folder / FRAME_FILE), folder / FRAME_FILE)
+
+
 def read_frame(folder: Path, name: str) -> Frame:
     """One frame folder (frame.json and the files it names)."""
     source = folder / FRAME_FILE
     info = _read_json(source)
-    candidates = info.get("candidates")
-    if not isinstance(candidates, list) or not all(isinstance(c, str) for c in candidates):
-        raise DataError(f"{source}: 'candidates' must list object names")
+    candidates = _candidates(info, source)
     if "color" not in info:
         raise DataError(f"{source}: needs 'color', the colour image's file")
     color = read_image(_file(folder, info["color"], source), cv2.IMREAD_COLOR)
@@ -194,7 +204,7 @@ def read_frame(folder: Path, name: str) -> Frame:
     return Frame(
         name=name,
         color=cv2.cvtColor(color, cv2.COLOR_BGR2RGB),
-        candidates=tuple(candidates),
+        candidates=candidates,
         depth=optional("depth", read_depth),
         intrinsics=_matrix(info.get("intrinsics"), (3, 3), "intrinsics", source),
         camera_pose=_matrix(info.get("world_from_camera"), (4, 4), "world_from_camera", source),
@@ -255,6 +265,9 @@ class GenericDataset:
 
     def __len__(self) -> int:
         return len(self.frame_names)
+
+    def frame_candidates(self, index: int) -> tuple[str, ...]:
+        return read_candidates(self.path / FRAMES_DIR / self.frame_names[index])
 
     def __getitem__(self, index: int) -> Frame:
         """The frame; its bin pose refined by ICP against its box when ``refine_shelf`` is True,

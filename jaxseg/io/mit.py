@@ -183,6 +183,10 @@ class MitScene:
     def __len__(self) -> int:
         return len(self.frame_names)
 
+    def frame_candidates(self, index: int) -> tuple[str, ...]:
+        """Every frame of a scene has the scene's objects."""
+        return tuple(self.candidates)
+
     @cached_property
     def object_names(self) -> list[str]:
         for folder in (self.path, self.path.parent):

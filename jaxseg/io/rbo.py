@@ -209,11 +209,30 @@ class RboFolder:
     def _pickle(self, name: str) -> Path:
         return self.path / f"{name}.pkl"
 
-    def _mask_names(self, name: str) -> list[str]:
+    def _labelled(self, name: str) -> list[str]:
+        """The objects with a mask file (the shelf's excepted)."""
         prefix = f"{name}_"
-        return sorted(
-            file.stem[len(prefix) :] for file in self.path.glob(f"{glob.escape(prefix)}*.pbm")
-        )
+        files = self.path.glob(f"{glob.escape(prefix)}*.pbm")
+        return sorted(obj for obj in (file.stem[len(prefix) :] for file in files) if obj != SHELF)
+
+    def _pickle_data(self, name: str) -> dict | None:
+        """The frame's pickle (None without one), checked for its list of ``objects``."""
+        if not self._pickle(name).is_file():
+            return None
+        data = load_pickle(self._pickle(name))
+        if not isinstance(data, dict) or not isinstance(data.get("objects"), list | tuple):
+            raise DataError(f"{self._pickle(name)}: expected a dict with a list 'objects'")
+        return data
+
+    def _candidates(self, name: str, data: dict | None) -> tuple[str, ...]:
+        candidates = _distinct(self._labelled(name) if data is None else data["objects"])
+        if not candidates:
+            raise DataError(f"{self.path / name}: no .pkl and no object masks name its objects")
+        return candidates
+
+    def frame_candidates(self, index: int) -> tuple[str, ...]:
+        name = self.frame_names[index]
+        return self._candidates(name, self._pickle_data(name))
 
     def __getitem__(self, index: int) -> Frame:
         name = self.frame_names[index]
@@ -222,17 +241,12 @@ class RboFolder:
         shape = color.shape[:2]
         bin_mask = read_mask(self.path / f"{name}.pbm")
         depth, precomputed = None, {}
-        labelled = [obj for obj in self._mask_names(name) if obj != SHELF]
-        candidates = _distinct(labelled)
-        if self._pickle(name).is_file():
-            data = load_pickle(self._pickle(name))
-            if not isinstance(data, dict) or not isinstance(data.get("objects"), list | tuple):
-                raise DataError(f"{self._pickle(name)}: expected a dict with a list 'objects'")
-            candidates = _distinct(data["objects"])
+        labelled = self._labelled(name)
+        data = self._pickle_data(name)
+        candidates = self._candidates(name, data)
+        if data is not None:
             read = features_2015 if self.format == "rbo2015" else features_2016
             depth, precomputed = read(data, shape, self._pickle(name))
-        if not candidates:
-            raise DataError(f"{self.path / name}: no .pkl and no object masks name its objects")
         masks = {
             obj: read_mask(self.path / f"{name}_{obj}.pbm") for obj in candidates if obj in labelled
         }
