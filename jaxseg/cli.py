@@ -72,6 +72,15 @@ def progress_bar(total: int, description: str, quiet: bool, unit: str = "frame")
         yield bar.update
 
 
+def counted(count: int, noun: str) -> str:
+    """``count`` and ``noun``, plural unless it is one.
+
+    >>> counted(1, "frame"), counted(3, "frame")
+    ('1 frame', '3 frames')
+    """
+    return f"{count} {noun}{'s' * (count != 1)}"
+
+
 def parse_names(text: str | None) -> tuple[str, ...]:
     """Names from a comma-separated option (None: none)."""
     return tuple(name.strip() for name in (text or "").split(",") if name.strip())
@@ -309,7 +318,8 @@ def command_fit(args) -> None:
     )
     save_model(model, output)
     objects = [name for name in model.objects if name != SHELF]
-    print(f"fitted {len(objects)} objects on {len(prepared.frames)} frames -> {output}")
+    fitted = f"{counted(len(objects), 'object')} on {counted(len(prepared.frames), 'frame')}"
+    print(f"fitted {fitted} -> {output}")
     for name in objects:
         sizes = model.sizes[name]
         note = (
@@ -431,7 +441,7 @@ def command_segment(args) -> None:
         skip=(lambda names: frames_written(output, names, settings)) if args.resume else None,
     )
     per_frame = f" ({timing.segmentation * 1000:.1f} ms per frame)" if timing.frames else ""
-    print(f"segmented {timing.frames} frames{per_frame} -> {output}")
+    print(f"segmented {counted(timing.frames, 'frame')}{per_frame} -> {output}")
 
 
 def print_evaluation(evaluation: Evaluation) -> None:
@@ -572,7 +582,8 @@ def command_convert(args) -> None:
             overwrite=args.force,
             progress=step,
         )
-    print(f"converted {len(indices)} frames of {describe_dataset(dataset)} -> {path} (generic)")
+    converted = f"{counted(len(indices), 'frame')} of {describe_dataset(dataset)}"
+    print(f"converted {converted} -> {path} (generic)")
 
 
 def command_show(args) -> None:
@@ -584,7 +595,7 @@ def command_show(args) -> None:
             picture = frame_figure(frame, features, title=f"{args.data}: {frame.name}")
             write_png(output / f"{frame.name}.png", picture)
             step(1)
-    print(f"drew {len(prepared.frames)} frames -> {output}/<frame>.png")
+    print(f"drew {counted(len(prepared.frames), 'frame')} -> {output}/<frame>.png")
 
 
 def command_benchmark(args) -> None:

@@ -86,7 +86,7 @@ def test_rbo_samples_convert_losslessly(tmp_path, capsys, name):
     source = open_dataset(shared_path(name))
     destination = tmp_path / "converted"
     assert main(["-q", "convert", str(source.path), str(destination)]) == 0
-    assert "converted 1 frames" in capsys.readouterr().out
+    assert "converted 1 frame of" in capsys.readouterr().out
     converted = open_dataset(destination)
     assert converted.notes == source.notes
     assert_same_frame(source[0], converted[0])
