@@ -547,10 +547,17 @@ def command_learn(args) -> None:
             info={
                 **training_info(args),
                 "val_frames": args.val_frames,
+                "init": args.init,
+                "trust": args.trust,
                 "frozen": list(frozen),
                 "l2": args.l2,
+                "learning_rate": args.learning_rate,
+                "steps": args.steps,
+                "batch_size": args.batch_size,
+                "temperature": args.temperature,
             },
             progress=step,
+            keep_on_interrupt=True,
         )
     model = learned.model
     save_model(model, output)
@@ -565,6 +572,8 @@ def command_learn(args) -> None:
         f"stopped {learned.stopped}; {learned.seconds_per_step:.2f} s per step -> {output}, "
         f"learning curve {curve}"
     )
+    if learned.interrupted:
+        raise KeyboardInterrupt  # saved; the exit status still says it was stopped
 
 
 def command_convert(args) -> None:

@@ -12,6 +12,7 @@ win just by memorising the pixels they are scored on.
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import time
 from collections.abc import Callable, Sequence
@@ -136,7 +137,7 @@ class Step(NamedTuple):
 
 class Learned(NamedTuple):
     """The learned model (parameters of the best validation step), the history, what the
-    validation F0.5 was measured on, and why training stopped."""
+    validation F0.5 was measured on, why training stopped, and whether Ctrl-C stopped it."""
 
     model: Model
     history: list[Step]
@@ -144,6 +145,7 @@ class Learned(NamedTuple):
     seconds_per_step: float
     validation: str
     stopped: str
+    interrupted: bool = False
 
 
 def trainable_mask(*, learn_trust: bool, frozen: Sequence[str] = ()) -> Params:
@@ -270,6 +272,7 @@ def learn_parameters(
     patience: int = 5,
     info: dict | None = None,
     progress: Callable[[int], None] | None = None,
+    keep_on_interrupt: bool = False,
 ) -> Learned:
     """Fit histograms on ``train`` and learn the parameters by Adam on the soft F0.5.
 
@@ -283,6 +286,10 @@ def learn_parameters(
     exponents train only if ``learn_trust``; parameters named in ``frozen`` keep their starting
     values (see ``trainable_mask``). ``l2`` > 0 adds ``l2`` times the squared distance of the
     unconstrained parameters from their starting values to the loss (a prior centred on them).
+    The model's ``info`` gets ``info``, the kept step, its validation F0.5 and why training
+    stopped. With ``keep_on_interrupt``, Ctrl-C during the steps ends training like a stopping
+    rule: the best parameters so far are returned (``Learned.interrupted``); otherwise it
+    propagates.
     """
     check_settings(
         steps=steps,
@@ -319,33 +326,41 @@ def learn_parameters(
     history = [Step(0, float("nan"), validate(params))]
     best = (history[0].val_f05, params, 0)
     stale, started, stopped = 0, time.perf_counter(), f"after {steps} steps"
-    for step in range(1, steps + 1):
-        loss, grads = loss_and_grad(params, batches[(step - 1) % len(batches)])
-        train_f05 = 1.0 - float(loss)
-        if not np.isfinite(train_f05):
-            stopped = (
-                f"at step {step}: the loss is not finite (the learning rate may be too large, "
-                "or the temperature too small)"
-            )
-            break
-        grads = with_pull(grads, params, start, l2)
-        updates, state = optimiser.update(grads, state, params)
-        updates = jax.tree.map(jnp.multiply, updates, mask)
-        params = optax.apply_updates(params, updates)
-        val_f05 = validate(params) if step % eval_every == 0 or step == steps else None
-        history.append(Step(step, train_f05, val_f05))
-        if progress is not None:
-            progress(1)
-        if val_f05 is not None:
-            stale = 0 if val_f05 > best[0] else stale + 1
-            best = (val_f05, params, step) if val_f05 > best[0] else best
-            if stale >= patience:
-                stopped = f"at step {step}: {patience} validations without improvement"
+    interrupted, step = False, 0
+    try:
+        for step in range(1, steps + 1):
+            loss, grads = loss_and_grad(params, batches[(step - 1) % len(batches)])
+            train_f05 = 1.0 - float(loss)
+            if not np.isfinite(train_f05):
+                stopped = (
+                    f"at step {step}: the loss is not finite (the learning rate may be too large, "
+                    "or the temperature too small)"
+                )
                 break
+            grads = with_pull(grads, params, start, l2)
+            updates, state = optimiser.update(grads, state, params)
+            updates = jax.tree.map(jnp.multiply, updates, mask)
+            params = optax.apply_updates(params, updates)
+            val_f05 = validate(params) if step % eval_every == 0 or step == steps else None
+            history.append(Step(step, train_f05, val_f05))
+            if progress is not None:
+                progress(1)
+            if val_f05 is not None:
+                stale = 0 if val_f05 > best[0] else stale + 1
+                best = (val_f05, params, step) if val_f05 > best[0] else best
+                if stale >= patience:
+                    stopped = f"at step {step}: {patience} validations without improvement"
+                    break
+    except KeyboardInterrupt:
+        if not keep_on_interrupt:
+            raise
+        interrupted = True
+        stopped = f"at step {step}: interrupted (Ctrl-C), the best parameters so far kept"
     seconds = (time.perf_counter() - started) / max(len(history) - 1, 1)
-    learned = model.with_params(best[1])
     validation = "validation frames" if val is not None else "training frames, cross-validated"
-    return Learned(learned, history, best[2], seconds, validation, stopped)
+    outcome = {"kept_step": best[2], "kept_f05": best[0], "f05_on": validation, "stopped": stopped}
+    learned = dataclasses.replace(model.with_params(best[1]), info={**model.info, **outcome})
+    return Learned(learned, history, best[2], seconds, validation, stopped, interrupted)
 
 
 def parameter_table(learned: Params, reference: Params) -> list[tuple[str, float, float]]:

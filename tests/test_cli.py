@@ -172,7 +172,10 @@ def test_learn_writes_a_model_and_its_curve(tmp_path, capsys, synthetic_frames):
         "sigma_hue" in printed and "posterior_sigma" in printed and "validation frames" in printed
     )
     assert "stopped after 3 steps" in printed
-    assert load_model(model).info["learned"] is True
+    info = load_model(model).info
+    assert info["learned"] is True and info["stopped"] == "after 3 steps"
+    assert (info["steps"], info["batch_size"], info["f05_on"]) == (3, 4, "validation frames")
+    assert info["kept_step"] in (0, 3) and 0 <= info["kept_f05"] <= 1
     assert cv2.imread(str(tmp_path / "learned.curve.png")) is not None
     assert main(arguments) == 2  # the model exists now: no overwrite without --force
     assert "exists" in capsys.readouterr().err
@@ -270,6 +273,38 @@ def test_features_the_model_was_not_fitted_with_are_refused(tmp_path, capsys, sy
             "color,edge\n"
         )
     assert not out.exists()
+
+
+def test_ctrl_c_during_learning_saves_the_best_parameters_so_far(
+    tmp_path, monkeypatch, capsys, synthetic_frames
+):
+    from contextlib import contextmanager
+
+    from jaxseg import cli, load_model
+    from jaxseg.io import write_generic_dataset
+
+    @contextmanager
+    def interrupting_bar(total, description, quiet, unit="frame"):
+        done = []
+
+        def step(count):
+            done.append(count)
+            if unit == "step" and len(done) == 3:  # Ctrl-C at the 3rd of 10 steps
+                raise KeyboardInterrupt
+
+        yield step
+
+    monkeypatch.setattr(cli, "progress_bar", interrupting_bar)
+    data = write_generic_dataset(synthetic_frames[:6], tmp_path / "six")
+    model = tmp_path / "learned.json"
+    frames = ["--frames", "0-3", "--val-frames", "4-5", "--batch-size", "4"]
+    learn = ["learn", str(data), *frames, "--steps", "10", "-o", str(model)]
+    assert main(["-q", *learn]) == cli.INTERRUPTED
+    printed = capsys.readouterr()
+    assert "stopped at step 3: interrupted (Ctrl-C), the best parameters so far kept" in printed.out
+    assert "jaxseg: interrupted" in printed.err
+    assert "interrupted (Ctrl-C)" in load_model(model).info["stopped"]
+    assert cv2.imread(str(tmp_path / "learned.curve.png")) is not None
 
 
 def test_learn_refuses_frames_that_cannot_validate(tmp_path, capsys, synthetic_frames):

@@ -218,6 +218,29 @@ def test_training_stops_when_the_loss_is_no_longer_finite(small):
     assert all(np.isfinite(leaf).all() for leaf in jax.tree.leaves(learned.model.params))
 
 
+def interrupt_at(step: int):
+    """A progress callback that raises KeyboardInterrupt (Ctrl-C) at its ``step``-th call."""
+    calls = []
+
+    def progress(count):
+        calls.append(count)
+        if len(calls) == step:
+            raise KeyboardInterrupt
+
+    return progress
+
+
+def test_ctrl_c_ends_training_with_the_best_parameters_only_when_asked(small):
+    train, _, _ = small
+    settings = dict(steps=10, learning_rate=0.1, batch_size=4, eval_every=2)
+    learned = learn_parameters(train, progress=interrupt_at(3), keep_on_interrupt=True, **settings)
+    assert learned.interrupted and "at step 3: interrupted (Ctrl-C)" in learned.stopped
+    assert [step.step for step in learned.history] == [0, 1, 2, 3]
+    assert learned.best_step in (0, 2)  # a step that was validated
+    with pytest.raises(KeyboardInterrupt):
+        learn_parameters(train, progress=interrupt_at(3), **settings)
+
+
 def test_importing_jaxseg_does_not_start_jax():
     """The learning stages decide their compiler options at their first call, not on import
     (a user may still pick JAX's platform after ``import jaxseg``)."""
