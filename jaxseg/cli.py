@@ -55,10 +55,12 @@ from .pipeline import Segmenter
 from .segment import LABELLINGS, SELECTIONS, SegmentConfig
 from .show import frame_figure
 from .synthetic import DEMO_CATALOGUE, generate_frames
+from .wording import counted
 
 OUTPUT_MARKER = ".jaxseg-output"
 FRAME_SETTINGS = "settings.json"  # in a frame's output folder, written last: what made it
 INTERRUPTED = 130  # the exit status after Ctrl-C
+BROKEN_PIPE = 141  # the exit status when stdout's reader has gone, as a shell reports SIGPIPE
 SEGMENT_CHUNK = 32  # frames that segment and evaluate hold in memory at a time
 CACHE_ENV = "JAXSEG_CACHE"
 CACHE_MAX_BYTES = 512 * 2**20  # least recently used programs go first beyond this
@@ -70,15 +72,6 @@ def progress_bar(total: int, description: str, quiet: bool, unit: str = "frame")
         total=total, desc=description, unit=unit, disable=quiet, file=sys.stderr, leave=False
     ) as bar:
         yield bar.update
-
-
-def counted(count: int, noun: str) -> str:
-    """``count`` and ``noun``, plural unless it is one.
-
-    >>> counted(1, "frame"), counted(3, "frame")
-    ('1 frame', '3 frames')
-    """
-    return f"{count} {noun}{'s' * (count != 1)}"
 
 
 def parse_names(text: str | None) -> tuple[str, ...]:
@@ -320,7 +313,14 @@ def command_fit(args) -> None:
     objects = [name for name in model.objects if name != SHELF]
     fitted = f"{counted(len(objects), 'object')} on {counted(len(prepared.frames), 'frame')}"
     print(f"fitted {fitted} -> {output}")
-    for name in objects:
+    print_objects(model)
+
+
+def print_objects(model) -> None:
+    """One line per object: how many training masks it had and their mean size."""
+    for name in model.objects:
+        if name == SHELF:
+            continue
         sizes = model.sizes[name]
         note = (
             f"{len(sizes)} masks, mean {sum(sizes) / len(sizes):.0f} px"
@@ -328,6 +328,28 @@ def command_fit(args) -> None:
             else "never visible"
         )
         print(f"  {name}: {note}")
+
+
+def print_parameters(params, reference, columns: tuple[str, str]) -> None:
+    """The natural parameters of ``reference`` and ``params`` side by side."""
+    print(f"{'parameter':<22} {columns[0]:>9} {columns[1]:>9}")
+    for name, before, after in parameter_table(params, reference):
+        print(f"{name:<22} {before:9.4f} {after:9.4f}")
+
+
+def command_info(args) -> None:
+    model = load_model(args.model)
+    against = load_model(args.against) if args.against else None
+    objects = counted(len(model.objects) - 1, "object")
+    print(f"{args.model}: {objects}, features {','.join(model.features)}")
+    print_objects(model)
+    print("made with:" if model.info else "made with: (not recorded)")
+    for key, value in model.info.items():
+        print(f"  {key}: {value}")
+    reference = against.params if against else paper_params()
+    print_parameters(
+        model.params, reference, (Path(args.against).stem if against else "paper", "model")
+    )
 
 
 def write_segments(output: Path, frames, results, settings: dict | None = None) -> None:
@@ -562,10 +584,7 @@ def command_learn(args) -> None:
     model = learned.model
     save_model(model, output)
     write_png(curve, learning_curve_png(learned, title=str(args.data)))
-    reference = init.params if init else paper_params()
-    print(f"{'parameter':<22} {'start':>9} {'learned':>9}")
-    for name, before, after in parameter_table(model.params, reference):
-        print(f"{name:<22} {before:9.4f} {after:9.4f}")
+    print_parameters(model.params, init.params if init else paper_params(), ("start", "learned"))
     best = max(s.val_f05 for s in learned.history if s.val_f05 is not None)
     print(
         f"kept step {learned.best_step} (best F0.5 on {learned.validation}: {best:.3f}); "
@@ -811,6 +830,17 @@ def build_parser() -> argparse.ArgumentParser:
     show.add_argument("--force", action="store_true", help="write into a non-empty OUTDIR")
     show.set_defaults(run=command_show)
 
+    info = verbs.add_parser(
+        "info", help="what a model file holds: objects, features, how it was made, parameters"
+    )
+    info.add_argument("model", help="a model file written by fit or learn")
+    info.add_argument(
+        "--against",
+        metavar="MODEL",
+        help="compare the parameters with this model's (default: the paper's)",
+    )
+    info.set_defaults(run=command_info)
+
     bench = verbs.add_parser(
         "benchmark",
         parents=[quiet],
@@ -841,6 +871,9 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("jaxseg: interrupted", file=sys.stderr)
         return INTERRUPTED
+    except BrokenPipeError:  # stdout's reader went away (``jaxseg info MODEL | head``)
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())  # for the exit's flush
+        return BROKEN_PIPE
     return 0
 
 

@@ -34,6 +34,7 @@ from .params import SLOTS, Params, describe, paper_params
 from .pipeline import Segmenter, build_canvas, canvas_shape
 from .soft import TEMPERATURE, LearnBatch
 from .tables import count_histograms
+from .wording import counted
 
 BATCH_SIZE = 8
 
@@ -325,7 +326,7 @@ def learn_parameters(
     params, state = start, optimiser.init(start)
     history = [Step(0, float("nan"), validate(params))]
     best = (history[0].val_f05, params, 0)
-    stale, started, stopped = 0, time.perf_counter(), f"after {steps} steps"
+    stale, started, stopped = 0, time.perf_counter(), f"after {counted(steps, 'step')}"
     interrupted, step = False, 0
     try:
         for step in range(1, steps + 1):

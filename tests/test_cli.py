@@ -1,5 +1,6 @@
 """The command line end to end: demo, and fit -> segment -> evaluate on real frames."""
 
+import dataclasses
 import json
 
 import cv2
@@ -145,9 +146,36 @@ def test_writing_into_an_earlier_output_folder_says_what_stays(tmp_path, capsys)
     assert (out / "frame-7").is_dir()
 
 
+def test_info_describes_a_model_and_a_closed_pipe_ends_it_quietly(
+    tmp_path, capsys, synthetic_model
+):
+    import os
+    import subprocess
+    import sys
+
+    from jaxseg import cli, save_model
+
+    path = tmp_path / "model.json"
+    save_model(dataclasses.replace(synthetic_model, info={"data": "synthetic"}), path)
+    assert main(["info", str(path)]) == 0
+    described = capsys.readouterr().out
+    objects = [name for name in synthetic_model.objects if name != "shelf"]
+    assert described.startswith(f"{path}: {len(objects)} objects, features color,edge,")
+    assert all(f"  {name}: " in described for name in objects)
+    assert "made with:\n  data: synthetic\n" in described
+    assert f"{'sigma_hue':<22} {3.0:9.4f} {3.0:9.4f}" in described  # paper's values, not learned
+    read, write = os.pipe()
+    os.close(read)  # the reader has gone before the first line
+    command = [sys.executable, "-m", "jaxseg", "info", str(path)]
+    result = subprocess.run(command, stdout=write, stderr=subprocess.PIPE, text=True)
+    os.close(write)
+    assert (result.returncode, result.stderr) == (cli.BROKEN_PIPE, "")
+
+
 def test_learn_writes_a_model_and_its_curve(tmp_path, capsys, synthetic_frames):
     from jaxseg import load_model
     from jaxseg.io import write_generic_dataset
+    from jaxseg.params import describe
 
     data = write_generic_dataset(synthetic_frames[:6], tmp_path / "six")
     model = tmp_path / "learned.json"
@@ -184,6 +212,13 @@ def test_learn_writes_a_model_and_its_curve(tmp_path, capsys, synthetic_frames):
     assert main([*restart, "--features", "color,edge"]) == 0
     assert load_model(subset).features == ("color", "edge")
     capsys.readouterr()
+    assert main(["info", str(subset), "--against", str(model)]) == 0
+    described = capsys.readouterr().out
+    assert "features color,edge" in described and f"init: {model}" in described
+    assert "stopped: after 1 step\n" in described and "steps: 1\n" in described
+    sigmas = [describe(load_model(path).params)["posterior_sigma"] for path in (model, subset)]
+    assert f"{'parameter':<22} {'learned':>9} {'model':>9}" in described  # the --against stem
+    assert f"{'posterior_sigma':<22} {sigmas[0]:9.4f} {sigmas[1]:9.4f}" in described
     other = [*arguments[:-1], str(tmp_path / "other.json")]
     assert main([*other, "--freeze", "sigma_color"]) == 2  # before any frame is read
     assert "cannot freeze 'sigma_color'" in capsys.readouterr().err

@@ -9,6 +9,7 @@ from typing import Protocol
 
 from ..errors import DataError
 from ..frame import Frame
+from ..wording import counted
 from .generic import GenericDataset, is_generic_dataset
 from .generic import write_generic_dataset as write_generic_dataset
 from .mit import MitScene, is_mit_scene
@@ -92,8 +93,7 @@ KNOWN_FORMATS = (
 
 def describe_dataset(dataset: Dataset) -> str:
     """One line: name, format and frame count."""
-    count = len(dataset)
-    return f"{dataset.name} ({dataset.format}, {count} frame{'s' * (count != 1)})"
+    return f"{dataset.name} ({dataset.format}, {counted(len(dataset), 'frame')})"
 
 
 def select_frames(dataset: Dataset, text: str | None) -> list[int]:
