@@ -59,6 +59,8 @@ if [[ "$which" == learned || "$which" == all ]]; then
       --model "learned=$M/$data-learned.json" \
       --model "learned, colour sigmas frozen=$M/$data-learned-colour-frozen.json"
     run experiments/ablate_learned.py --test "$D:8-14" --name "$D" --model "$M/$data-learned.json"
+    jaxseg -q info "$M/$data-learned.json" --force \
+      --tables "experiments/results/$D/learned-tables.png" > /dev/null
   done
   run experiments/learning_ceiling.py --train apc2016-mit-binB:0-7 --test apc2016-mit-binB:8-14
   run experiments/learning_spread.py --train apc2016-mit-binB:0-7 --test apc2016-mit-binB:8-14

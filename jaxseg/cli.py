@@ -53,7 +53,7 @@ from .overlay import overlay_image, write_png
 from .params import paper_params
 from .pipeline import Segmenter
 from .segment import LABELLINGS, SELECTIONS, SegmentConfig
-from .show import frame_figure
+from .show import frame_figure, tables_figure
 from .synthetic import DEMO_CATALOGUE, generate_frames
 from .wording import counted
 
@@ -338,6 +338,8 @@ def print_parameters(params, reference, columns: tuple[str, str]) -> None:
 
 
 def command_info(args) -> None:
+    if args.tables:
+        check_new_file(Path(args.tables), args.force)
     model = load_model(args.model)
     against = load_model(args.against) if args.against else None
     objects = counted(len(model.objects) - 1, "object")
@@ -347,9 +349,12 @@ def command_info(args) -> None:
     for key, value in model.info.items():
         print(f"  {key}: {value}")
     reference = against.params if against else paper_params()
-    print_parameters(
-        model.params, reference, (Path(args.against).stem if against else "paper", "model")
-    )
+    names = (Path(args.against).stem if against else "paper", "model")
+    print_parameters(model.params, reference, names)
+    if args.tables:
+        title = f"{args.model}: likelihood tables p(bin | object), {names[0]} dashed"
+        write_png(Path(args.tables), tables_figure(model, reference, names=names, title=title))
+        print(f"likelihood tables -> {args.tables}")
 
 
 def write_segments(output: Path, frames, results, settings: dict | None = None) -> None:
@@ -834,6 +839,10 @@ def build_parser() -> argparse.ArgumentParser:
         "info", help="what a model file holds: objects, features, how it was made, parameters"
     )
     info.add_argument("model", help="a model file written by fit or learn")
+    info.add_argument(
+        "--tables", metavar="PNG", help="also draw each object's likelihood tables, both ways"
+    )
+    info.add_argument("--force", action="store_true", help="overwrite PNG")
     info.add_argument(
         "--against",
         metavar="MODEL",

@@ -1,8 +1,10 @@
-"""What a loader delivers, as a picture: colour, bin mask, labels and the six feature images.
+"""Pictures: what a loader delivers (colour, bin mask, labels and the six feature images) and
+what a model's likelihood tables say.
 
 ``feature_rgb`` colours one feature's codes (``NO_VALUE`` in a grey no colour map uses);
-``frame_figure`` lays out a frame's nine panels with titles and legends (matplotlib, no pyplot
-and no global backend).
+``frame_figure`` lays out a frame's nine panels with titles and legends; ``tables_figure``
+draws each object's six likelihood tables under two parameter sets (matplotlib, no pyplot and
+no global backend).
 """
 
 from __future__ import annotations
@@ -21,8 +23,9 @@ from .features import (
     WHITE,
     FeatureImages,
 )
-from .frame import Frame
+from .frame import SHELF, Frame
 from .overlay import overlay_image
+from .params import Params, constrain
 
 NO_VALUE_RGB = (190, 190, 190)
 HEIGHT_LOW, HEIGHT_STEP = -0.10, 0.002  # features.height_code: c covers [-0.1 + 0.002 c, +2 mm)
@@ -186,3 +189,71 @@ def frame_summary(frame: Frame) -> str:
     return (
         f"candidates: {', '.join(frame.candidates)}\n{depth}; 3D geometry: {geometry}; {labelled}"
     )
+
+
+def _table_axis(name: str) -> tuple[np.ndarray, str]:
+    """The x values of a feature's bins and their label."""
+    codes = np.arange(N_BINS[name])
+    if name == "color":
+        return codes, "hue code 0-179, then white, gray, black"
+    if name == "dist2shelf":
+        return codes * MAX_DIST2SHELF_MM / (N_BINS[name] - 1), "mm from the shelf"
+    if name.startswith("height"):
+        return _physical(name, codes), "m above the floor"
+    return codes, "0 or 1"
+
+
+def tables_figure(
+    model, reference: Params, *, names: tuple[str, str] = ("paper", "model"), title: str = ""
+) -> np.ndarray:
+    """(H, W, 3) uint8 picture: per object (rows, shelf first) and feature (columns), the
+    likelihood p(bin | object) under ``reference`` (dashed) and the model's parameters (solid),
+    log scale; column titles give both trust exponents, and say where a feature is not used."""
+    _colormap()
+    import jax
+    import jax.numpy as jnp
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    from .tables import likelihood_tables
+
+    rows = [model.shelf_row] + [i for i, name in enumerate(model.objects) if name != SHELF]
+    is_shelf = jnp.arange(len(model.objects)) == model.shelf_row
+    counts = jnp.asarray(model.counts, jnp.float32)
+    tables = [
+        np.exp(np.asarray(jax.jit(likelihood_tables)(params, counts, is_shelf)))
+        for params in (reference, model.params)
+    ]
+    trust = [np.asarray(constrain(params).trust) for params in (reference, model.params)]
+    height = 1.9 * len(rows) + 1.2  # inches: a row per object, a margin for titles and units
+    figure = Figure(figsize=(16, height), dpi=72)  # fixed margins: a layout engine takes 15 s
+    FigureCanvasAgg(figure)  # for 26 rows
+    figure.subplots_adjust(
+        left=0.12, right=0.99, top=1 - 0.85 / height, bottom=0.45 / height, wspace=0.3, hspace=0.3
+    )
+    grid = figure.subplots(len(rows), len(FEATURES), squeeze=False, sharex="col")
+    for f, name in enumerate(FEATURES):
+        x, unit = _table_axis(name)
+        used = "" if name in model.features else " (not used)"
+        trusts = f"trust {trust[0][f]:.2g} / {trust[1][f]:.2g}"
+        grid[0, f].set_title(f"{name}{used}\n{trusts}", fontsize=9)
+        grid[-1, f].set_xlabel(unit, fontsize=8)
+        for r, row in enumerate(rows):
+            axis = grid[r, f]
+            before, after = (table[row, f, : len(x)] for table in tables)
+            if len(x) == 2:  # edge, miss3d: two bars per bin, linear
+                axis.bar(x - 0.2, before, 0.4, color="0.75", edgecolor="0.45", ls="--")
+                axis.bar(x + 0.2, after, 0.4, color="tab:blue")
+                axis.set_xticks(x)
+                axis.set_ylim(0, 1)
+            else:
+                axis.step(x, before, "--", where="mid", color="0.45", lw=1)
+                axis.step(x, after, where="mid", color="tab:blue", lw=1.2)
+                axis.set_yscale("log")
+            axis.tick_params(labelsize=7)
+            if f == 0:
+                axis.set_ylabel(model.objects[row], fontsize=8, rotation=0, ha="right")
+    figure.legend(grid[0, 0].lines, list(names), loc="upper right", fontsize=9)
+    figure.suptitle(title or "likelihood tables p(bin | object)", fontsize=11)
+    figure.canvas.draw()
+    return np.asarray(figure.canvas.buffer_rgba())[..., :3].copy()

@@ -164,6 +164,13 @@ def test_info_describes_a_model_and_a_closed_pipe_ends_it_quietly(
     assert all(f"  {name}: " in described for name in objects)
     assert "made with:\n  data: synthetic\n" in described
     assert f"{'sigma_hue':<22} {3.0:9.4f} {3.0:9.4f}" in described  # paper's values, not learned
+    tables = tmp_path / "tables.png"
+    assert main(["info", str(path), "--tables", str(tables)]) == 0
+    picture = cv2.imread(str(tables))
+    rows = len(synthetic_model.objects)  # the shelf's, then each object's
+    assert picture.shape == (round(72 * (1.9 * rows + 1.2)), 72 * 16, 3)
+    assert main(["info", str(path), "--tables", str(tables)]) == 2  # no overwrite
+    assert "exists" in capsys.readouterr().err
     read, write = os.pipe()
     os.close(read)  # the reader has gone before the first line
     command = [sys.executable, "-m", "jaxseg", "info", str(path)]
