@@ -331,7 +331,8 @@ def print_objects(model) -> None:
 
 
 def print_parameters(params, reference, columns: tuple[str, str]) -> None:
-    """The natural parameters of ``reference`` and ``params`` side by side."""
+    """The natural parameters of ``reference`` and ``params`` side by side, under ``columns``
+    (their headers, in that order)."""
     print(f"{'parameter':<22} {columns[0]:>9} {columns[1]:>9}")
     for name, before, after in parameter_table(params, reference):
         print(f"{name:<22} {before:9.4f} {after:9.4f}")
