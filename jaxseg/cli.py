@@ -530,6 +530,17 @@ def command_demo(args) -> None:
     )
 
 
+def validation_reporter(args) -> Callable:
+    """``learn_parameters``' ``on_validation``: a line above the progress bar per validation."""
+    where = "validation frames" if args.val_frames else "training frames, cross-validated"
+
+    def report(step, best: bool) -> None:
+        note = " (best so far)" if best else ""
+        tqdm.write(f"step {step.step}: F0.5 {step.val_f05:.3f} on {where}{note}", file=sys.stderr)
+
+    return report
+
+
 def command_learn(args) -> None:
     output = Path(args.output)
     check_new_file(output, args.force)
@@ -585,6 +596,7 @@ def command_learn(args) -> None:
                 "temperature": args.temperature,
             },
             progress=step,
+            on_validation=None if args.quiet else validation_reporter(args),
             keep_on_interrupt=True,
         )
     model = learned.model

@@ -273,6 +273,7 @@ def learn_parameters(
     patience: int = 5,
     info: dict | None = None,
     progress: Callable[[int], None] | None = None,
+    on_validation: Callable[[Step, bool], None] | None = None,
     keep_on_interrupt: bool = False,
 ) -> Learned:
     """Fit histograms on ``train`` and learn the parameters by Adam on the soft F0.5.
@@ -288,9 +289,10 @@ def learn_parameters(
     values (see ``trainable_mask``). ``l2`` > 0 adds ``l2`` times the squared distance of the
     unconstrained parameters from their starting values to the loss (a prior centred on them).
     The model's ``info`` gets ``info``, the kept step, its validation F0.5 and why training
-    stopped. With ``keep_on_interrupt``, Ctrl-C during the steps ends training like a stopping
-    rule: the best parameters so far are returned (``Learned.interrupted``); otherwise it
-    propagates.
+    stopped. ``on_validation(step, best)`` hears of each validation, the start's (step 0)
+    included (``best``: the best so far). With ``keep_on_interrupt``, Ctrl-C during the steps
+    ends training like a stopping rule: the best parameters so far are returned
+    (``Learned.interrupted``); otherwise it propagates.
     """
     check_settings(
         steps=steps,
@@ -326,6 +328,8 @@ def learn_parameters(
     params, state = start, optimiser.init(start)
     history = [Step(0, float("nan"), validate(params))]
     best = (history[0].val_f05, params, 0)
+    if on_validation is not None:
+        on_validation(history[0], True)
     stale, started, stopped = 0, time.perf_counter(), f"after {counted(steps, 'step')}"
     interrupted, step = False, 0
     try:
@@ -347,8 +351,11 @@ def learn_parameters(
             if progress is not None:
                 progress(1)
             if val_f05 is not None:
-                stale = 0 if val_f05 > best[0] else stale + 1
-                best = (val_f05, params, step) if val_f05 > best[0] else best
+                improved = val_f05 > best[0]
+                stale = 0 if improved else stale + 1
+                best = (val_f05, params, step) if improved else best
+                if on_validation is not None:
+                    on_validation(history[-1], improved)
                 if stale >= patience:
                     stopped = f"at step {step}: {patience} validations without improvement"
                     break

@@ -317,6 +317,20 @@ def test_features_the_model_was_not_fitted_with_are_refused(tmp_path, capsys, sy
     assert not out.exists()
 
 
+def test_learn_reports_each_validation_above_its_progress_bar(capsys):
+    import argparse
+
+    from jaxseg import cli
+    from jaxseg.learn import Step
+
+    cli.validation_reporter(argparse.Namespace(val_frames=None))(Step(10, 0.5, 0.6104), True)
+    cli.validation_reporter(argparse.Namespace(val_frames="6-7"))(Step(20, 0.5, 0.59), False)
+    assert capsys.readouterr().err.splitlines() == [
+        "step 10: F0.5 0.610 on training frames, cross-validated (best so far)",
+        "step 20: F0.5 0.590 on validation frames",
+    ]
+
+
 def test_ctrl_c_during_learning_saves_the_best_parameters_so_far(
     tmp_path, monkeypatch, capsys, synthetic_frames
 ):

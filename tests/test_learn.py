@@ -180,10 +180,21 @@ def test_frozen_parameters_keep_their_values(small):
     train, _, _ = small
     assert float(trainable_mask(learn_trust=False).log_trust.sum()) == 0.0
     frozen = ["sigma_hue", "posterior_sigma", "p_uni_edge"]
+    heard = []
     learned = learn_parameters(
-        train, steps=6, learning_rate=0.1, batch_size=4, eval_every=2, frozen=frozen
+        train,
+        steps=6,
+        learning_rate=0.1,
+        batch_size=4,
+        eval_every=2,
+        frozen=frozen,
+        on_validation=lambda step, best: heard.append((step, best)),
     )
     assert learned.best_step > 0  # so the kept parameters have been trained
+    validated = [step for step in learned.history if step.val_f05 is not None]
+    assert [step for step, _ in heard] == validated and [s.step for s in validated] == [0, 2, 4, 6]
+    bests = [step.step for step, best in heard if best]
+    assert bests[0] == 0 and bests[-1] == learned.best_step
     start, end = paper_params(), learned.model.params
     assert float(end.log_table_sigma[0]) == float(start.log_table_sigma[0])
     assert float(end.log_posterior_sigma) == float(start.log_posterior_sigma)
