@@ -1,4 +1,4 @@
-"""The jaxseg command: fit, learn, segment, evaluate, demo, convert, show, benchmark.
+"""The jaxseg command: fit, learn, segment, evaluate, demo, convert, show, info, benchmark.
 
 Bad arguments and bad data end with one line on stderr and exit status 2; outputs never replace
 a user's files without ``--force`` (a folder jaxseg wrote before, marked by ``OUTPUT_MARKER``,
