@@ -603,9 +603,9 @@ def command_learn(args) -> None:
     save_model(model, output)
     write_png(curve, learning_curve_png(learned, title=str(args.data)))
     print_parameters(model.params, init.params if init else paper_params(), ("start", "learned"))
-    best = max(s.val_f05 for s in learned.history if s.val_f05 is not None)
     print(
-        f"kept step {learned.best_step} (best F0.5 on {learned.validation}: {best:.3f}); "
+        f"kept step {learned.best_step} (best F0.5 on {learned.validation}: "
+        f"{model.info['kept_f05']:.3f}); "
         f"stopped {learned.stopped}; {learned.seconds_per_step:.2f} s per step -> {output}, "
         f"learning curve {curve}"
     )

@@ -224,15 +224,16 @@ class RboFolder:
             raise DataError(f"{self._pickle(name)}: expected a dict with a list 'objects'")
         return data
 
-    def _candidates(self, name: str, data: dict | None) -> tuple[str, ...]:
-        candidates = _distinct(self._labelled(name) if data is None else data["objects"])
+    def _candidates(self, name: str, data: dict | None, labelled: list[str]) -> tuple[str, ...]:
+        """The pickle's ``objects``, else the objects with a mask file."""
+        candidates = _distinct(labelled if data is None else data["objects"])
         if not candidates:
             raise DataError(f"{self.path / name}: no .pkl and no object masks name its objects")
         return candidates
 
     def frame_candidates(self, index: int) -> tuple[str, ...]:
         name = self.frame_names[index]
-        return self._candidates(name, self._pickle_data(name))
+        return self._candidates(name, self._pickle_data(name), self._labelled(name))
 
     def __getitem__(self, index: int) -> Frame:
         name = self.frame_names[index]
@@ -243,7 +244,7 @@ class RboFolder:
         depth, precomputed = None, {}
         labelled = self._labelled(name)
         data = self._pickle_data(name)
-        candidates = self._candidates(name, data)
+        candidates = self._candidates(name, data, labelled)
         if data is not None:
             read = features_2015 if self.format == "rbo2015" else features_2016
             depth, precomputed = read(data, shape, self._pickle(name))
