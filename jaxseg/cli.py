@@ -46,6 +46,7 @@ from .learn import (
     learn_parameters,
     learning_curve_png,
     parameter_table,
+    smoothing_note,
     trainable_mask,
 )
 from .model import fit_model, load_model, save_model
@@ -332,10 +333,11 @@ def print_objects(model) -> None:
 
 def print_parameters(params, reference, columns: tuple[str, str]) -> None:
     """The natural parameters of ``reference`` and ``params`` side by side, under ``columns``
-    (their headers, in that order)."""
+    (their headers, in that order), with a note where ``params``' smoothing is past its reach."""
     print(f"{'parameter':<22} {columns[0]:>9} {columns[1]:>9}")
     for name, before, after in parameter_table(params, reference):
-        print(f"{name:<22} {before:9.4f} {after:9.4f}")
+        note = smoothing_note(name, after)
+        print(f"{name:<22} {before:9.4f} {after:9.4f}" + (f"  ({note})" if note else ""))
 
 
 def command_info(args) -> None:
@@ -805,11 +807,20 @@ def build_parser() -> argparse.ArgumentParser:
         help="start from this model's parameters (and its features, unless --features)",
     )
     learning.add_argument("--features", help=f"comma-separated subset of {','.join(FEATURES)}")
-    learning.add_argument("--steps", type=int, default=150, help="at most this many steps")
-    learning.add_argument("--batch-size", type=int, default=BATCH_SIZE, help="frames per step")
-    learning.add_argument("--learning-rate", type=float, default=0.05)
     learning.add_argument(
-        "--temperature", type=float, default=TEMPERATURE, help="softness of the labelling softmax"
+        "--steps", type=int, default=150, help="at most this many steps (default %(default)s)"
+    )
+    learning.add_argument(
+        "--batch-size", type=int, default=BATCH_SIZE, help="frames per step (default %(default)s)"
+    )
+    learning.add_argument(
+        "--learning-rate", type=float, default=0.05, help="Adam's step size (default %(default)s)"
+    )
+    learning.add_argument(
+        "--temperature",
+        type=float,
+        default=TEMPERATURE,
+        help="softness of the labelling softmax (default %(default)s)",
     )
     learning.add_argument(
         "--l2",

@@ -24,6 +24,7 @@ import numpy as np
 import optax
 
 from . import gradient
+from .blur import RADIUS
 from .errors import JaxsegError
 from .evaluation import Prepared, evaluate, score_results
 from .features import FEATURES, FeatureImages
@@ -375,6 +376,33 @@ def parameter_table(learned: Params, reference: Params) -> list[tuple[str, float
     """(name, reference value, learned value) for every natural parameter."""
     before, after = describe(reference), describe(learned)
     return [(name, before[name], after[name]) for name in before]
+
+
+TABLE_SIGMAS = ("sigma_hue", "sigma_achromatic", "sigma_height3d", "sigma_height2d")
+
+
+def smoothing_note(name: str, value: float) -> str:
+    """What a smoothing sigma comes to where it is past its kernel's reach, else "": a table
+    sigma whose next bin weighs under 1% of the centre smooths nothing, and a posterior sigma
+    whose 31 x 31 kernel's edge weighs over 95% of its centre blurs like a box.
+
+    >>> smoothing_note("posterior_sigma", 4.0)
+    ''
+    >>> smoothing_note("posterior_sigma", 92.0)
+    "in effect a box blur: the 31 x 31 kernel's edge weighs 0.99 of its centre"
+    >>> smoothing_note("sigma_hue", 0.2)
+    'in effect no smoothing: the next bin weighs 4e-06 of the centre'
+    """
+    if name == "posterior_sigma":
+        edge = float(np.exp(-0.5 * (RADIUS / value) ** 2))
+        kernel = f"{2 * RADIUS + 1} x {2 * RADIUS + 1} kernel"
+        if edge > 0.95:
+            return f"in effect a box blur: the {kernel}'s edge weighs {edge:.2f} of its centre"
+    elif name in TABLE_SIGMAS:
+        neighbour = float(np.exp(-0.5 / value**2))
+        if neighbour < 0.01:
+            return f"in effect no smoothing: the next bin weighs {neighbour:.0e} of the centre"
+    return ""
 
 
 def learning_curve_png(learned: Learned, *, title: str = "") -> np.ndarray:

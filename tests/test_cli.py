@@ -153,7 +153,7 @@ def test_info_describes_a_model_and_a_closed_pipe_ends_it_quietly(
     import subprocess
     import sys
 
-    from jaxseg import cli, save_model
+    from jaxseg import cli, make_params, save_model
 
     path = tmp_path / "model.json"
     save_model(dataclasses.replace(synthetic_model, info={"data": "synthetic"}), path)
@@ -164,6 +164,12 @@ def test_info_describes_a_model_and_a_closed_pipe_ends_it_quietly(
     assert all(f"  {name}: " in described for name in objects)
     assert "made with:\n  data: synthetic\n" in described
     assert f"{'sigma_hue':<22} {3.0:9.4f} {3.0:9.4f}" in described  # paper's values, not learned
+    assert "in effect" not in described  # the paper's sigmas are within their kernels' reach
+    wide = tmp_path / "wide.json"
+    save_model(dataclasses.replace(synthetic_model, params=make_params(posterior_sigma=92.0)), wide)
+    assert main(["info", str(wide), "--against", str(path)]) == 0
+    blur = f"{'posterior_sigma':<22} {4.0:9.4f} {92.0:9.4f}  (in effect a box blur: the 31 x 31"
+    assert blur in capsys.readouterr().out
     tables = tmp_path / "tables.png"
     assert main(["info", str(path), "--tables", str(tables)]) == 0
     picture = cv2.imread(str(tables))
