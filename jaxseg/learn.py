@@ -162,6 +162,12 @@ def trainable_mask(*, learn_trust: bool, frozen: Sequence[str] = ()) -> Params:
     unknown = [name for name in frozen if name not in SLOTS]
     if unknown:
         raise JaxsegError(f"cannot freeze {unknown[0]!r}: the parameters are {', '.join(SLOTS)}")
+    held = [name for name in frozen if SLOTS[name][0] == "log_trust"]
+    if held and not learn_trust:
+        raise JaxsegError(
+            f"cannot freeze {held[0]!r}: the trust exponents are learned only with --trust "
+            "(learn_trust), without it they keep their starting values anyway"
+        )
     mask = {
         field: np.ones(np.shape(value), np.float32)
         for field, value in zip(Params._fields, paper_params())

@@ -202,6 +202,9 @@ def test_frozen_parameters_keep_their_values(small):
     assert float(end.log_table_sigma[1]) != float(start.log_table_sigma[1])  # the rest trains
     with pytest.raises(JaxsegError, match="cannot freeze 'sigma_color'"):
         trainable_mask(learn_trust=True, frozen=["sigma_color"])
+    with pytest.raises(JaxsegError, match="cannot freeze 'trust_edge': .* only with --trust"):
+        trainable_mask(learn_trust=False, frozen=["sigma_hue", "trust_edge"])
+    assert float(trainable_mask(learn_trust=True, frozen=["trust_edge"]).log_trust.sum()) == 5.0
 
 
 def test_the_pull_is_the_gradient_of_l2_times_the_squared_distance(small):
