@@ -733,17 +733,24 @@ def add_variant_arguments(parser) -> None:
         help="the forest's labelled training frames (default: those the model was fitted on)",
     )
     group.add_argument(
-        "--forest-trees", type=at_least_one, default=N_TREES, metavar="N", help="trees per forest"
+        "--forest-trees",
+        type=at_least_one,
+        default=N_TREES,
+        metavar="N",
+        help="trees per forest (default %(default)s)",
     )
     group.add_argument(
         "--forest-leaf",
         type=at_least_one,
         default=MIN_SAMPLES_LEAF,
         metavar="N",
-        help="min_samples_leaf",
+        help="the forest's min_samples_leaf (default %(default)s)",
     )
     group.add_argument(
-        "--seed", type=int, default=0, help="seed of extra candidates and random forests"
+        "--seed",
+        type=int,
+        default=0,
+        help="seed of extra candidates and random forests (default %(default)s)",
     )
 
 
@@ -790,9 +797,22 @@ def build_parser() -> argparse.ArgumentParser:
     demo = verbs.add_parser(
         "demo", parents=[quiet], help="generate synthetic frames, fit, segment, evaluate"
     )
-    demo.add_argument("-o", "--output", default="jaxseg-demo", metavar="OUTDIR")
-    demo.add_argument("--frames", type=int, default=24, help="frames to generate (half train)")
-    demo.add_argument("--seed", type=int, default=0)
+    demo.add_argument(
+        "-o",
+        "--output",
+        default="jaxseg-demo",
+        metavar="OUTDIR",
+        help="where to write (default %(default)s)",
+    )
+    demo.add_argument(
+        "--frames",
+        type=int,
+        default=24,
+        help="frames to generate, half to train on (default %(default)s)",
+    )
+    demo.add_argument(
+        "--seed", type=int, default=0, help="seed of the synthetic frames (default %(default)s)"
+    )
     demo.add_argument("--force", action="store_true", help="write into a non-empty OUTDIR")
     demo.set_defaults(run=command_demo)
 
@@ -880,7 +900,9 @@ def build_parser() -> argparse.ArgumentParser:
         help="write the synthetic warehouse benchmark (lab / venue lighting)",
     )
     bench.add_argument("-o", "--output", required=True, metavar="OUTDIR")
-    bench.add_argument("--seed", type=int, default=0)
+    bench.add_argument(
+        "--seed", type=int, default=0, help="seed of the synthetic frames (default %(default)s)"
+    )
     bench.add_argument(
         "--frames-per-split",
         default=",".join(str(count) for count in benchmark.DEFAULT_FRAMES.values()),
