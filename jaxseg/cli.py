@@ -237,15 +237,27 @@ def training_info(args) -> dict:
     return {"data": str(args.data), "data_path": folder, "frames": args.frames or "all"}
 
 
+def recorded_data(info: dict) -> str:
+    """The data set a model's ``info`` says it was fitted on: the folder it recorded where that
+    is a folder here (wherever the command runs), else the name as typed (older models, and
+    models from another machine: a name is looked up under $JAXSEG_DATA).
+
+    >>> recorded_data({"data": "apc2016-mit-binB", "data_path": "/elsewhere/apc2016-mit-binB"})
+    'apc2016-mit-binB'
+    """
+    folder = info.get("data_path")
+    return folder if folder is not None and Path(folder).is_dir() else info["data"]
+
+
 def forest_training(args, model):
     """The forest's training frames: ``--forest-train DATA[:FRAMES]``, else the model's own
-    (the folder it recorded, wherever the command runs; older models: the name as typed)."""
+    (``recorded_data``)."""
     spec = args.forest_train
     if spec is None:
         if "data" not in model.info:
             raise JaxsegError("the model does not say what it was fitted on; pass --forest-train")
         frames = model.info.get("frames")
-        data = model.info.get("data_path", model.info["data"])
+        data = recorded_data(model.info)
         selection = None if frames in (None, "all") else frames
         if not args.quiet:
             print(f"forest trained on the model's training frames: {data}, frames {frames}")

@@ -8,7 +8,13 @@ import numpy as np
 import pytest
 
 from jaxseg import fit_model, open_dataset, prepare
-from jaxseg.cli import build_parser, main, variant_segmenter, with_extra_candidates
+from jaxseg.cli import (
+    build_parser,
+    main,
+    recorded_data,
+    variant_segmenter,
+    with_extra_candidates,
+)
 from jaxseg.errors import DataError, JaxsegError
 from jaxseg.extras import add_extra_candidates, with_objects
 from jaxseg.forest import ForestSegmenter
@@ -97,6 +103,7 @@ def test_forest_and_depth_cut_from_the_command_line(tmp_path, capsys, monkeypatc
     assert main(["-q", "fit", typed, "--frames", "0-1", "-o", str(model)]) == 0
     info = json.loads(model.read_text())["info"]
     assert (info["data"], info["data_path"]) == (typed, data)
+    assert recorded_data(info) == data
     monkeypatch.chdir(tmp_path)
     report = tmp_path / "scores.json"
     argv = ["-q", "evaluate", str(model), data, "--frames", "8", "--json", str(report)]
