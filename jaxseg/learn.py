@@ -384,6 +384,7 @@ def parameter_table(learned: Params, reference: Params) -> list[tuple[str, float
     return [(name, before[name], after[name]) for name in before]
 
 
+# the histograms' smoothing sigmas in bins (sigma_dist2shelf is a likelihood's width instead)
 TABLE_SIGMAS = ("sigma_hue", "sigma_achromatic", "sigma_height3d", "sigma_height2d")
 
 
