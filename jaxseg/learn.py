@@ -24,7 +24,7 @@ import numpy as np
 import optax
 
 from . import gradient
-from .blur import RADIUS
+from .blur import RADIUS, gaussian_kernel
 from .errors import JaxsegError
 from .evaluation import Prepared, evaluate, score_results
 from .features import FEATURES, FeatureImages
@@ -34,7 +34,7 @@ from .model import Model, fit_model, training_masks
 from .params import SLOTS, Params, describe, paper_params
 from .pipeline import Segmenter, build_canvas, canvas_shape
 from .soft import TEMPERATURE, LearnBatch
-from .tables import count_histograms
+from .tables import count_histograms, gaussian
 from .wording import counted
 
 BATCH_SIZE = 8
@@ -401,12 +401,13 @@ def smoothing_note(name: str, value: float) -> str:
     'in effect no smoothing: the next bin weighs 4e-06 of the centre'
     """
     if name == "posterior_sigma":
-        edge = float(np.exp(-0.5 * (RADIUS / value) ** 2))
-        kernel = f"{2 * RADIUS + 1} x {2 * RADIUS + 1} kernel"
+        taps = gaussian_kernel(value)  # the posterior blur's own taps
+        edge = float(taps[0] / taps[RADIUS])
+        kernel = f"{len(taps)} x {len(taps)} kernel"
         if edge > 0.95:
             return f"in effect a box blur: the {kernel}'s edge weighs {edge:.2f} of its centre"
     elif name in TABLE_SIGMAS:
-        neighbour = float(np.exp(-0.5 / value**2))
+        neighbour = float(gaussian(1.0, value))  # the smoothing matrices' weight one bin away
         if neighbour < 0.01:
             return f"in effect no smoothing: the next bin weighs {neighbour:.0e} of the centre"
     return ""
