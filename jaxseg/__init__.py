@@ -11,6 +11,8 @@ Picking Challenge" (IROS 2016), with the dense stages in JAX.
 True
 """
 
+__version__ = "0.1.0"  # before the imports: jaxseg.model records it in model files
+
 from .benchmark import generate_benchmark as generate_benchmark
 from .errors import DataError as DataError
 from .errors import JaxsegError as JaxsegError
@@ -54,5 +56,3 @@ from .params import paper_params as paper_params
 from .pipeline import Segmenter as Segmenter
 from .segment import SegmentConfig as SegmentConfig
 from .synthetic import generate_frames as generate_frames
-
-__version__ = "0.1.0"

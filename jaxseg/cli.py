@@ -23,7 +23,7 @@ from typing import NamedTuple
 import jax
 from tqdm import tqdm
 
-from . import benchmark
+from . import __version__, benchmark
 from .errors import JaxsegError
 from .evaluation import Evaluation, evaluate, prepare, score_results, scored, segment_timed
 from .extras import add_extra_candidates
@@ -769,6 +769,7 @@ def add_variant_arguments(parser) -> None:
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="jaxseg", description=__doc__.splitlines()[0])
     parser.add_argument("-q", "--quiet", action="store_true", help="no progress bars")
+    parser.add_argument("--version", action="version", version=f"jaxseg {__version__}")
     quiet = argparse.ArgumentParser(add_help=False)  # -q after the verb too
     quiet.add_argument(
         "-q", "--quiet", action="store_true", default=argparse.SUPPRESS, help="no progress bars"

@@ -17,6 +17,7 @@ from pathlib import Path
 import jax.numpy as jnp
 import numpy as np
 
+from . import __version__
 from .errors import DataError, JaxsegError, ModelFileError, UnknownObjectError
 from .features import FEATURES, N_BINS, FeatureImages
 from .files import umask_mode
@@ -39,7 +40,7 @@ class Model:
       sizes: object -> pixel counts of its non-empty training masks (inside the bin mask).
       params: the parameter pytree.
       features: the features in use (the others get weight 0).
-      info: free-form provenance (data set, frames).
+      info: free-form provenance (jaxseg version, data set, frames).
     """
 
     objects: tuple[str, ...]
@@ -167,7 +168,8 @@ def fit_model(
     """Learn histograms and segment sizes from labelled frames (SPEC section 2).
 
     Objects that are candidates but never visible keep empty histograms (uniform likelihoods, no
-    size statistics); ``Model.objects`` lists the shelf first, then objects by name. Frames in
+    size statistics); ``Model.objects`` lists the shelf first, then objects by name, and
+    ``Model.info`` starts with the jaxseg version that fitted it (``"jaxseg"``). Frames in
     which no object is visible at all are a ``DataError`` (nothing to learn).
     """
     if not frames:
@@ -190,7 +192,7 @@ def fit_model(
         sizes=sizes,
         params=params if params is not None else paper_params(),
         features=tuple(name for name in FEATURES if name in use_features),
-        info=dict(info or {}),
+        info={"jaxseg": __version__, **(info or {})},
     )
 
 

@@ -397,6 +397,20 @@ def test_quiet_goes_before_or_after_the_verb():
     assert not parser.parse_args(["demo"]).quiet
 
 
+def test_version_is_the_installed_one_and_fitted_models_record_it(capsys, synthetic_prepared):
+    from importlib.metadata import version
+
+    import jaxseg
+
+    with pytest.raises(SystemExit) as stop:
+        main(["--version"])
+    assert stop.value.code == 0
+    assert capsys.readouterr().out == f"jaxseg {version('jaxseg')}\n"  # pyproject reads jaxseg's
+    frames, features = synthetic_prepared.frames[:2], synthetic_prepared.features[:2]
+    model = jaxseg.fit_model(frames, features, info={"data": "two"})
+    assert model.info == {"jaxseg": jaxseg.__version__, "data": "two"}
+
+
 @pytest.mark.parametrize("status, hard_exit", [(130, True), (2, False), (0, False)])
 def test_the_command_ends_at_once_after_an_interrupt(monkeypatch, status, hard_exit):
     from jaxseg import cli
