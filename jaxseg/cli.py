@@ -435,13 +435,14 @@ def segment_in_chunks(
 
 
 def segment_settings(args) -> dict:
-    """What decides a segment run's files: the model's contents, the data folder and every
-    option but the output's and the display's."""
+    """What decides a segment run's files: jaxseg's version, the model's contents, the data
+    folder and every option but the output's and the display's."""
     ignored = {"run", "verb", "quiet", "force", "resume", "output", "model", "data"}
     options = {key: value for key, value in vars(args).items() if key not in ignored}
     if options.get("shelf_models"):
         options["shelf_models"] = str(Path(options["shelf_models"]).resolve())
     return {
+        "jaxseg": __version__,
         "model_sha256": hashlib.sha256(Path(args.model).read_bytes()).hexdigest(),
         "data": str(resolve_data_path(args.data).resolve()),
         **dict(sorted(options.items())),

@@ -540,7 +540,7 @@ def test_segment_and_evaluate_in_chunks_give_what_a_whole_run_gives(
 def test_a_stopped_segment_run_resumes_where_it_stopped(
     tmp_path, monkeypatch, capsys, synthetic_frames, synthetic_model
 ):
-    from jaxseg import cli, save_model
+    from jaxseg import __version__, cli, save_model
     from jaxseg.io import write_generic_dataset
 
     data = write_generic_dataset(synthetic_frames[:5], tmp_path / "five")
@@ -565,8 +565,10 @@ def test_a_stopped_segment_run_resumes_where_it_stopped(
     monkeypatch.setattr(cli, "write_png", write_png)
     assert not (resumed / names[3] / cli.FRAME_SETTINGS).exists()  # masks, no overlay
     assert not (resumed / names[4]).exists()
-    other = resumed / names[2] / cli.FRAME_SETTINGS  # as if another model had made frame 2
-    other.write_text(other.read_text().replace('"model_sha256": "', '"model_sha256": "0'))
+    other = resumed / names[2] / cli.FRAME_SETTINGS  # as if another jaxseg had made frame 2
+    recorded = other.read_text()
+    assert f'"jaxseg": "{__version__}"' in recorded
+    other.write_text(recorded.replace(f'"jaxseg": "{__version__}"', '"jaxseg": "0.0.1"'))
     kept = {name: (resumed / name / "overlay.png").stat().st_mtime_ns for name in names[:2]}
     capsys.readouterr()
 
