@@ -793,7 +793,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--resume",
         action="store_true",
         help="go on with a stopped run: skip the frames OUTDIR holds complete and made with "
-        "the same model, data and options",
+        "the same jaxseg version, model, data and options",
     )
     add_variant_arguments(segment)
     segment.set_defaults(run=command_segment)
