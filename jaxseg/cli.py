@@ -50,6 +50,7 @@ from .learn import (
     trainable_mask,
 )
 from .model import fit_model, load_model, save_model
+from .names import OVERLAY
 from .overlay import overlay_image, write_png
 from .params import paper_params
 from .pipeline import Segmenter
@@ -92,15 +93,25 @@ def parse_features(text: str | None) -> tuple[str, ...]:
     return names
 
 
-def at_least_one(text: str) -> int:
-    """An argparse type: a whole number >= 1."""
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"must be a whole number >= 1, got {text!r}") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"must be a whole number >= 1, got {value}")
-    return value
+def whole_number(least: int) -> Callable[[str], int]:
+    """An argparse type: a whole number >= ``least``.
+
+    >>> whole_number(0)("3")
+    3
+    """
+
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(
+                f"must be a whole number >= {least}, got {text!r}"
+            ) from None
+        if value < least:
+            raise argparse.ArgumentTypeError(f"must be a whole number >= {least}, got {value}")
+        return value
+
+    return parse
 
 
 def check_parent(path: Path) -> None:
@@ -110,6 +121,9 @@ def check_parent(path: Path) -> None:
 
 
 def check_new_file(path: Path, force: bool) -> None:
+    """Refuse a file name that is a folder, or an existing file without ``force``."""
+    if path.is_dir():
+        raise JaxsegError(f"{path} is a folder; give a file name")
     if path.exists() and not force:
         raise JaxsegError(f"{path} exists; pass --force to overwrite it")
     check_parent(path)
@@ -148,15 +162,17 @@ def check_dataset_folder(path: Path, force: bool) -> None:
         raise JaxsegError(f"{path} is {kind}; pass --force to replace it")
 
 
-def check_apart(source: Path, dest: Path) -> None:
-    """Refuse a destination that is the source folder, inside it, or holds it (writing it
-    would replace the source's frames), whatever ``--force`` says."""
-    source, dest = source.resolve(), dest.resolve()
-    if dest == source or dest.is_relative_to(source) or source.is_relative_to(dest):
-        where = "is" if dest == source else "is inside" if dest.is_relative_to(source) else "holds"
+def check_apart(source: Path, output: Path, option: str) -> None:
+    """Refuse an output folder that is the source data set's folder, inside it, or holds it
+    (writing there could replace the source's files), whatever ``--force`` says; ``option``
+    names the argument to change."""
+    source, output = source.resolve(), output.resolve()
+    if output == source or output.is_relative_to(source) or source.is_relative_to(output):
+        inside = output.is_relative_to(source)
+        where = "is" if output == source else "is inside" if inside else "holds"
         raise JaxsegError(
-            f"{dest} {where} the source data set {source}: writing it would destroy the "
-            "source's frames; pick another DEST"
+            f"{output} {where} the source data set {source}: writing there could replace the "
+            f"source's files; pick another {option}"
         )
 
 
@@ -354,6 +370,10 @@ def print_parameters(params, reference, columns: tuple[str, str]) -> None:
 
 def command_info(args) -> None:
     if args.tables:
+        if Path(args.tables).suffix.lower() != ".png":
+            raise JaxsegError(
+                f"--tables writes a PNG: give a name ending in .png, not {args.tables}"
+            )
         check_new_file(Path(args.tables), args.force)
     model = load_model(args.model)
     against = load_model(args.against) if args.against else None
@@ -377,12 +397,19 @@ def write_segments(output: Path, frames, results, settings: dict | None = None) 
     where given, the ``settings`` that made them (``FRAME_SETTINGS``: the frame is complete)."""
     for frame, result in zip(frames, results, strict=True):
         folder = output / frame.name
-        folder.mkdir(exist_ok=True)
-        (folder / FRAME_SETTINGS).unlink(missing_ok=True)
+        if folder.exists() and not folder.is_dir():
+            raise JaxsegError(
+                f"{folder} is a file; frame {frame.name}'s masks go in a folder there"
+            )
+        try:
+            folder.mkdir(exist_ok=True)
+            (folder / FRAME_SETTINGS).unlink(missing_ok=True)
+        except OSError as error:
+            raise JaxsegError(f"cannot write {error.filename}: {error.strerror}") from None
         masks = result.full_masks()
         for name, mask in masks.items():
             write_png(folder / f"{name}.png", mask.astype("uint8") * 255)
-        write_png(folder / "overlay.png", overlay_image(frame.color, masks, frame.masks))
+        write_png(folder / f"{OVERLAY}.png", overlay_image(frame.color, masks, frame.masks))
         if settings is not None:
             (folder / FRAME_SETTINGS).write_text(json.dumps(settings, indent=1))
 
@@ -475,6 +502,7 @@ def command_segment(args) -> None:
     """Masks and overlays, written chunk by chunk: the frames done are on disk if a run stops."""
     model = variant_model(args, load_model(args.model))
     output = Path(args.output)
+    check_apart(resolve_data_path(args.data), output, "-o")
     settings = segment_settings(args)
     prepare_output_dir(output, args.force, resuming=args.resume)
     timing = segment_in_chunks(
@@ -630,7 +658,7 @@ def command_learn(args) -> None:
 
 def command_convert(args) -> None:
     dest = Path(args.dest)
-    check_apart(resolve_data_path(args.data), dest)
+    check_apart(resolve_data_path(args.data), dest, "DEST")
     check_dataset_folder(dest, args.force)
     dataset = open_with_notes(args)
     indices = select_frames(dataset, args.frames)
@@ -649,6 +677,7 @@ def command_convert(args) -> None:
 
 def command_show(args) -> None:
     output = Path(args.output)
+    check_apart(resolve_data_path(args.data), output, "-o")
     prepare_output_dir(output, args.force)
     prepared = load_selected(args, args.frames, args.quiet)
     with progress_bar(len(prepared.frames), "drawing", args.quiet) as step:
@@ -747,21 +776,21 @@ def add_variant_arguments(parser) -> None:
     )
     group.add_argument(
         "--forest-trees",
-        type=at_least_one,
+        type=whole_number(1),
         default=N_TREES,
         metavar="N",
         help="trees per forest (default %(default)s)",
     )
     group.add_argument(
         "--forest-leaf",
-        type=at_least_one,
+        type=whole_number(1),
         default=MIN_SAMPLES_LEAF,
         metavar="N",
         help="the forest's min_samples_leaf (default %(default)s)",
     )
     group.add_argument(
         "--seed",
-        type=int,
+        type=whole_number(0),
         default=0,
         help="seed of extra candidates and random forests (default %(default)s)",
     )
@@ -825,7 +854,10 @@ def build_parser() -> argparse.ArgumentParser:
         help="frames to generate, half to train on (default %(default)s)",
     )
     demo.add_argument(
-        "--seed", type=int, default=0, help="seed of the synthetic frames (default %(default)s)"
+        "--seed",
+        type=whole_number(0),
+        default=0,
+        help="seed of the synthetic frames (default %(default)s)",
     )
     demo.add_argument("--force", action="store_true", help="write into a non-empty OUTDIR")
     demo.set_defaults(run=command_demo)
@@ -915,7 +947,10 @@ def build_parser() -> argparse.ArgumentParser:
     )
     bench.add_argument("-o", "--output", required=True, metavar="OUTDIR")
     bench.add_argument(
-        "--seed", type=int, default=0, help="seed of the synthetic frames (default %(default)s)"
+        "--seed",
+        type=whole_number(0),
+        default=0,
+        help="seed of the synthetic frames (default %(default)s)",
     )
     bench.add_argument(
         "--frames-per-split",

@@ -22,6 +22,7 @@ from .errors import DataError, JaxsegError, ModelFileError, UnknownObjectError
 from .features import FEATURES, N_BINS, FeatureImages
 from .files import umask_mode
 from .frame import SHELF, Frame
+from .names import check_name
 from .params import Params, describe, paper_params
 from .segment import SizeStats
 from .tables import MAX_BINS, count_histograms
@@ -51,6 +52,8 @@ class Model:
     info: dict = field(default_factory=dict)
 
     def __post_init__(self):
+        for name in self.objects:
+            check_name(name, "object")
         if SHELF not in self.objects:
             raise ModelFileError("a model must have a 'shelf' entry")
         twice = [name for name in self.objects if self.objects.count(name) > 1]
@@ -248,7 +251,10 @@ def _objects(value) -> tuple[str, ...]:
         raise _Damage("objects", f"{twice[0]!r} is listed twice")
     if SHELF not in value:
         raise _Damage("objects", f"has no {SHELF!r} entry")
-    return tuple(value)
+    try:
+        return tuple(check_name(name, "object") for name in value)
+    except DataError as error:
+        raise _Damage("objects", str(error)) from None
 
 
 def _counts(value, objects: tuple[str, ...]) -> np.ndarray:
@@ -309,7 +315,28 @@ def _params(value) -> Params:
         if array is None or array.shape != shape or not bool(jnp.all(jnp.isfinite(array))):
             raise _Damage("params", f"{key} must be {what}")
         fields[key] = array
-    return Params(**fields)
+    params = Params(**fields)
+    for name, value in describe(params, digits=None).items():
+        bounds = (0.0, 1.0) if name.startswith("p_uni") else (0.0, np.inf)
+        if not bounds[0] < value < bounds[1]:  # in float32: exp or sigmoid of an extreme value
+            raise _Damage("params", f"{name} comes to {value}, outside {bounds} (open)")
+    return params
+
+
+def _natural(value, params: Params) -> None:
+    """``params_natural``, a copy of ``params``' natural values for reading, must agree with
+    them: an edit there would otherwise be ignored."""
+    if not isinstance(value, dict):
+        raise _Damage("params_natural", "must map parameter names to values")
+    for name, natural in describe(params, digits=None).items():
+        given = value.get(name)
+        close = isinstance(given, (int, float)) and np.isclose(given, natural, 1e-4, 1e-6)
+        if not close:  # the copy is rounded to 6 decimals
+            raise _Damage(
+                "params_natural",
+                f"{name} is {given!r}, but params give {natural:.6g}: params_natural is a copy for "
+                "reading; set values in params (unconstrained) or with jaxseg.make_params",
+            )
 
 
 def _features(value) -> tuple[str, ...]:
@@ -324,7 +351,7 @@ def model_from_json(data: dict, source: str = "model") -> Model:
     ``source`` and the field that is wrong."""
     if not isinstance(data, dict) or data.get("format") != FORMAT:
         raise ModelFileError(f"{source} is not a jaxseg model file")
-    if data.get("version") != VERSION:
+    if type(data.get("version")) is not int or data.get("version") != VERSION:
         raise ModelFileError(
             f"{source} is a version {data.get('version')} model; "
             f"this jaxseg reads version {VERSION}"
@@ -336,14 +363,20 @@ def model_from_json(data: dict, source: str = "model") -> Model:
         if missing:
             raise _Damage(missing[0], "missing")
         objects = _objects(data["objects"])
+        params = _params(data["params"])
+        if "params_natural" in data:
+            _natural(data["params_natural"], params)
         info = data.get("info", {})
         if not isinstance(info, dict):
             raise _Damage("info", "must be a mapping")
+        for key in ("data", "data_path", "frames"):  # read back by evaluate --posterior forest
+            if not isinstance(info.get(key, ""), str):
+                raise _Damage("info", f"{key} must be text, not {info[key]!r}")
         return Model(
             objects,
             _counts(data["counts"], objects),
             _sizes(data["sizes"], objects),
-            _params(data["params"]),
+            params,
             _features(data["features"]),
             dict(info),
         )

@@ -85,8 +85,14 @@ def _label(picture, mask, text, rgb):
 
 
 def write_png(path: str | Path, image: np.ndarray) -> None:
-    """Write an RGB (H, W, 3) or single-channel image as PNG, raising JaxsegError on failure."""
+    """Write an RGB (H, W, 3) or single-channel image as PNG (whatever ``path`` ends in),
+    raising JaxsegError on failure."""
     if image.ndim == 3:
         image = cv2.cvtColor(image, cv2.COLOR_RGB2BGR)
-    if not cv2.imwrite(str(path), image):
-        raise JaxsegError(f"cannot write {path}")
+    encoded, data = cv2.imencode(".png", image)
+    if not encoded:
+        raise JaxsegError(f"cannot encode {path} as PNG")
+    try:
+        Path(path).write_bytes(data.tobytes())
+    except OSError as error:
+        raise JaxsegError(f"cannot write {path}: {error.strerror}") from None

@@ -133,14 +133,16 @@ def constrain(params: Params) -> Constrained:
     )
 
 
-def describe(params: Params) -> dict[str, float]:
-    """Flat dictionary of natural parameter values (names as ``SLOTS``), for printing and JSON.
+def describe(params: Params, digits: int | None = 6) -> dict[str, float]:
+    """Flat dictionary of natural parameter values (names as ``SLOTS``, rounded to ``digits``
+    decimals; None: as they are), for printing and JSON.
 
     >>> describe(paper_params())["sigma_hue"]
     3.0
     """
     natural = dict(zip(Params._fields, constrain(params)))
-    return {name: round(float(natural[field][index]), 6) for name, (field, index) in SLOTS.items()}
+    values = {name: float(natural[field][index]) for name, (field, index) in SLOTS.items()}
+    return values if digits is None else {name: round(v, digits) for name, v in values.items()}
 
 
 def with_values_of(params: Params, source: Params, names) -> Params:

@@ -293,15 +293,52 @@ def test_benchmark_refuses_a_folder_of_other_files_in_cli_words(tmp_path, capsys
     assert _files(photos) == ["holiday.png"]
 
 
-@pytest.mark.parametrize("option", ["--forest-trees", "--forest-leaf"])
-def test_forest_sizes_below_one_are_refused_when_parsing(tmp_path, capsys, option):
+@pytest.mark.parametrize(
+    "option, value, least",
+    [("--forest-trees", "0", 1), ("--forest-leaf", "0", 1), ("--seed", "-1", 0)],
+)
+def test_numbers_out_of_range_are_refused_when_parsing(tmp_path, capsys, option, value, least):
     out = tmp_path / "out"
     arguments = ["segment", "no-model.json", "no-data", "-o", str(out), "--posterior", "forest"]
     with pytest.raises(SystemExit) as stop:
-        main([*arguments, option, "0"])
+        main([*arguments, option, value])
     assert stop.value.code == 2
-    assert f"argument {option}: must be a whole number >= 1, got 0" in capsys.readouterr().err
+    error = capsys.readouterr().err
+    assert f"argument {option}: must be a whole number >= {least}, got {value}" in error
     assert not out.exists()
+
+
+def test_outputs_never_go_where_the_data_is_nor_where_a_folder_or_file_is_in_the_way(
+    tmp_path, capsys, synthetic_frames, synthetic_model
+):
+    from jaxseg import save_model
+    from jaxseg.io import write_generic_dataset
+
+    data = write_generic_dataset(synthetic_frames[:1], tmp_path / "one")
+    model = tmp_path / "model.json"
+    save_model(synthetic_model, model)
+    before = _files(tmp_path)
+    segment = ["-q", "segment", str(model), str(data), "--force", "-o"]
+    for output, message in [
+        (data / "frames", "is inside the source data set"),  # --force would replace its masks
+        (tmp_path, "holds the source data set"),
+    ]:
+        assert main([*segment, str(output)]) == 2
+        assert f"{output.resolve()} {message}" in capsys.readouterr().err
+    assert main(["-q", "show", str(data), "-o", str(data), "--force"]) == 2
+    assert "is the source data set" in capsys.readouterr().err
+    assert main(["-q", "fit", str(data), "-o", str(tmp_path), "--force"]) == 2
+    assert f"{tmp_path} is a folder; give a file name" in capsys.readouterr().err
+    assert main(["-q", "info", str(model), "--tables", str(tmp_path / "tables.jpg")]) == 2
+    assert "give a name ending in .png" in capsys.readouterr().err
+    assert _files(tmp_path) == before
+    name = synthetic_frames[0].name
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / name).write_text("mine")  # where the frame's masks go
+    assert main([*segment, str(out)]) == 2
+    assert f"{name} is a file; frame {name}'s masks go in a folder" in capsys.readouterr().err
+    assert (out / name).read_text() == "mine"
 
 
 def test_features_the_model_was_not_fitted_with_are_refused(tmp_path, capsys, synthetic_model):

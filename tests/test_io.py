@@ -63,6 +63,10 @@ def test_damaged_scenes_give_clear_errors(tmp_path):
     with pytest.raises(DataError, match="missing file .*frame-000005.depth.png"):
         dataset[5]
     info = scene / "cam.info.txt"
+    (scene / "frame-000002.color.png").rename(tmp_path / "aside.png")
+    with pytest.raises(DataError, match="pose for frame-000002, but .* no frame-000002.color.png"):
+        open_dataset(scene)  # not frames 3-14 quietly renumbered 2-13
+    (tmp_path / "aside.png").rename(scene / "frame-000002.color.png")
     info.write_text(info.read_text().replace("# Bin ID: B", "# Bin ID: Q"))
     with pytest.raises(DataError, match="no shelf model .*binQ.ply"):
         open_dataset(scene)
@@ -129,6 +133,22 @@ def _tiny_frame(folder, **changes):
     return folder
 
 
+@pytest.mark.parametrize("name", ["../../escaped", "overlay", ""])
+def test_generic_object_names_must_be_usable_as_mask_file_names(tmp_path, name):
+    folder = _tiny_frame(tmp_path, candidates=[name])
+    with pytest.raises(DataError, match="frame.json: object name .*(not usable|is taken)"):
+        read_frame(folder, "f")
+
+
+def test_a_damaged_dataset_json_is_named_not_an_unknown_format(tmp_path):
+    (tmp_path / "dataset.json").write_text('{"format": "jaxseg-generic", "frames": [')
+    with pytest.raises(DataError, match="dataset.json is not valid JSON .*line 1"):
+        open_dataset(tmp_path)
+    (tmp_path / "dataset.json").write_text('{"format": "jaxseg-generic", "version": "1"}')
+    with pytest.raises(DataError, match="is version '1'; this jaxseg reads version 1"):
+        open_dataset(tmp_path)
+
+
 def test_generic_flags_must_be_json_booleans(tmp_path):
     frame = read_frame(_tiny_frame(tmp_path, pose_is_estimate=True, fully_labelled=False), "f")
     assert frame.pose_is_estimate and not frame.fully_labelled
@@ -172,6 +192,9 @@ def test_frame_selection():
         ("x", "bad frame"),
         ("15", "out of range"),
         ("1,1", "twice"),
+        ("+1", "bad frame"),
+        ("\uff11", "bad frame"),  # a full-width 1: int() reads it, a selection does not
+        ("0-99999999999", "frame 15 is out of range"),  # refused before the range is built
     ]:
         with pytest.raises(DataError, match=message):
             parse_frame_selection(bad, 15)

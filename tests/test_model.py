@@ -136,6 +136,22 @@ def _damage(data: dict, field: str) -> None:
         del data["counts"][name]
     elif field == "parameter not a number":
         data["params"]["log_shelf_prior"] = "a"
+    elif field == "parameter overflowing":
+        data["params"]["log_shelf_prior"] = 1e6
+    elif field == "natural copy edited":
+        data["params_natural"]["posterior_sigma"] = 100
+    elif field == "object name a path":
+        rename(data, name, "../../escaped")
+    elif field == "object named overlay":
+        rename(data, name, "overlay")
+    elif field == "training frames not text":
+        data["info"]["frames"] = 5
+
+
+def rename(data: dict, old: str, new: str) -> None:
+    data["objects"] = [new if name == old else name for name in data["objects"]]
+    data["counts"][new] = data["counts"].pop(old)
+    data["sizes"][new] = data["sizes"].pop(old)
 
 
 @pytest.mark.parametrize(
@@ -148,6 +164,11 @@ def _damage(data: dict, field: str) -> None:
         ("counts of an unknown object", "field 'counts': has histograms for 'ghost', which"),
         ("counts missing an object", "field 'counts': has no histograms for '.+'"),
         ("parameter not a number", "field 'params': log_shelf_prior must be a finite number"),
+        ("parameter overflowing", "field 'params': shelf_prior comes to inf, outside"),
+        ("natural copy edited", "field 'params_natural': posterior_sigma is 100, but params"),
+        ("object name a path", "field 'objects': object name '../../escaped' is not usable"),
+        ("object named overlay", "field 'objects': object name 'overlay' is taken"),
+        ("training frames not text", "field 'info': frames must be text, not 5"),
     ],
 )
 def test_a_damaged_field_is_named(tmp_path, synthetic_model, damage, message):

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import re
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Protocol
@@ -10,7 +11,7 @@ from typing import Protocol
 from ..errors import DataError
 from ..frame import Frame
 from ..wording import counted
-from .generic import GenericDataset, is_generic_dataset
+from .generic import DATASET_FILE, GenericDataset, is_generic_dataset
 from .generic import write_generic_dataset as write_generic_dataset
 from .mit import MitScene, is_mit_scene
 from .rbo import RboFolder, rbo_format
@@ -35,6 +36,7 @@ class Dataset(Protocol):
 
 
 DATA_ENV = "JAXSEG_DATA"
+FRAME_RANGE = re.compile(r"\s*([0-9]+)\s*(?:-\s*([0-9]+)\s*)?")  # "8" or "0-7", ASCII digits
 
 
 def data_root() -> Path:
@@ -82,6 +84,8 @@ def open_dataset(
         if refine_shelf:
             raise DataError(f"{path}: RBO frames carry no poses, so their shelf cannot be refined")
         return RboFolder(path)
+    if (path / DATASET_FILE).is_file():  # a damaged one: GenericDataset names the problem
+        return GenericDataset(path, refine_shelf=refine_shelf)
     raise DataError(f"{path}: unknown data set format; known formats: {KNOWN_FORMATS}")
 
 
@@ -134,22 +138,15 @@ def parse_frame_selection(text: str | None, count: int, what: str = "the data se
         return list(range(count))
     indices: list[int] = []
     for part in text.split(","):
-        part = part.strip()
-        try:
-            if "-" in part:
-                first, last = (int(value) for value in part.split("-", 1))
-                if last < first:
-                    raise ValueError
-                indices.extend(range(first, last + 1))
-            else:
-                indices.append(int(part))
-        except ValueError:
+        match = FRAME_RANGE.fullmatch(part)
+        if not match or int(match[2] or match[1]) < int(match[1]):
+            raise DataError(f"bad frame selection {text!r}: use forms like 0-7 or 8,10,12")
+        first, last = int(match[1]), int(match[2] or match[1])
+        if last >= count:  # before the range is built: 0-99999999999 must not fill memory
             raise DataError(
-                f"bad frame selection {text!r}: use forms like 0-7 or 8,10,12"
-            ) from None
-    outside = [index for index in indices if not 0 <= index < count]
-    if outside:
-        raise DataError(f"frame {outside[0]} is out of range: {what} has frames 0-{count - 1}")
+                f"frame {max(first, count)} is out of range: {what} has frames 0-{count - 1}"
+            )
+        indices.extend(range(first, last + 1))
     if len(set(indices)) != len(indices):
         raise DataError(f"frame selection {text!r} lists a frame twice")
     return indices

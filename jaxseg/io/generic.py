@@ -19,7 +19,6 @@ with full precision), so a converted frame gives the same features as the origin
 from __future__ import annotations
 
 import json
-import re
 import shutil
 import tempfile
 from collections.abc import Callable, Iterable, Mapping, Sequence
@@ -33,6 +32,7 @@ from ..files import umask_mode
 from ..frame import PRECOMPUTED_KEYS, Frame
 from ..geometry import BinBox
 from ..icp import reference_from_box, refine_frames
+from ..names import check_name
 from ..overlay import write_png
 from .mit import read_image
 from .rbo import read_mask
@@ -42,7 +42,6 @@ VERSION = 1
 DATASET_FILE = "dataset.json"
 FRAME_FILE = "frame.json"
 FRAMES_DIR = "frames"
-SAFE_NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.+-]*$")
 
 
 def is_generic_dataset(path: Path) -> bool:
@@ -53,22 +52,13 @@ def is_generic_dataset(path: Path) -> bool:
         return False
 
 
-def check_name(name: str, what: str) -> str:
-    """``name`` if it is safe as a file name (letters, digits, ``_.+-``), else DataError.
-
-    >>> check_name("frame-000001", "frame")
-    'frame-000001'
-    """
-    if not isinstance(name, str) or not SAFE_NAME.match(name):
-        raise DataError(f"{what} name {name!r} is not usable as a file name (use [A-Za-z0-9_.+-])")
-    return name
-
-
 def _read_json(path: Path) -> dict:
     try:
         data = json.loads(path.read_text())
     except OSError as error:
         raise DataError(f"cannot read {path}: {error.strerror}") from None
+    except json.JSONDecodeError as error:
+        raise DataError(f"{path} is not valid JSON ({error.msg}, line {error.lineno})") from None
     except ValueError:
         raise DataError(f"{path} is not valid JSON") from None
     if not isinstance(data, dict):
@@ -175,7 +165,10 @@ def _candidates(info: dict, source: Path) -> tuple[str, ...]:
     candidates = info.get("candidates")
     if not isinstance(candidates, list) or not all(isinstance(c, str) for c in candidates):
         raise DataError(f"{source}: 'candidates' must list object names")
-    return tuple(candidates)
+    try:
+        return tuple(check_name(name, "object") for name in candidates)
+    except DataError as error:
+        raise DataError(f"{source}: {error}") from None
 
 
 def read_candidates(folder: Path) -> tuple[str, ...]:
@@ -240,10 +233,9 @@ class GenericDataset:
         info = _read_json(source)
         if info.get("format") != FORMAT:
             raise DataError(f"{source} is not a {FORMAT} data set description")
-        if info.get("version") != VERSION:
-            raise DataError(
-                f"{source} is version {info.get('version')}; this jaxseg reads version {VERSION}"
-            )
+        version = info.get("version")
+        if type(version) is not int or version != VERSION:
+            raise DataError(f"{source} is version {version!r}; this jaxseg reads version {VERSION}")
         frames = info.get("frames")
         if not isinstance(frames, list) or not frames:
             raise DataError(f"{source}: 'frames' must list at least one frame name")
