@@ -15,7 +15,7 @@ import os
 import sys
 import time
 from collections import defaultdict
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from contextlib import contextmanager
 from pathlib import Path
 from typing import NamedTuple
@@ -90,6 +90,8 @@ def parse_features(text: str | None) -> tuple[str, ...]:
         raise JaxsegError(
             f"unknown feature {unknown[0] if unknown else text!r}; features: {','.join(FEATURES)}"
         )
+    if len(set(names)) != len(names):
+        raise JaxsegError(f"--features {text!r} names a feature twice")
     return names
 
 
@@ -265,9 +267,9 @@ def recorded_data(info: dict) -> str:
     return folder if folder is not None and Path(folder).is_dir() else info["data"]
 
 
-def forest_training(args, model):
+def forest_training(args, model, tested: Sequence[str] = ()):
     """The forest's training frames: ``--forest-train DATA[:FRAMES]``, else the model's own
-    (``recorded_data``)."""
+    (``recorded_data``); a warning names those among ``tested``, the frames to segment."""
     spec = args.forest_train
     if spec is None:
         if "data" not in model.info:
@@ -280,7 +282,7 @@ def forest_training(args, model):
     else:
         data, _, selection = spec.partition(":")
     try:
-        return load_selected(
+        train = load_selected(
             argparse.Namespace(**{**vars(args), "data": data}), selection or None, args.quiet
         )
     except JaxsegError as error:
@@ -289,22 +291,32 @@ def forest_training(args, model):
         raise JaxsegError(
             f"{error} (the model says it was fitted on {data!r}; pass --forest-train DATA[:FRAMES])"
         ) from None
+    same_data = resolve_data_path(data).resolve() == resolve_data_path(args.data).resolve()
+    shared = [frame.name for frame in train.frames if same_data and frame.name in tested]
+    if shared:
+        print(
+            f"jaxseg: warning: the forest is trained on {counted(len(shared), 'frame')} it "
+            f"segments ({', '.join(shared[:3])}{', ...' if len(shared) > 3 else ''}): "
+            "scores on them are not held out",
+            file=sys.stderr,
+        )
+    return train
 
 
 def variant_model(args, model):
     """``model`` using only ``--features`` of its features where given (names it was not fitted
     with are refused; the commands call this before reading any frame)."""
-    return model.with_features(parse_features(args.features)) if args.features else model
+    return model if args.features is None else model.with_features(parse_features(args.features))
 
 
-def variant_segmenter(args, model):
+def variant_segmenter(args, model, tested: Sequence[str] = ()):
     """The segmenter the variant options ask for (features, labelling, post-processing,
-    random-forest posteriors)."""
+    random-forest posteriors; ``tested``: the frames it will segment, for ``forest_training``)."""
     model = variant_model(args, model)
     config = segment_config(args)
     if args.posterior == "likelihoods":
         return Segmenter(model, config)
-    train = forest_training(args, model)
+    train = forest_training(args, model, tested)
     forests = Forests(
         train.frames,
         train.features,
@@ -441,7 +453,7 @@ def segment_in_chunks(
         [dataset.frame_candidates(indices[place]) for place in positions],
         [names[place] for place in positions],
     )
-    segmenter = variant_segmenter(args, model)
+    segmenter = variant_segmenter(args, model, [names[place] for place in positions])
     lacking, seconds, feature_seconds = FrameWarnings(), 0.0, 0.0
     try:
         with progress_bar(len(positions), f"segmenting {dataset.name}", args.quiet) as step:
@@ -575,7 +587,7 @@ def command_demo(args) -> None:
 
 def validation_reporter(args) -> Callable:
     """``learn_parameters``' ``on_validation``: a line above the progress bar per validation."""
-    where = "validation frames" if args.val_frames else "training frames, cross-validated"
+    where = "training frames, cross-validated" if args.val_frames is None else "validation frames"
 
     def report(step, best: bool) -> None:
         note = " (best so far)" if best else ""
@@ -599,14 +611,16 @@ def command_learn(args) -> None:
         batch_size=args.batch_size,
     )
     init = load_model(args.init) if args.init else None
-    if init is not None and args.features:  # the start's parameters, the features asked for
+    if (
+        init is not None and args.features is not None
+    ):  # the start's parameters, the features asked for
         init = dataclasses.replace(init, features=parse_features(args.features))
     elif init is not None and init.features != FEATURES:
         features = ",".join(init.features)
         print(f"features of {args.init}: {features} (--features to choose)", file=sys.stderr)
     dataset = open_with_notes(args)
     train_indices = select_frames(dataset, args.frames)
-    val_indices = select_frames(dataset, args.val_frames) if args.val_frames else None
+    val_indices = None if args.val_frames is None else select_frames(dataset, args.val_frames)
     check_frames(
         [dataset.frame_names[i] for i in train_indices],
         None if val_indices is None else [dataset.frame_names[i] for i in val_indices],

@@ -136,7 +136,9 @@ def frame_warnings(frame: Frame) -> tuple[str, ...]:
     """
     found = []
     if frame.depth is not None and not np.isfinite(frame.depth).any():
-        found.append("no valid depth (every pixel NaN): the 3D features are missing there")
+        found.append(
+            "no valid depth (no pixel has a depth value): the 3D features are missing there"
+        )
     pixels = frame.color.reshape(-1, 3)
     if np.all(pixels == pixels[:, :1]):
         found.append(

@@ -329,6 +329,11 @@ def test_outputs_never_go_where_the_data_is_nor_where_a_folder_or_file_is_in_the
     assert "is the source data set" in capsys.readouterr().err
     assert main(["-q", "fit", str(data), "-o", str(tmp_path), "--force"]) == 2
     assert f"{tmp_path} is a folder; give a file name" in capsys.readouterr().err
+    assert (
+        main(["-q", "fit", str(data), "-o", str(tmp_path / "m.json"), "--features", "color,color"])
+        == 2
+    )
+    assert "names a feature twice" in capsys.readouterr().err
     assert main(["-q", "info", str(model), "--tables", str(tmp_path / "tables.jpg")]) == 2
     assert "give a name ending in .png" in capsys.readouterr().err
     assert _files(tmp_path) == before
@@ -480,8 +485,8 @@ def test_frames_without_depth_or_colour_are_named_in_one_warning(
     assert main(["-q", "evaluate", str(model), str(data)]) == 0
     warnings = [line for line in capsys.readouterr().err.splitlines() if "warning" in line]
     assert warnings == [
-        f"jaxseg: warning: 2 of 3 frames ({first.name}, both) have no valid depth (every pixel "
-        "NaN): the 3D features are missing there",
+        f"jaxseg: warning: 2 of 3 frames ({first.name}, both) have no valid depth (no pixel "
+        "has a depth value): the 3D features are missing there",
         "jaxseg: warning: 1 of 3 frames (both) has a grey colour image (R = G = B everywhere): "
         "hue is undefined, colour sees only white, gray and black",
     ]

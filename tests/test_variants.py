@@ -117,7 +117,7 @@ def test_forest_and_depth_cut_from_the_command_line(tmp_path, capsys, monkeypatc
     assert "unknown feature 'colour'" in capsys.readouterr().err
 
 
-def test_forest_segmenter_is_built_for_forest_posteriors(tmp_path):
+def test_forest_segmenter_is_built_for_forest_posteriors(tmp_path, capsys):
     data = str(shared_path(BIN_B))
     args = build_parser().parse_args(
         ["evaluate", "m.json", data, "--posterior", "raw_forest", "--forest-train", f"{data}:0"]
@@ -125,9 +125,15 @@ def test_forest_segmenter_is_built_for_forest_posteriors(tmp_path):
     frame = open_dataset(data)[0]
     prepared = prepare([frame])
     model = fit_model(prepared.frames, prepared.features)
-    segmenter = variant_segmenter(args, model)
+    segmenter = variant_segmenter(args, model, ["frame-000008"])
     assert isinstance(segmenter, ForestSegmenter) and segmenter.forests.kind == "raw"
     assert len(segmenter.forests.samples) == 5
+    assert "warning" not in capsys.readouterr().err
+    variant_segmenter(args, model, [frame.name, "frame-000008"])  # tested on its training frame
+    assert (
+        "warning: the forest is trained on 1 frame it segments (frame-000000): scores on them "
+        "are not held out" in capsys.readouterr().err
+    )
 
 
 def test_extra_candidates_drawn_in_chunks_or_in_part_equal_those_drawn_whole(synthetic_frames):
