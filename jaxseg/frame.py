@@ -82,6 +82,11 @@ class Frame:
             intrinsics = np.asarray(self.intrinsics, dtype=np.float64)
             if intrinsics.shape != (3, 3) or not np.all(np.isfinite(intrinsics)):
                 raise DataError(f"{where}: intrinsics must be a finite 3x3 matrix")
+            if not (intrinsics[0, 0] > 0 and intrinsics[1, 1] > 0):
+                raise DataError(
+                    f"{where}: intrinsics' focal lengths (fx {intrinsics[0, 0]}, fy "
+                    f"{intrinsics[1, 1]}) must be positive"
+                )
             object.__setattr__(self, "intrinsics", intrinsics)
         for name in ("camera_pose", "bin_pose"):
             if getattr(self, name) is not None:

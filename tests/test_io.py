@@ -140,6 +140,18 @@ def test_generic_object_names_must_be_usable_as_mask_file_names(tmp_path, name):
         read_frame(folder, "f")
 
 
+def test_a_fully_labelled_frame_needs_a_mask_for_each_candidate(tmp_path):
+    cv2.imwrite(str(tmp_path / "duck.png"), np.zeros((4, 4), np.uint8))
+    masks = {"duck": "duck.png"}
+    both = {"candidates": ["duck", "crayons"], "masks": masks}
+    with pytest.raises(DataError, match="candidate 'crayons' has no mask, but the frame is fully"):
+        read_frame(_tiny_frame(tmp_path, **both), "f")
+    frame = read_frame(_tiny_frame(tmp_path, **both, fully_labelled=False), "f")
+    assert list(frame.masks) == ["duck"]
+    with pytest.raises(DataError, match="focal lengths \\(fx 0.0, fy 2.0\\) must be positive"):
+        read_frame(_tiny_frame(tmp_path, intrinsics=[[0, 0, 2], [0, 2, 2], [0, 0, 1]]), "f")
+
+
 def test_a_damaged_dataset_json_is_named_not_an_unknown_format(tmp_path):
     (tmp_path / "dataset.json").write_text('{"format": "jaxseg-generic", "frames": [')
     with pytest.raises(DataError, match="dataset.json is not valid JSON .*line 1"):

@@ -187,6 +187,13 @@ def read_frame(folder: Path, name: str) -> Frame:
     masks = info.get("masks")
     if masks is not None and not isinstance(masks, dict):
         raise DataError(f"{source}: masks must map object names to files")
+    unmasked = [name for name in candidates if masks is not None and name not in masks]
+    if unmasked and _flag(info, "fully_labelled", True, source):
+        raise DataError(
+            f"{source}: candidate {unmasked[0]!r} has no mask, but the frame is fully labelled "
+            "(its pixels would teach the shelf): give it an empty mask if it is not in view, "
+            'or set "fully_labelled": false'
+        )
     precomputed = info.get("precomputed") or {}
     if not isinstance(precomputed, dict):
         raise DataError(f"{source}: precomputed must map {', '.join(PRECOMPUTED_KEYS)} to files")
