@@ -464,7 +464,10 @@ def parse_image_size(text: str) -> tuple[int, int]:
     except ValueError:
         width = height = 0
     if not (80 <= width <= 4096 and 60 <= height <= 4096):
-        raise JaxsegError(f"bad image size {text!r}: give WIDTHxHEIGHT, e.g. 640x480")
+        raise JaxsegError(
+            f"bad image size {text!r}: give WIDTHxHEIGHT, width 80-4096 and height 60-4096, "
+            "e.g. 640x480"
+        )
     return height, width
 
 

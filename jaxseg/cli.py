@@ -280,7 +280,9 @@ def forest_training(args, model, tested: Sequence[str] = ()):
         if not args.quiet:
             print(f"forest trained on the model's training frames: {data}, frames {frames}")
     else:
-        data, _, selection = spec.partition(":")
+        data, colon, selection = spec.partition(":")
+        if colon and not selection:
+            raise JaxsegError(f"--forest-train {spec!r} names no frames after the colon")
     try:
         train = load_selected(
             argparse.Namespace(**{**vars(args), "data": data}), selection or None, args.quiet

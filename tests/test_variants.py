@@ -91,6 +91,10 @@ def test_variant_options_reach_the_segmenter(synthetic_prepared, synthetic_model
     args.posterior = "forest"
     with pytest.raises(JaxsegError, match="pass --forest-train"):
         variant_segmenter(args, synthetic_model)
+    args.forest_train = "data:"
+    with pytest.raises(JaxsegError, match="--forest-train 'data:' names no frames after the"):
+        variant_segmenter(args, synthetic_model)
+    args.forest_train = None
     moved = dataclasses.replace(synthetic_model, info={"data": "no-such-data-set-here"})
     with pytest.raises(JaxsegError, match="fitted on 'no-such-data-set-here'.*--forest-train"):
         variant_segmenter(args, moved)
