@@ -499,11 +499,24 @@ def recorded_settings(folder: Path) -> dict | None:
         return None
 
 
+def same_settings(made: dict | None, settings: dict) -> bool:
+    """Whether a frame ``made`` with these settings is what ``settings`` would make: the frame
+    selection only matters where extra candidates are drawn (by place in the selection), so
+    a wider selection resumes the frames of a narrower one.
+
+    >>> same_settings({"frames": "0-3", "seed": 0}, {"frames": "0-9", "seed": 0})
+    True
+    """
+    if made is None or settings.get("extra_candidates"):
+        return made == settings
+    return {**made, "frames": None} == {**settings, "frames": None}
+
+
 def frames_written(output: Path, names: list[str], settings: dict) -> set[str]:
     """The frames of ``names`` that ``output`` holds complete and made with ``settings``."""
     recorded = [recorded_settings(output / name) for name in names]
-    done = {name for name, made in zip(names, recorded) if made == settings}
-    other = sum(made not in (None, settings) for made in recorded)
+    done = {name for name, made in zip(names, recorded) if same_settings(made, settings)}
+    other = sum(made is not None and name not in done for name, made in zip(names, recorded))
     again = f"; {other} made with other settings are segmented again" if other else ""
     print(
         f"resuming: {len(done)} of {len(names)} frames are in {output} already{again}",
@@ -838,7 +851,8 @@ def build_parser() -> argparse.ArgumentParser:
         "--resume",
         action="store_true",
         help="go on with a stopped run: skip the frames OUTDIR holds complete and made with "
-        "the same jaxseg version, model, data and options",
+        "the same jaxseg version, model, data and options (the --frames selection counts only "
+        "with --extra-candidates)",
     )
     add_variant_arguments(segment)
     segment.set_defaults(run=command_segment)

@@ -628,6 +628,26 @@ def test_a_stopped_segment_run_resumes_where_it_stopped(
             assert (resumed / name).read_bytes() == (whole / name).read_bytes(), name
 
 
+def test_a_wider_selection_resumes_the_frames_of_a_narrower_one(
+    tmp_path, capsys, synthetic_frames, synthetic_model
+):
+    from jaxseg import save_model
+    from jaxseg.io import write_generic_dataset
+
+    data = write_generic_dataset(synthetic_frames[:3], tmp_path / "three")
+    model = tmp_path / "model.json"
+    save_model(synthetic_model, model)
+    arguments = ["segment", str(model), str(data), "-o", str(tmp_path / "out"), "--frames"]
+    assert main(["-q", *arguments, "0-1"]) == 0
+    capsys.readouterr()
+    assert main(["-q", *arguments, "0-2", "--resume"]) == 0
+    printed = capsys.readouterr()
+    assert "resuming: 2 of 3 frames are in" in printed.err and "other settings" not in printed.err
+    assert "segmented 1 frame " in printed.out
+    assert main(["-q", *arguments, "2", "--resume", "--extra-candidates", "1"]) == 0
+    assert "0 of 1 frames are in" in capsys.readouterr().err  # extras: other settings
+
+
 def test_resume_does_not_open_a_folder_jaxseg_did_not_write(
     tmp_path, capsys, synthetic_frames, synthetic_model
 ):
