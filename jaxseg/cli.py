@@ -143,8 +143,9 @@ def prepare_output_dir(path: Path, force: bool, resuming: bool = False) -> None:
     if earlier and not (path / OUTPUT_MARKER).exists() and not force:
         raise JaxsegError(f"{path} is not empty; pass --force to write into it, or pick another -o")
     if earlier and not resuming:
+        held = "earlier output" if (path / OUTPUT_MARKER).exists() else "files jaxseg did not write"
         print(
-            f"note: {path} holds earlier output ({len(earlier)} "
+            f"note: {path} holds {held} ({len(earlier)} "
             f"entr{'y' if len(earlier) == 1 else 'ies'}); files this run writes replace "
             "those of the same names, the others stay",
             file=sys.stderr,
@@ -561,12 +562,22 @@ def command_evaluate(args) -> None:
     model = variant_model(args, load_model(args.model))
     if args.json:
         check_new_file(Path(args.json), args.force)
-    pairs = []
-    timing = segment_in_chunks(
-        args, model, lambda prepared, results: pairs.extend(score_results(prepared.frames, results))
-    )
+    pairs, unlabelled = [], []
+
+    def score(prepared, results) -> None:
+        pairs.extend(score_results(prepared.frames, results))
+        unlabelled.extend(frame.name for frame in prepared.frames if frame.masks is None)
+
+    timing = segment_in_chunks(args, model, score)
     if not pairs:
         raise JaxsegError("the selected frames have no labelled objects to score")
+    if unlabelled:
+        shown = ", ".join(unlabelled[:3]) + (", ..." if len(unlabelled) > 3 else "")
+        print(
+            f"note: {counted(len(unlabelled), 'selected frame')} without labels not scored "
+            f"({shown})",
+            file=sys.stderr,
+        )
     evaluation = scored(pairs, timing.segmentation, timing.features)
     print_evaluation(evaluation)
     if args.json:

@@ -144,6 +144,12 @@ def test_writing_into_an_earlier_output_folder_says_what_stays(tmp_path, capsys)
     prepare_output_dir(out, force=False)
     assert "holds earlier output (1 entry)" in capsys.readouterr().err
     assert (out / "frame-7").is_dir()
+    photos = tmp_path / "photos"
+    photos.mkdir()
+    (photos / "holiday.png").write_text("keep")
+    prepare_output_dir(photos, force=True)
+    assert "holds files jaxseg did not write (1 entry)" in capsys.readouterr().err
+    assert (photos / "holiday.png").read_text() == "keep"
 
 
 def test_info_describes_a_model_and_a_closed_pipe_ends_it_quietly(
@@ -626,6 +632,21 @@ def test_a_stopped_segment_run_resumes_where_it_stopped(
     for name in _files(whole):
         if name.endswith((".png", ".json")):
             assert (resumed / name).read_bytes() == (whole / name).read_bytes(), name
+
+
+def test_evaluate_names_the_unlabelled_frames_it_does_not_score(
+    tmp_path, capsys, synthetic_frames, synthetic_model
+):
+    from jaxseg import save_model
+    from jaxseg.io import write_generic_dataset
+
+    blind = dataclasses.replace(synthetic_frames[1], masks=None)
+    data = write_generic_dataset([synthetic_frames[0], blind], tmp_path / "two")
+    model = tmp_path / "model.json"
+    save_model(synthetic_model, model)
+    assert main(["-q", "evaluate", str(model), str(data)]) == 0
+    error = capsys.readouterr().err
+    assert f"note: 1 selected frame without labels not scored ({blind.name})" in error
 
 
 def test_a_wider_selection_resumes_the_frames_of_a_narrower_one(

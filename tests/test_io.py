@@ -159,6 +159,14 @@ def test_a_damaged_dataset_json_is_named_not_an_unknown_format(tmp_path):
     (tmp_path / "dataset.json").write_text('{"format": "jaxseg-generic", "version": "1"}')
     with pytest.raises(DataError, match="is version '1'; this jaxseg reads version 1"):
         open_dataset(tmp_path)
+    good = {"format": "jaxseg-generic", "version": 1, "frames": ["f"]}
+    for changes, message in [
+        ({"splits": {"0-1": ["f"]}}, "split name '0-1' reads as a frame selection"),
+        ({"notes": [{"a": 1}]}, "'notes' must be a list of strings"),
+    ]:
+        (tmp_path / "dataset.json").write_text(json.dumps({**good, **changes}))
+        with pytest.raises(DataError, match=message):
+            open_dataset(tmp_path)
 
 
 def test_generic_flags_must_be_json_booleans(tmp_path):
@@ -181,6 +189,7 @@ def test_generic_bin_box_must_be_a_box(tmp_path):
         ({"floor": 0.24, "ceiling": 0.0}, "bin_box floor \\(0.24\\) must be less than ceiling"),
         ({"depth": float("nan")}, "bin_box depth is nan, not a finite number"),
         ({"depth": True}, "bin_box needs numbers"),
+        ({"depth": "0.4"}, "bin_box needs numbers"),
     ]:
         folder = _tiny_frame(tmp_path, bin_box={**box, **changes})
         with pytest.raises(DataError, match=f"frame.json: {message}"):

@@ -19,6 +19,7 @@ with full precision), so a converted frame gives the same features as the origin
 from __future__ import annotations
 
 import json
+import re
 import shutil
 import tempfile
 from collections.abc import Callable, Iterable, Mapping, Sequence
@@ -39,6 +40,7 @@ from .rbo import read_mask
 
 FORMAT = "jaxseg-generic"
 VERSION = 1
+SELECTION_LIKE = re.compile(r"[0-9,\s-]*")
 DATASET_FILE = "dataset.json"
 FRAME_FILE = "frame.json"
 FRAMES_DIR = "frames"
@@ -127,8 +129,8 @@ def _bin_box(value, source: Path) -> BinBox | None:
     if value is None:
         return None
     try:
-        if any(isinstance(value[field], bool) for field in BinBox._fields):
-            raise TypeError
+        if any(type(value[field]) not in (int, float) for field in BinBox._fields):
+            raise TypeError  # true/false and "0.4" are not numbers
         box = BinBox(**{field: float(value[field]) for field in BinBox._fields})
     except (KeyError, TypeError, ValueError):
         raise DataError(f"{source}: bin_box needs numbers {', '.join(BinBox._fields)}") from None
@@ -223,6 +225,13 @@ def read_frame(folder: Path, name: str) -> Frame:
     )
 
 
+def _check_split_names(splits: Mapping, where: str) -> None:
+    """Refuse split names that read as frame selections ("0-1" would hide ``--frames 0-1``)."""
+    numeric = [name for name in splits if SELECTION_LIKE.fullmatch(str(name))]
+    if numeric:
+        raise DataError(f"{where}split name {numeric[0]!r} reads as a frame selection; rename it")
+
+
 class GenericDataset:
     """A generic-format data set: frames in dataset.json's order, loaded on demand.
 
@@ -252,8 +261,9 @@ class GenericDataset:
         splits, notes = info.get("splits") or {}, info.get("notes") or []
         if not isinstance(splits, dict) or not all(isinstance(v, list) for v in splits.values()):
             raise DataError(f"{source}: 'splits' must map split names to lists of frame names")
-        if not isinstance(notes, list):
+        if not isinstance(notes, list) or not all(isinstance(note, str) for note in notes):
             raise DataError(f"{source}: 'notes' must be a list of strings")
+        _check_split_names(splits, f"{source}: ")
         self.name = str(info.get("name") or self.path.name)
         self.splits = {str(key): tuple(value) for key, value in splits.items()}
         for split, members in self.splits.items():
@@ -380,6 +390,7 @@ def write_generic_dataset(
         if not names:
             raise DataError("no frames to write")
         splits = {str(key): list(value) for key, value in (splits or {}).items()}
+        _check_split_names(splits, "")
         for split, members in splits.items():
             unknown = [member for member in members if member not in names]
             if unknown:
