@@ -95,22 +95,26 @@ def parse_features(text: str | None) -> tuple[str, ...]:
     return names
 
 
-def whole_number(least: int) -> Callable[[str], int]:
-    """An argparse type: a whole number >= ``least``.
+MAX_SEED = 2**32 - 1  # scikit-learn's and NumPy's limit
+
+
+def whole_number(least: int, most: int | None = None) -> Callable[[str], int]:
+    """An argparse type: a whole number >= ``least`` (and <= ``most`` where given).
 
     >>> whole_number(0)("3")
     3
     """
+    wanted = f">= {least}" if most is None else f"from {least} to {most}"
 
     def parse(text: str) -> int:
         try:
             value = int(text)
         except ValueError:
             raise argparse.ArgumentTypeError(
-                f"must be a whole number >= {least}, got {text!r}"
+                f"must be a whole number {wanted}, got {text!r}"
             ) from None
-        if value < least:
-            raise argparse.ArgumentTypeError(f"must be a whole number >= {least}, got {value}")
+        if value < least or (most is not None and value > most):
+            raise argparse.ArgumentTypeError(f"must be a whole number {wanted}, got {value}")
         return value
 
     return parse
@@ -275,6 +279,11 @@ def forest_training(args, model, tested: Sequence[str] = ()):
     if spec is None:
         if "data" not in model.info:
             raise JaxsegError("the model does not say what it was fitted on; pass --forest-train")
+        for key in ("data", "data_path", "frames"):
+            if not isinstance(model.info.get(key), (str, type(None))):
+                raise JaxsegError(
+                    f"the model's info.{key} is {model.info[key]!r}, not text; pass --forest-train"
+                )
         frames = model.info.get("frames")
         data = recorded_data(model.info)
         selection = None if frames in (None, "all") else frames
@@ -300,7 +309,7 @@ def forest_training(args, model, tested: Sequence[str] = ()):
         print(
             f"jaxseg: warning: the forest is trained on {counted(len(shared), 'frame')} it "
             f"segments ({', '.join(shared[:3])}{', ...' if len(shared) > 3 else ''}): "
-            "scores on them are not held out",
+            "they are not held out",
             file=sys.stderr,
         )
     return train
@@ -346,11 +355,12 @@ def with_extra_candidates(args, model, prepared, positions: list[int]):
 def command_fit(args) -> None:
     output = Path(args.output)
     check_new_file(output, args.force)
+    features = parse_features(args.features)  # before any frame is read
     prepared = load_selected(args, args.frames, args.quiet)
     model = fit_model(
         prepared.frames,
         prepared.features,
-        use_features=parse_features(args.features),
+        use_features=features,
         info=training_info(args),
     )
     save_model(model, output)
@@ -412,10 +422,6 @@ def write_segments(output: Path, frames, results, settings: dict | None = None) 
     where given, the ``settings`` that made them (``FRAME_SETTINGS``: the frame is complete)."""
     for frame, result in zip(frames, results, strict=True):
         folder = output / frame.name
-        if folder.exists() and not folder.is_dir():
-            raise JaxsegError(
-                f"{folder} is a file; frame {frame.name}'s masks go in a folder there"
-            )
         try:
             folder.mkdir(exist_ok=True)
             (folder / FRAME_SETTINGS).unlink(missing_ok=True)
@@ -513,6 +519,23 @@ def same_settings(made: dict | None, settings: dict) -> bool:
     return {**made, "frames": None} == {**settings, "frames": None}
 
 
+def frames_to_skip(output: Path, settings: dict, resume: bool) -> Callable[[list[str]], set[str]]:
+    """``segment_in_chunks``' ``skip`` for ``segment``: refuses, before any frame is read, a
+    file where a frame's folder of masks goes; with ``resume``, the ``frames_written``."""
+
+    def skip(names: list[str]) -> set[str]:
+        blocked = [name for name in names if (output / name).exists()]
+        blocked = [name for name in blocked if not (output / name).is_dir()]
+        if blocked:
+            raise JaxsegError(
+                f"{output / blocked[0]} is a file, where the masks of frame {blocked[0]} go: "
+                "move it away"
+            )
+        return frames_written(output, names, settings) if resume else set()
+
+    return skip
+
+
 def frames_written(output: Path, names: list[str], settings: dict) -> set[str]:
     """The frames of ``names`` that ``output`` holds complete and made with ``settings``."""
     recorded = [recorded_settings(output / name) for name in names]
@@ -537,7 +560,7 @@ def command_segment(args) -> None:
         args,
         model,
         lambda prepared, results: write_segments(output, prepared.frames, results, settings),
-        skip=(lambda names: frames_written(output, names, settings)) if args.resume else None,
+        skip=frames_to_skip(output, settings, args.resume),
     )
     per_frame = f" ({timing.segmentation * 1000:.1f} ms per frame)" if timing.frames else ""
     print(f"segmented {counted(timing.frames, 'frame')}{per_frame} -> {output}")
@@ -636,14 +659,13 @@ def command_learn(args) -> None:
         l2=args.l2,
         batch_size=args.batch_size,
     )
+    features = parse_features(args.features)  # before any frame is read
     init = load_model(args.init) if args.init else None
-    if (
-        init is not None and args.features is not None
-    ):  # the start's parameters, the features asked for
-        init = dataclasses.replace(init, features=parse_features(args.features))
+    if init is not None and args.features is not None:  # its parameters, the features asked
+        init = dataclasses.replace(init, features=features)
     elif init is not None and init.features != FEATURES:
-        features = ",".join(init.features)
-        print(f"features of {args.init}: {features} (--features to choose)", file=sys.stderr)
+        chosen = ",".join(init.features)
+        print(f"features of {args.init}: {chosen} (--features to choose)", file=sys.stderr)
     dataset = open_with_notes(args)
     train_indices = select_frames(dataset, args.frames)
     val_indices = None if args.val_frames is None else select_frames(dataset, args.val_frames)
@@ -658,7 +680,7 @@ def command_learn(args) -> None:
             train,
             val=val,
             init=init,
-            features=parse_features(args.features),
+            features=features,
             steps=args.steps,
             learning_rate=args.learning_rate,
             learn_trust=args.trust,
@@ -830,7 +852,7 @@ def add_variant_arguments(parser) -> None:
     )
     group.add_argument(
         "--seed",
-        type=whole_number(0),
+        type=whole_number(0, MAX_SEED),
         default=0,
         help="seed of extra candidates and random forests (default %(default)s)",
     )
@@ -896,7 +918,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     demo.add_argument(
         "--seed",
-        type=whole_number(0),
+        type=whole_number(0, MAX_SEED),
         default=0,
         help="seed of the synthetic frames (default %(default)s)",
     )
@@ -989,7 +1011,7 @@ def build_parser() -> argparse.ArgumentParser:
     bench.add_argument("-o", "--output", required=True, metavar="OUTDIR")
     bench.add_argument(
         "--seed",
-        type=whole_number(0),
+        type=whole_number(0, MAX_SEED),
         default=0,
         help="seed of the synthetic frames (default %(default)s)",
     )

@@ -145,7 +145,10 @@ def compute_features(frame: Frame) -> FeatureImages:
     """
     geometry = geometry_images(frame) if frame.has_geometry else dict(frame.precomputed)
     bin_mask = frame.bin_mask if frame.bin_mask is not None else geometry["bin_mask"]
-    crop = bin_mask_crop(bin_mask)
+    try:
+        crop = bin_mask_crop(bin_mask)
+    except DataError as error:
+        raise DataError(f"frame {frame.name!r}: {error}") from None
     nothing = np.full(frame.shape, np.nan)
     if frame.depth is not None:
         miss3d = (~np.isfinite(frame.depth)).astype(np.int16)

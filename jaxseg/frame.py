@@ -8,7 +8,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .errors import DataError
-from .geometry import BinBox, check_pose
+from .geometry import BinBox, check_bin_box, check_pose
+from .names import check_name
 
 SHELF = "shelf"
 PRECOMPUTED_KEYS = ("dist2shelf", "height3d", "height2d")
@@ -66,7 +67,12 @@ class Frame:
                 f"{where}: colour must be (H, W, 3) uint8, got {color.shape} {color.dtype}"
             )
         shape = color.shape[:2]
-        candidates = tuple(self.candidates)
+        if isinstance(self.candidates, str):
+            raise DataError(f"{where}: candidates must be a list of names, not {self.candidates!r}")
+        try:
+            candidates = tuple(check_name(name, "object") for name in self.candidates)
+        except DataError as error:
+            raise DataError(f"{where}: {error}") from None
         if not candidates:
             raise DataError(f"{where}: no candidate objects")
         if SHELF in candidates or len(set(candidates)) != len(candidates):
@@ -82,12 +88,16 @@ class Frame:
             intrinsics = np.asarray(self.intrinsics, dtype=np.float64)
             if intrinsics.shape != (3, 3) or not np.all(np.isfinite(intrinsics)):
                 raise DataError(f"{where}: intrinsics must be a finite 3x3 matrix")
+            if not np.array_equal(intrinsics[2], [0, 0, 1]):
+                raise DataError(f"{where}: intrinsics' last row must be 0 0 1")
             if not (intrinsics[0, 0] > 0 and intrinsics[1, 1] > 0):
                 raise DataError(
                     f"{where}: intrinsics' focal lengths (fx {intrinsics[0, 0]}, fy "
                     f"{intrinsics[1, 1]}) must be positive"
                 )
             object.__setattr__(self, "intrinsics", intrinsics)
+        if self.bin_box is not None:
+            check_bin_box(self.bin_box, where)
         for name in ("camera_pose", "bin_pose"):
             if getattr(self, name) is not None:
                 object.__setattr__(self, name, check_pose(getattr(self, name), f"{where}: {name}"))

@@ -38,6 +38,31 @@ class BinBox(NamedTuple):
         return self.left - self.right
 
 
+def check_bin_box(box: BinBox, where: str) -> BinBox:
+    """``box`` if it is a box: finite numbers, the back wall behind the open front (depth >
+    0), right < left and floor < ceiling; else DataError, ``where`` first."""
+    if not isinstance(box, BinBox):
+        raise DataError(f"{where}: bin_box must be a BinBox, not {type(box).__name__}")
+    for field, number in box._asdict().items():
+        if not np.isfinite(number):
+            raise DataError(f"{where}: bin_box {field} is {number}, not a finite number")
+    if box.depth <= 0:
+        raise DataError(
+            f"{where}: bin_box depth is {box.depth}: the back wall's x must be > 0 (the open "
+            "front is x = 0)"
+        )
+    for low, high, axis in (
+        ("right", "left", "y points to the left"),
+        ("floor", "ceiling", "z points up"),
+    ):
+        if not getattr(box, low) < getattr(box, high):
+            raise DataError(
+                f"{where}: bin_box {low} ({getattr(box, low)}) must be less than {high} "
+                f"({getattr(box, high)}): in the bin frame {axis}"
+            )
+    return box
+
+
 def check_pose(pose: np.ndarray, name: str) -> np.ndarray:
     """Return ``pose`` as float64 after checking it is a finite rigid 4x4 transform."""
     pose = np.asarray(pose, dtype=np.float64)

@@ -287,8 +287,9 @@ def learn_parameters(
 
     Starts from ``init``'s parameters and features when given (else the paper's values and
     ``features``). Every ``eval_every`` steps (and before the first) the hard pipeline's F0.5 is
-    measured on ``val``, or, without ``val``, cross-validated on the training frames (each frame
-    segmented by the model of the others); the best parameters are kept and training stops after
+    measured on ``val`` (frames apart from the training frames, by name), or, without ``val``,
+    cross-validated on the training frames (each frame segmented by the model of the others);
+    the best parameters are kept and training stops after
     ``patience`` measurements without improvement, or when the loss is no longer finite (the
     learning rate too large or the temperature too small). Cross-validation needs at least 2
     training frames (``check_frames``). Every loop is bounded by ``steps``. The trust
@@ -310,8 +311,12 @@ def learn_parameters(
         eval_every=eval_every,
         patience=patience,
     )
-    if val is None:
-        check_frames([frame.name for frame in train.frames])
+    if val is not None and not val.frames:
+        raise JaxsegError("no validation frames: pass some, or val=None to cross-validate")
+    check_frames(
+        [frame.name for frame in train.frames],
+        None if val is None else [frame.name for frame in val.frames],
+    )
     mask = trainable_mask(learn_trust=learn_trust, frozen=frozen)
     model = fit_model(
         train.frames,

@@ -43,12 +43,14 @@ def f_beta(precision: float, recall: float, beta: float = 0.5) -> float:
 
 
 def score_pair(frame: str, target: str, predicted: np.ndarray, true: np.ndarray) -> PairScore:
-    """Precision and recall of one predicted mask against the true one (same shape).
+    """Precision and recall of one predicted mask against the true one (same shape; any
+    non-zero value is inside, so 0/255 masks read from PNGs score as they look).
 
-    >>> a = np.array([1, 1, 0, 0], bool); b = np.array([0, 1, 1, 0], bool)
+    >>> a = np.array([255, 255, 0, 0], np.uint8); b = np.array([0, 1, 1, 0], bool)
     >>> score_pair("f", "o", a, b)[2:4]
     (0.5, 0.5)
     """
+    predicted, true = np.asarray(predicted, bool), np.asarray(true, bool)
     if predicted.shape != true.shape:
         raise ValueError(f"prediction {predicted.shape} and truth {true.shape} differ in shape")
     n_predicted, n_true = int(predicted.sum()), int(true.sum())

@@ -23,7 +23,7 @@ from .features import FEATURES, N_BINS, FeatureImages
 from .files import umask_mode
 from .frame import SHELF, Frame
 from .names import check_name
-from .params import Params, describe, paper_params
+from .params import Params, describe, out_of_range, paper_params
 from .segment import SizeStats
 from .tables import MAX_BINS, count_histograms
 
@@ -54,6 +54,9 @@ class Model:
     def __post_init__(self):
         for name in self.objects:
             check_name(name, "object")
+        problem = out_of_range(self.params)
+        if problem:
+            raise ModelFileError(f"a model's parameters must be usable: {problem}")
         if SHELF not in self.objects:
             raise ModelFileError("a model must have a 'shelf' entry")
         twice = [name for name in self.objects if self.objects.count(name) > 1]
@@ -155,9 +158,31 @@ def training_masks(frame: Frame, features: FeatureImages) -> dict[str, np.ndarra
     if frame.shelf_mask is not None:
         masks[SHELF] = features.crop_image(frame.shelf_mask) & features.bin_mask
     elif frame.fully_labelled:
+        unmasked = [name for name in frame.candidates if name not in frame.masks]
+        if unmasked:
+            raise DataError(
+                f"frame {frame.name!r}: candidate {unmasked[0]!r} has no mask, but the frame is "
+                "fully labelled, so its pixels would teach the shelf: give it an empty mask if "
+                "it is not in view, or mark the frame not fully labelled"
+            )
         objects = np.logical_or.reduce(list(masks.values())) if masks else False
         masks[SHELF] = features.bin_mask & ~objects
     return masks
+
+
+def known_features(names: Sequence[str]) -> tuple[str, ...]:
+    """``names`` in ``FEATURES`` order; an unknown or repeated name, a bare string or none at
+    all is a JaxsegError.
+
+    >>> known_features(["edge", "color"])
+    ('color', 'edge')
+    """
+    if isinstance(names, str) or not names or len(set(names)) != len(names):
+        raise JaxsegError(f"features must list distinct names of {', '.join(FEATURES)}: {names!r}")
+    unknown = [name for name in names if name not in FEATURES]
+    if unknown:
+        raise JaxsegError(f"unknown feature {unknown[0]!r}; features are {', '.join(FEATURES)}")
+    return tuple(name for name in FEATURES if name in names)
 
 
 def fit_model(
@@ -194,7 +219,7 @@ def fit_model(
         counts=count_histograms(features, masks, objects),
         sizes=sizes,
         params=params if params is not None else paper_params(),
-        features=tuple(name for name in FEATURES if name in use_features),
+        features=known_features(use_features),
         info={"jaxseg": __version__, **(info or {})},
     )
 
@@ -316,10 +341,9 @@ def _params(value) -> Params:
             raise _Damage("params", f"{key} must be {what}")
         fields[key] = array
     params = Params(**fields)
-    for name, value in describe(params, digits=None).items():
-        bounds = (0.0, 1.0) if name.startswith("p_uni") else (0.0, np.inf)
-        if not bounds[0] < value < bounds[1]:  # in float32: exp or sigmoid of an extreme value
-            raise _Damage("params", f"{name} comes to {value}, outside {bounds} (open)")
+    problem = out_of_range(params)
+    if problem:
+        raise _Damage("params", problem)
     return params
 
 
@@ -335,7 +359,8 @@ def _natural(value, params: Params) -> None:
             raise _Damage(
                 "params_natural",
                 f"{name} is {given!r}, but params give {natural:.6g}: params_natural is a copy for "
-                "reading; set values in params (unconstrained) or with jaxseg.make_params",
+                "reading; edit params (unconstrained) and delete params_natural, or re-save "
+                "the model with jaxseg.make_params and jaxseg.save_model",
             )
 
 
@@ -369,9 +394,6 @@ def model_from_json(data: dict, source: str = "model") -> Model:
         info = data.get("info", {})
         if not isinstance(info, dict):
             raise _Damage("info", "must be a mapping")
-        for key in ("data", "data_path", "frames"):  # read back by evaluate --posterior forest
-            if not isinstance(info.get(key, ""), str):
-                raise _Damage("info", f"{key} must be text, not {info[key]!r}")
         return Model(
             objects,
             _counts(data["counts"], objects),

@@ -10,14 +10,14 @@ OVERLAY = "overlay"  # segment writes <frame>/overlay.png beside each <frame>/<o
 
 def check_name(name: str, what: str) -> str:
     """``name`` if it is safe as a file name (letters, digits, ``_.+-``), else DataError;
-    an object may not be called ``overlay`` (its mask would be the overlay's file).
+    an object may not be called ``overlay`` in any case (its mask would be the overlay's file).
 
     >>> check_name("frame-000001", "frame")
     'frame-000001'
     """
     if not isinstance(name, str) or not SAFE_NAME.match(name):
         raise DataError(f"{what} name {name!r} is not usable as a file name (use [A-Za-z0-9_.+-])")
-    if what == "object" and name == OVERLAY:
+    if what == "object" and name.lower() == OVERLAY:  # Overlay.png is overlay.png on macOS
         raise DataError(
             f"object name {OVERLAY!r} is taken: segment writes {OVERLAY}.png beside the masks"
         )

@@ -48,6 +48,10 @@ def overlay_image(
     >>> image.shape, image.dtype
     ((20, 20, 3), dtype('uint8'))
     """
+    if not 0 <= alpha <= 1:
+        raise JaxsegError(f"alpha must lie in [0, 1], got {alpha}")
+    segments = {name: _frame_mask(mask, color, name) for name, mask in segments.items()}
+    truth = None if truth is None else {n: _frame_mask(m, color, n) for n, m in truth.items()}
     picture = color.astype(np.float32)
     names = [name for name in segments if name != SHELF]
     for index, name in enumerate(names):
@@ -63,6 +67,14 @@ def overlay_image(
         _outline(picture, segments[name], object_color(index), 2)
         _label(picture, segments[name], name, object_color(index))
     return picture
+
+
+def _frame_mask(mask, color: np.ndarray, name: str) -> np.ndarray:
+    """``mask`` as bool (non-zero: inside), refused unless it has the colour image's size."""
+    mask = np.asarray(mask)
+    if mask.shape != color.shape[:2]:
+        raise JaxsegError(f"the mask of {name!r} is {mask.shape}, the image {color.shape[:2]}")
+    return mask.astype(bool)
 
 
 def _outline(picture, mask, rgb, thickness):
@@ -85,10 +97,12 @@ def _label(picture, mask, text, rgb):
 
 
 def write_png(path: str | Path, image: np.ndarray) -> None:
-    """Write an RGB (H, W, 3) or single-channel image as PNG (whatever ``path`` ends in),
+    """Write an RGB (H, W, 3) or single-channel image as PNG to ``path`` (ending in .png),
     raising JaxsegError on failure."""
     if image.ndim == 3:
         image = cv2.cvtColor(image, cv2.COLOR_RGB2BGR)
+    if Path(path).suffix.lower() != ".png":
+        raise JaxsegError(f"{path}: a PNG file's name ends in .png")
     encoded, data = cv2.imencode(".png", image)
     if not encoded:
         raise JaxsegError(f"cannot encode {path} as PNG")

@@ -97,6 +97,14 @@ def make_params(
     >>> round(float(constrain(p).posterior_sigma), 4), round(float(constrain(p).p_uni[0]), 4)
     (2.0, 0.2)
     """
+    for given, names, what in (
+        (table_sigma, SMOOTHED, "table_sigma"),
+        (p_uni, FEATURES, "p_uni"),
+        (trust, FEATURES, "trust"),
+    ):
+        unknown = sorted(set(given or {}) - set(names))
+        if unknown:
+            raise ValueError(f"{what} has no {unknown[0]!r}; its names are {', '.join(names)}")
     sigma = PAPER_TABLE_SIGMA | (table_sigma or {})
     uniform = PAPER_P_UNI | (p_uni or {})
     exponent = dict.fromkeys(FEATURES, 1.0) | (trust or {})
@@ -108,13 +116,33 @@ def make_params(
             raise ValueError(f"{name} must be positive, got {value}")
     if not all(0 < value < 1 for value in uniform.values()):
         raise ValueError(f"p_uni values must lie strictly between 0 and 1, got {uniform}")
-    return Params(
+    params = Params(
         log_table_sigma=_float32(np.log([sigma[name] for name in SMOOTHED])),
         logit_p_uni=_float32(_logit(np.array([uniform[name] for name in FEATURES]))),
         log_posterior_sigma=_float32(np.log(posterior_sigma)),
         log_shelf_prior=_float32(np.log(shelf_prior)),
         log_trust=_float32(np.log([exponent[name] for name in FEATURES])),
     )
+    problem = out_of_range(params)
+    if problem:
+        raise ValueError(problem)
+    return params
+
+
+def out_of_range(params: Params) -> str | None:
+    """What is wrong where a natural value is one segmentation cannot use in float32 (exp of
+    an extreme value): infinite, or a sigma of 0; None if nothing. A p_uni of 0 or 1, a trust
+    or shelf prior of 0 are fine (a feature ignored, the shelf never chosen).
+
+    >>> out_of_range(paper_params()) is None
+    True
+    """
+    for name, value in describe(params, digits=None).items():
+        if not np.isfinite(value) or (
+            name.startswith(("sigma_", "posterior_sigma")) and value == 0
+        ):
+            return f"{name} comes to {value} in float32, which segmentation cannot use"
+    return None
 
 
 def paper_params() -> Params:

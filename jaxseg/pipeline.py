@@ -82,6 +82,26 @@ class Segmented(NamedTuple):
         return {name: self.features.uncrop(mask) for name, mask in self.segments.items()}
 
 
+def check_inputs(
+    features: Sequence[FeatureImages],
+    candidates: Sequence[Sequence[str]],
+    frames: Sequence[Frame] | None,
+) -> None:
+    """Refuse lists of different lengths and candidate lists a frame could not have (empty,
+    an object twice, the shelf, a bare string)."""
+    lengths = {"features": len(features), "candidates": len(candidates)}
+    if frames is not None:
+        lengths["frames"] = len(frames)
+    if len(set(lengths.values())) > 1:
+        raise JaxsegError(f"one entry per frame in each list, got {lengths}")
+    for index, names in enumerate(candidates):
+        if isinstance(names, str) or not names or SHELF in names or len(set(names)) != len(names):
+            raise JaxsegError(
+                f"the candidates of frame #{index}, {names!r}, must be a list of distinct "
+                f"objects (at least one, not {SHELF!r})"
+            )
+
+
 class Segmenter:
     """Segments frames with a model and a post-processing variant.
 
@@ -91,6 +111,8 @@ class Segmenter:
     def __init__(
         self, model: Model, config: SegmentConfig = SegmentConfig(), *, batch_size: int = BATCH_SIZE
     ):
+        if isinstance(batch_size, bool) or not isinstance(batch_size, int) or batch_size < 1:
+            raise JaxsegError(f"batch_size must be a whole number >= 1, got {batch_size!r}")
         self.model = model
         self.config = config.check()
         self.batch_size = batch_size
@@ -188,6 +210,7 @@ class Segmenter:
         ``frames`` (the frames of ``features``) are needed by the depth-edge graph cut and the
         random-forest posteriors. Frames with objects the model does not know are refused
         before any is segmented."""
+        check_inputs(features, candidates, frames)
         self.model.check_known(candidates, None if frames is None else [f.name for f in frames])
         results: list[Segmented | None] = [None] * len(features)
         for index, posterior, smoothed in self.posteriors(features, candidates, frames=frames):

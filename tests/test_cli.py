@@ -300,17 +300,22 @@ def test_benchmark_refuses_a_folder_of_other_files_in_cli_words(tmp_path, capsys
 
 
 @pytest.mark.parametrize(
-    "option, value, least",
-    [("--forest-trees", "0", 1), ("--forest-leaf", "0", 1), ("--seed", "-1", 0)],
+    "option, value, wanted",
+    [
+        ("--forest-trees", "0", ">= 1"),
+        ("--forest-leaf", "0", ">= 1"),
+        ("--seed", "-1", "from 0 to 4294967295"),
+        ("--seed", "4294967296", "from 0 to 4294967295"),
+    ],
 )
-def test_numbers_out_of_range_are_refused_when_parsing(tmp_path, capsys, option, value, least):
+def test_numbers_out_of_range_are_refused_when_parsing(tmp_path, capsys, option, value, wanted):
     out = tmp_path / "out"
     arguments = ["segment", "no-model.json", "no-data", "-o", str(out), "--posterior", "forest"]
     with pytest.raises(SystemExit) as stop:
         main([*arguments, option, value])
     assert stop.value.code == 2
     error = capsys.readouterr().err
-    assert f"argument {option}: must be a whole number >= {least}, got {value}" in error
+    assert f"argument {option}: must be a whole number {wanted}, got {value}" in error
     assert not out.exists()
 
 
@@ -348,8 +353,9 @@ def test_outputs_never_go_where_the_data_is_nor_where_a_folder_or_file_is_in_the
     out.mkdir()
     (out / name).write_text("mine")  # where the frame's masks go
     assert main([*segment, str(out)]) == 2
-    assert f"{name} is a file; frame {name}'s masks go in a folder" in capsys.readouterr().err
+    assert f"{name} is a file, where the masks of frame {name} go" in capsys.readouterr().err
     assert (out / name).read_text() == "mine"
+    assert sorted(path.name for path in out.iterdir()) == [".jaxseg-output", name]  # up front
 
 
 def test_features_the_model_was_not_fitted_with_are_refused(tmp_path, capsys, synthetic_model):

@@ -1,6 +1,7 @@
 """The generic format: lossless round trips from every reader, a hand-written robot frame, the
 writer's refusals, damaged files; the convert and show verbs."""
 
+import dataclasses
 import json
 
 import cv2
@@ -153,9 +154,11 @@ def test_writer_refuses_to_clobber(tmp_path, synthetic_frames):
     assert open_dataset(photos).frame_names == (frames[1].name,)
     assert sorted(p.name for p in (photos / "frames").iterdir()) == [frames[1].name]
     anything = frames[0].color[..., 0] > 0
-    bad = jaxseg.Frame("bad", frames[0].color, ("a/b",), bin_mask=anything, masks={"a/b": anything})
-    with pytest.raises(DataError, match="object name 'a/b' is not usable"):
+    bad = dataclasses.replace(frames[0], name="a/b")
+    with pytest.raises(DataError, match="frame name 'a/b' is not usable"):
         write_generic_dataset([frames[0], bad], photos, overwrite=True)
+    with pytest.raises(DataError, match="frame 'bad': object name 'a/b' is not usable"):
+        jaxseg.Frame("bad", frames[0].color, ("a/b",), bin_mask=anything, masks={"a/b": anything})
     assert open_dataset(photos).frame_names == (frames[1].name,)  # untouched
     assert sorted(p.name for p in tmp_path.iterdir()) == ["photos"]  # no partial folder left
     with pytest.raises(DataError, match="two frames are named"):

@@ -7,9 +7,10 @@ import cv2
 import numpy as np
 import pytest
 
-from jaxseg import DataError, open_dataset, parse_frame_selection
+from jaxseg import DataError, compute_features, open_dataset, parse_frame_selection, select_frames
 from jaxseg.io.generic import read_frame
 from jaxseg.io.mit import decode_depth, read_image
+from jaxseg.model import training_masks
 
 from .conftest import BIN_B, shared_path
 
@@ -140,16 +141,27 @@ def test_generic_object_names_must_be_usable_as_mask_file_names(tmp_path, name):
         read_frame(folder, "f")
 
 
-def test_a_fully_labelled_frame_needs_a_mask_for_each_candidate(tmp_path):
+def test_a_fully_labelled_frame_trains_only_with_a_mask_for_each_candidate(tmp_path):
     cv2.imwrite(str(tmp_path / "duck.png"), np.zeros((4, 4), np.uint8))
-    masks = {"duck": "duck.png"}
-    both = {"candidates": ["duck", "crayons"], "masks": masks}
+    both = {"candidates": ["duck", "crayons"], "masks": {"duck": "duck.png"}}
+    frame = read_frame(_tiny_frame(tmp_path, **both), "f")  # segment and evaluate can use it
     with pytest.raises(DataError, match="candidate 'crayons' has no mask, but the frame is fully"):
-        read_frame(_tiny_frame(tmp_path, **both), "f")
-    frame = read_frame(_tiny_frame(tmp_path, **both, fully_labelled=False), "f")
-    assert list(frame.masks) == ["duck"]
-    with pytest.raises(DataError, match="focal lengths \\(fx 0.0, fy 2.0\\) must be positive"):
-        read_frame(_tiny_frame(tmp_path, intrinsics=[[0, 0, 2], [0, 2, 2], [0, 0, 1]]), "f")
+        training_masks(frame, compute_features(frame))
+    for changes in ({"fully_labelled": False}, {"shelf_mask": "bin.png"}):
+        frame = read_frame(_tiny_frame(tmp_path, **both, **changes), "f")
+        assert (
+            list(training_masks(frame, compute_features(frame)))
+            == ["duck", "shelf"][: 1 + ("shelf_mask" in changes)]
+        )
+
+
+def test_intrinsics_must_be_a_camera_matrix(tmp_path):
+    for intrinsics, message in [
+        ([[0, 0, 2], [0, 2, 2], [0, 0, 1]], "focal lengths \\(fx 0.0, fy 2.0\\) must be positive"),
+        ([[2, 0, 2], [0, 2, 2], [0, 0, 0]], "intrinsics' last row must be 0 0 1"),
+    ]:
+        with pytest.raises(DataError, match=message):
+            read_frame(_tiny_frame(tmp_path, intrinsics=intrinsics), "f")
 
 
 def test_a_damaged_dataset_json_is_named_not_an_unknown_format(tmp_path):
@@ -160,13 +172,20 @@ def test_a_damaged_dataset_json_is_named_not_an_unknown_format(tmp_path):
     with pytest.raises(DataError, match="is version '1'; this jaxseg reads version 1"):
         open_dataset(tmp_path)
     good = {"format": "jaxseg-generic", "version": 1, "frames": ["f"]}
-    for changes, message in [
-        ({"splits": {"0-1": ["f"]}}, "split name '0-1' reads as a frame selection"),
-        ({"notes": [{"a": 1}]}, "'notes' must be a list of strings"),
-    ]:
-        (tmp_path / "dataset.json").write_text(json.dumps({**good, **changes}))
-        with pytest.raises(DataError, match=message):
-            open_dataset(tmp_path)
+    (tmp_path / "dataset.json").write_text(json.dumps({**good, "notes": [{"a": 1}]}))
+    with pytest.raises(DataError, match="'notes' must be a list of strings"):
+        open_dataset(tmp_path)
+
+
+def test_a_split_named_like_a_frame_selection_is_ambiguous_only_where_both_read(tmp_path):
+    splits = {"0": ["b"], "2015": ["a"]}
+    description = {"format": "jaxseg-generic", "version": 1, "frames": ["a", "b"], "splits": splits}
+    (tmp_path / "dataset.json").write_text(json.dumps(description))
+    dataset = open_dataset(tmp_path)
+    assert select_frames(dataset, "2015") == [0]  # no frame 2015: the split
+    assert select_frames(dataset, "0:0") == [1]
+    with pytest.raises(DataError, match="'0' is both a split and a frame selection of"):
+        select_frames(dataset, "0")
 
 
 def test_generic_flags_must_be_json_booleans(tmp_path):

@@ -86,6 +86,10 @@ def test_cross_validation_needs_two_training_frames(small):
     with pytest.raises(JaxsegError, match=r"include 2 training frames \(b, a\): validation on"):
         check_frames(["a", "b", "c"], ["b", "a", "d"])
     check_frames(["a"], ["b"])  # validation frames apart: fine
+    with pytest.raises(JaxsegError, match="include 4 training frames"):
+        learn_parameters(train, val=train, steps=1)  # the API checks as the CLI does
+    with pytest.raises(JaxsegError, match="no validation frames"):
+        learn_parameters(train, val=one._replace(frames=[], features=[]), steps=1)
 
 
 def test_batches_without_leave_one_out_use_the_models_tables(small):

@@ -2,6 +2,7 @@
 
 import json
 import re
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -16,7 +17,7 @@ from jaxseg import (
     load_model,
     save_model,
 )
-from jaxseg.model import VERSION, Model
+from jaxseg.model import VERSION, Model, known_features
 from jaxseg.params import make_params
 
 
@@ -37,6 +38,26 @@ def test_fit_counts_labelled_pixels_and_sizes(synthetic_prepared, synthetic_mode
     assert synthetic_model.size_stats(name).max == max(synthetic_model.sizes[name])
     shelf = synthetic_model.counts[synthetic_model.shelf_row, 0].sum()
     assert shelf > 0
+
+
+def test_the_committed_models_load():
+    models = sorted(Path(__file__).parents[1].glob("experiments/models/*.json"))
+    assert len(models) >= 6
+    for path in models:
+        assert "shelf" in load_model(path).objects
+
+
+def test_parameters_are_checked_where_they_are_made(synthetic_model):
+    with pytest.raises(ValueError, match="p_uni has no 'colour'; its names are color, edge"):
+        make_params(p_uni={"colour": 0.9})
+    with pytest.raises(ValueError, match="posterior_sigma comes to 0.0 in float32"):
+        make_params(posterior_sigma=1e-50)
+    make_params(p_uni={"color": 1 - 1e-9})  # 1.0 in float32: colour ignored, still usable
+    zero = synthetic_model.params._replace(log_posterior_sigma=np.float32(-200))
+    with pytest.raises(ModelFileError, match="posterior_sigma comes to 0.0"):
+        synthetic_model.with_params(zero)  # nothing unloadable is ever saved
+    with pytest.raises(JaxsegError, match="unknown feature 'colour'"):
+        known_features(["color", "colour"])
 
 
 def test_round_trip_keeps_everything(tmp_path, synthetic_model):
@@ -91,6 +112,20 @@ def test_unknown_objects_and_unlabelled_frames_are_refused(
         segmenter.segment(features, candidates)
     with pytest.raises(UnknownObjectError, match=f"rubber_chicken \\(in 1: '{frames[1].name}'\\)"):
         segmenter.segment(features, candidates, frames=frames)
+    for bad, message in [
+        ([frames[0].candidates], "one entry per frame in each list"),
+        ([(), frames[1].candidates], "the candidates of frame #0, \\(\\), must be a list"),
+        (["duck", frames[1].candidates], "the candidates of frame #0, 'duck'"),
+        ([("shelf",), frames[1].candidates], "distinct objects \\(at least one, not 'shelf'\\)"),
+        ([frames[0].candidates * 2, frames[1].candidates], "must be a list of distinct"),
+    ]:
+        with pytest.raises(JaxsegError, match=message):
+            segmenter.segment(features, bad)
+    for size in (0, -1, 1.5):
+        with pytest.raises(
+            JaxsegError, match=f"batch_size must be a whole number >= 1, got {size}"
+        ):
+            Segmenter(synthetic_model, batch_size=size)
     unlabelled = synthetic_frames[0].__class__(
         "u", synthetic_frames[0].color, ("a",), bin_mask=np.ones(synthetic_frames[0].shape, bool)
     )
@@ -144,8 +179,6 @@ def _damage(data: dict, field: str) -> None:
         rename(data, name, "../../escaped")
     elif field == "object named overlay":
         rename(data, name, "overlay")
-    elif field == "training frames not text":
-        data["info"]["frames"] = 5
 
 
 def rename(data: dict, old: str, new: str) -> None:
@@ -164,11 +197,10 @@ def rename(data: dict, old: str, new: str) -> None:
         ("counts of an unknown object", "field 'counts': has histograms for 'ghost', which"),
         ("counts missing an object", "field 'counts': has no histograms for '.+'"),
         ("parameter not a number", "field 'params': log_shelf_prior must be a finite number"),
-        ("parameter overflowing", "field 'params': shelf_prior comes to inf, outside"),
+        ("parameter overflowing", "field 'params': shelf_prior comes to inf in float32, which"),
         ("natural copy edited", "field 'params_natural': posterior_sigma is 100, but params"),
         ("object name a path", "field 'objects': object name '../../escaped' is not usable"),
         ("object named overlay", "field 'objects': object name 'overlay' is taken"),
-        ("training frames not text", "field 'info': frames must be text, not 5"),
     ],
 )
 def test_a_damaged_field_is_named(tmp_path, synthetic_model, damage, message):

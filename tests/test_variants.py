@@ -135,8 +135,8 @@ def test_forest_segmenter_is_built_for_forest_posteriors(tmp_path, capsys):
     assert "warning" not in capsys.readouterr().err
     variant_segmenter(args, model, [frame.name, "frame-000008"])  # tested on its training frame
     assert (
-        "warning: the forest is trained on 1 frame it segments (frame-000000): scores on them "
-        "are not held out" in capsys.readouterr().err
+        "warning: the forest is trained on 1 frame it segments (frame-000000): they are not "
+        "held out" in capsys.readouterr().err
     )
 
 

@@ -111,6 +111,11 @@ def select_frames(dataset: Dataset, text: str | None) -> list[int]:
     splits = getattr(dataset, "splits", {})
     split, colon, within = (text or "").partition(":")
     if split in splits:
+        if not colon and _reads_as_frames(text, len(dataset)):
+            raise DataError(
+                f"{text!r} is both a split and a frame selection of {dataset.name}: rename the "
+                f"split, or select its frames as {text}:0-{len(splits[split]) - 1}"
+            )
         if colon and not within:
             raise DataError(f"frame selection {text!r} names no frames after the colon")
         index = {name: i for i, name in enumerate(dataset.frame_names)}
@@ -125,6 +130,14 @@ def select_frames(dataset: Dataset, text: str | None) -> list[int]:
         if any(character.isalpha() for character in text or ""):
             raise DataError(f"{error} (this data set has no named splits)") from None
         raise
+
+
+def _reads_as_frames(text: str, count: int) -> bool:
+    try:
+        parse_frame_selection(text, count)
+    except DataError:
+        return False
+    return True
 
 
 def parse_frame_selection(text: str | None, count: int, what: str = "the data set") -> list[int]:

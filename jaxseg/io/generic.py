@@ -19,7 +19,6 @@ with full precision), so a converted frame gives the same features as the origin
 from __future__ import annotations
 
 import json
-import re
 import shutil
 import tempfile
 from collections.abc import Callable, Iterable, Mapping, Sequence
@@ -31,7 +30,7 @@ import numpy as np
 from ..errors import DataError
 from ..files import umask_mode
 from ..frame import PRECOMPUTED_KEYS, Frame
-from ..geometry import BinBox
+from ..geometry import BinBox, check_bin_box
 from ..icp import reference_from_box, refine_frames
 from ..names import check_name
 from ..overlay import write_png
@@ -40,7 +39,6 @@ from .rbo import read_mask
 
 FORMAT = "jaxseg-generic"
 VERSION = 1
-SELECTION_LIKE = re.compile(r"[0-9,\s-]*")
 DATASET_FILE = "dataset.json"
 FRAME_FILE = "frame.json"
 FRAMES_DIR = "frames"
@@ -124,8 +122,7 @@ def _matrix(value, shape, what: str, source: Path) -> np.ndarray | None:
 
 
 def _bin_box(value, source: Path) -> BinBox | None:
-    """The box, checked: finite numbers, the back wall behind the open front (depth > 0),
-    right < left and floor < ceiling (see ``BinBox``)."""
+    """The box, checked (``check_bin_box``)."""
     if value is None:
         return None
     try:
@@ -134,24 +131,7 @@ def _bin_box(value, source: Path) -> BinBox | None:
         box = BinBox(**{field: float(value[field]) for field in BinBox._fields})
     except (KeyError, TypeError, ValueError):
         raise DataError(f"{source}: bin_box needs numbers {', '.join(BinBox._fields)}") from None
-    for field, number in box._asdict().items():
-        if not np.isfinite(number):
-            raise DataError(f"{source}: bin_box {field} is {number}, not a finite number")
-    if box.depth <= 0:
-        raise DataError(
-            f"{source}: bin_box depth is {box.depth}: the back wall's x must be > 0 (the open "
-            "front is x = 0)"
-        )
-    for low, high, axis in (
-        ("right", "left", "y points to the left"),
-        ("floor", "ceiling", "z points up"),
-    ):
-        if not getattr(box, low) < getattr(box, high):
-            raise DataError(
-                f"{source}: bin_box {low} ({getattr(box, low)}) must be less than {high} "
-                f"({getattr(box, high)}): in the bin frame {axis}"
-            )
-    return box
+    return check_bin_box(box, str(source))
 
 
 def _flag(info: dict, key: str, default: bool, source: Path) -> bool:
@@ -189,13 +169,6 @@ def read_frame(folder: Path, name: str) -> Frame:
     masks = info.get("masks")
     if masks is not None and not isinstance(masks, dict):
         raise DataError(f"{source}: masks must map object names to files")
-    unmasked = [name for name in candidates if masks is not None and name not in masks]
-    if unmasked and _flag(info, "fully_labelled", True, source):
-        raise DataError(
-            f"{source}: candidate {unmasked[0]!r} has no mask, but the frame is fully labelled "
-            "(its pixels would teach the shelf): give it an empty mask if it is not in view, "
-            'or set "fully_labelled": false'
-        )
     precomputed = info.get("precomputed") or {}
     if not isinstance(precomputed, dict):
         raise DataError(f"{source}: precomputed must map {', '.join(PRECOMPUTED_KEYS)} to files")
@@ -223,13 +196,6 @@ def read_frame(folder: Path, name: str) -> Frame:
         shelf_mask=optional("shelf_mask", read_mask),
         pose_is_estimate=_flag(info, "pose_is_estimate", False, source),
     )
-
-
-def _check_split_names(splits: Mapping, where: str) -> None:
-    """Refuse split names that read as frame selections ("0-1" would hide ``--frames 0-1``)."""
-    numeric = [name for name in splits if SELECTION_LIKE.fullmatch(str(name))]
-    if numeric:
-        raise DataError(f"{where}split name {numeric[0]!r} reads as a frame selection; rename it")
 
 
 class GenericDataset:
@@ -263,7 +229,6 @@ class GenericDataset:
             raise DataError(f"{source}: 'splits' must map split names to lists of frame names")
         if not isinstance(notes, list) or not all(isinstance(note, str) for note in notes):
             raise DataError(f"{source}: 'notes' must be a list of strings")
-        _check_split_names(splits, f"{source}: ")
         self.name = str(info.get("name") or self.path.name)
         self.splits = {str(key): tuple(value) for key, value in splits.items()}
         for split, members in self.splits.items():
@@ -326,7 +291,7 @@ def write_frame(frame: Frame, folder: Path) -> None:
         (folder / "masks").mkdir()
         files["masks"] = {}
         for obj, mask in frame.masks.items():
-            files["masks"][obj] = f"masks/{check_name(obj, 'object')}.png"
+            files["masks"][obj] = f"masks/{obj}.png"  # Frame checked the name
             write_png(folder / files["masks"][obj], mask.astype(np.uint8) * 255)
     if frame.precomputed:
         files["precomputed"] = {}
@@ -366,6 +331,10 @@ def write_generic_dataset(
     ...     print(jaxseg.open_dataset(path).frame_names)
     ('synthetic-1-0000', 'synthetic-1-0001')
     """
+    if isinstance(notes, str) or not all(isinstance(note, str) for note in notes):
+        raise DataError(f"notes must be a list of strings, not {notes!r}")
+    if any(isinstance(members, str) for members in (splits or {}).values()):
+        raise DataError("splits must map split names to lists of frame names, not to strings")
     folder = Path(folder)
     if folder.exists() and not folder.is_dir():
         raise DataError(f"{folder} exists and is not a folder")
@@ -390,7 +359,6 @@ def write_generic_dataset(
         if not names:
             raise DataError("no frames to write")
         splits = {str(key): list(value) for key, value in (splits or {}).items()}
-        _check_split_names(splits, "")
         for split, members in splits.items():
             unknown = [member for member in members if member not in names]
             if unknown:
