@@ -60,6 +60,7 @@ from .synthetic import DEMO_CATALOGUE, generate_frames
 from .wording import counted
 
 OUTPUT_MARKER = ".jaxseg-output"
+MAX_SEED = 2**32 - 1  # scikit-learn's and NumPy's limit
 FRAME_SETTINGS = "settings.json"  # in a frame's output folder, written last: what made it
 INTERRUPTED = 130  # the exit status after Ctrl-C
 BROKEN_PIPE = 141  # the exit status when stdout's reader has gone, as a shell reports SIGPIPE
@@ -93,9 +94,6 @@ def parse_features(text: str | None) -> tuple[str, ...]:
     if len(set(names)) != len(names):
         raise JaxsegError(f"--features {text!r} names a feature twice")
     return names
-
-
-MAX_SEED = 2**32 - 1  # scikit-learn's and NumPy's limit
 
 
 def whole_number(least: int, most: int | None = None) -> Callable[[str], int]:
