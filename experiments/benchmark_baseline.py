@@ -123,6 +123,8 @@ def main() -> None:
     for path in (args.json, args.grid):
         if path:
             check_new_file(Path(path), args.force)
+    if args.grid and Path(args.grid).suffix.lower() != ".png":
+        parser.error(f"--grid writes a PNG: give a name ending in .png, not {args.grid}")
 
     start = time.perf_counter()
     splits = load_splits(args)

@@ -11,7 +11,7 @@ feature value", unshifted and at the best integer shift).
 
 from __future__ import annotations
 
-import sys
+import argparse
 
 import numpy as np
 
@@ -73,4 +73,6 @@ def main(folder: str = "rbo-apc2016-sample") -> None:
 
 
 if __name__ == "__main__":
-    main(*sys.argv[1:])
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("folder", nargs="?", default="rbo-apc2016-sample")
+    main(parser.parse_args().folder)

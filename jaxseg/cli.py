@@ -167,6 +167,12 @@ def check_dataset_folder(path: Path, force: bool) -> None:
         raise JaxsegError(f"{path} is {kind}; pass --force to replace it")
 
 
+def with_data_found(args) -> argparse.Namespace:
+    """``args`` with the data set's folder as found now (a name under $JAXSEG_DATA made a
+    path), so that creating the output folder cannot change which folder the name means."""
+    return argparse.Namespace(**{**vars(args), "data": str(resolve_data_path(args.data))})
+
+
 def check_apart(source: Path, output: Path, option: str) -> None:
     """Refuse an output folder that is the source data set's folder, inside it, or holds it
     (writing there could replace the source's files), whatever ``--force`` says; ``option``
@@ -551,7 +557,8 @@ def command_segment(args) -> None:
     """Masks and overlays, written chunk by chunk: the frames done are on disk if a run stops."""
     model = variant_model(args, load_model(args.model))
     output = Path(args.output)
-    check_apart(resolve_data_path(args.data), output, "-o")
+    args = with_data_found(args)
+    check_apart(Path(args.data), output, "-o")
     settings = segment_settings(args)
     prepare_output_dir(output, args.force, resuming=args.resume)
     timing = segment_in_chunks(
@@ -737,12 +744,13 @@ def command_convert(args) -> None:
 
 def command_show(args) -> None:
     output = Path(args.output)
-    check_apart(resolve_data_path(args.data), output, "-o")
+    typed, args = args.data, with_data_found(args)
+    check_apart(Path(args.data), output, "-o")
     prepare_output_dir(output, args.force)
     prepared = load_selected(args, args.frames, args.quiet)
     with progress_bar(len(prepared.frames), "drawing", args.quiet) as step:
         for frame, features in zip(prepared.frames, prepared.features):
-            picture = frame_figure(frame, features, title=f"{args.data}: {frame.name}")
+            picture = frame_figure(frame, features, title=f"{typed}: {frame.name}")
             write_png(output / f"{frame.name}.png", picture)
             step(1)
     print(f"drew {counted(len(prepared.frames), 'frame')} -> {output}/<frame>.png")

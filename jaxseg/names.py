@@ -19,6 +19,6 @@ def check_name(name: str, what: str) -> str:
         raise DataError(f"{what} name {name!r} is not usable as a file name (use [A-Za-z0-9_.+-])")
     if what == "object" and name.lower() == OVERLAY:  # Overlay.png is overlay.png on macOS
         raise DataError(
-            f"object name {OVERLAY!r} is taken: segment writes {OVERLAY}.png beside the masks"
+            f"object name {name!r} is taken: segment writes {OVERLAY}.png beside the masks"
         )
     return name

@@ -11,6 +11,7 @@ from __future__ import annotations
 import math
 from collections import defaultdict
 from collections.abc import Callable, Iterator, Sequence
+from numbers import Integral
 from typing import NamedTuple
 
 import cv2
@@ -95,7 +96,12 @@ def check_inputs(
     if len(set(lengths.values())) > 1:
         raise JaxsegError(f"one entry per frame in each list, got {lengths}")
     for index, names in enumerate(candidates):
-        if isinstance(names, str) or not names or SHELF in names or len(set(names)) != len(names):
+        if (
+            isinstance(names, str)
+            or len(names) == 0
+            or SHELF in names
+            or len(set(names)) < len(names)
+        ):
             raise JaxsegError(
                 f"the candidates of frame #{index}, {names!r}, must be a list of distinct "
                 f"objects (at least one, not {SHELF!r})"
@@ -111,7 +117,7 @@ class Segmenter:
     def __init__(
         self, model: Model, config: SegmentConfig = SegmentConfig(), *, batch_size: int = BATCH_SIZE
     ):
-        if isinstance(batch_size, bool) or not isinstance(batch_size, int) or batch_size < 1:
+        if isinstance(batch_size, bool) or not isinstance(batch_size, Integral) or batch_size < 1:
             raise JaxsegError(f"batch_size must be a whole number >= 1, got {batch_size!r}")
         self.model = model
         self.config = config.check()

@@ -2,6 +2,7 @@
 
 import dataclasses
 import json
+import shutil
 
 import cv2
 import pytest
@@ -320,7 +321,7 @@ def test_numbers_out_of_range_are_refused_when_parsing(tmp_path, capsys, option,
 
 
 def test_outputs_never_go_where_the_data_is_nor_where_a_folder_or_file_is_in_the_way(
-    tmp_path, capsys, synthetic_frames, synthetic_model
+    tmp_path, capsys, monkeypatch, synthetic_frames, synthetic_model
 ):
     from jaxseg import save_model
     from jaxseg.io import write_generic_dataset
@@ -338,6 +339,12 @@ def test_outputs_never_go_where_the_data_is_nor_where_a_folder_or_file_is_in_the
         assert f"{output.resolve()} {message}" in capsys.readouterr().err
     assert main(["-q", "show", str(data), "-o", str(data), "--force"]) == 2
     assert "is the source data set" in capsys.readouterr().err
+    monkeypatch.setenv("JAXSEG_DATA", str(tmp_path))
+    (tmp_path / "work").mkdir()
+    monkeypatch.chdir(tmp_path / "work")  # "-o one" here does not make "one" mean ./one
+    assert main(["-q", "show", "one", "-o", "one"]) == 0
+    assert (tmp_path / "work" / "one" / f"{synthetic_frames[0].name}.png").is_file()
+    shutil.rmtree(tmp_path / "work")
     assert main(["-q", "fit", str(data), "-o", str(tmp_path), "--force"]) == 2
     assert f"{tmp_path} is a folder; give a file name" in capsys.readouterr().err
     assert (

@@ -68,6 +68,9 @@ def test_damaged_scenes_give_clear_errors(tmp_path):
     with pytest.raises(DataError, match="pose for frame-000002, but .* no frame-000002.color.png"):
         open_dataset(scene)  # not frames 3-14 quietly renumbered 2-13
     (tmp_path / "aside.png").rename(scene / "frame-000002.color.png")
+    (scene / "frame-000014.color.png").rename(tmp_path / "aside.png")
+    assert len(open_dataset(scene)) == 14  # the first frames of a scene: nothing renumbered
+    (tmp_path / "aside.png").rename(scene / "frame-000014.color.png")
     info.write_text(info.read_text().replace("# Bin ID: B", "# Bin ID: Q"))
     with pytest.raises(DataError, match="no shelf model .*binQ.ply"):
         open_dataset(scene)

@@ -121,6 +121,8 @@ def test_unknown_objects_and_unlabelled_frames_are_refused(
     ]:
         with pytest.raises(JaxsegError, match=message):
             segmenter.segment(features, bad)
+    one = [features[0]], [np.array(frames[0].candidates)]  # NumPy names and sizes are fine
+    assert len(Segmenter(synthetic_model, batch_size=np.int64(2)).segment(*one)) == 1
     for size in (0, -1, 1.5):
         with pytest.raises(
             JaxsegError, match=f"batch_size must be a whole number >= 1, got {size}"

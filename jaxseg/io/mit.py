@@ -171,11 +171,12 @@ class MitScene:
         missing = [name for name in self.frame_names if name not in self.info["poses"]]
         if missing:
             raise DataError(f"{info_path}: no camera pose for {missing[0]}")
-        unseen = sorted(set(self.info["poses"]) - set(self.frame_names))
-        if unseen:
+        gaps = sorted(set(self.info["poses"]) - set(self.frame_names))
+        gaps = [name for name in gaps if name < self.frame_names[-1]]  # trailing ones are fine
+        if gaps:
             raise DataError(
-                f"{info_path} has a camera pose for {unseen[0]}, but {self.path} has no "
-                f"{unseen[0]}.color.png (the frames after it would be renumbered)"
+                f"{info_path} has a camera pose for {gaps[0]}, but {self.path} has no "
+                f"{gaps[0]}.color.png (the frames after it would be renumbered)"
             )
         models = Path(shelf_models) if shelf_models else self.path.parent / SHELF_MODELS_DIR
         self.bin_model_path = models / f"bin{self.info['bin']}.ply"
