@@ -67,6 +67,8 @@ class Frame:
                 f"{where}: colour must be (H, W, 3) uint8, got {color.shape} {color.dtype}"
             )
         shape = color.shape[:2]
+        if 0 in shape:
+            raise DataError(f"{where}: the colour image is empty ({shape[0]} x {shape[1]})")
         if isinstance(self.candidates, str):
             raise DataError(f"{where}: candidates must be a list of names, not {self.candidates!r}")
         try:
@@ -79,7 +81,10 @@ class Frame:
             raise DataError(f"{where}: candidates must be distinct objects without 'shelf'")
         object.__setattr__(self, "candidates", candidates)
         if self.depth is not None:
-            depth = np.asarray(self.depth, dtype=np.float32)
+            try:
+                depth = np.asarray(self.depth, dtype=np.float32)
+            except (TypeError, ValueError):
+                raise DataError(f"{where}: depth must be an array of metres") from None
             _check_image(depth, shape, f"{where}: depth")
             if np.any(depth[np.isfinite(depth)] <= 0) or np.any(np.isinf(depth)):
                 raise DataError(f"{where}: depth must be positive metres with NaN for no depth")
@@ -102,6 +107,8 @@ class Frame:
             if getattr(self, name) is not None:
                 object.__setattr__(self, name, check_pose(getattr(self, name), f"{where}: {name}"))
         if self.masks is not None:
+            if not isinstance(self.masks, Mapping):
+                raise DataError(f"{where}: masks must map object names to masks")
             masks = {}
             for obj, mask in self.masks.items():
                 if obj not in candidates:

@@ -196,6 +196,13 @@ def test_frames_without_depth_or_geometry_use_what_they_have():
         ({"masks": {"b": np.ones((4, 4), bool)}}, "not a candidate"),
         ({"bin_mask": None}, "needs either a bin mask"),
         ({"camera_pose": np.ones((4, 4)), "bin_mask": None}, "not a rigid transform"),
+        ({"color": np.zeros((0, 4, 3), np.uint8)}, "the colour image is empty \\(0 x 4\\)"),
+        ({"depth": "abc"}, "depth must be an array of metres"),
+        ({"masks": [np.ones((4, 4), bool)]}, "masks must map object names to masks"),
+        ({"candidates": "duck"}, "candidates must be a list of names, not 'duck'"),
+        ({"candidates": ("a b",)}, "object name 'a b' is not usable as a file name"),
+        ({"bin_box": (0.4, -0.1, 0.1, 0.0, 0.2)}, "bin_box must be a BinBox, not tuple"),
+        ({"bin_box": BinBox(0.4, 0.1, -0.1, 0.0, 0.2)}, "bin_box right \\(0.1\\) must be less"),
     ],
 )
 def test_bad_frames_are_refused_with_a_reason(change, message):
