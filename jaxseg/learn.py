@@ -289,9 +289,9 @@ def learn_parameters(
     ``features``). Every ``eval_every`` steps (and before the first) the hard pipeline's F0.5 is
     measured on ``val`` (frames apart from the training frames, by name), or, without ``val``,
     cross-validated on the training frames (each frame segmented by the model of the others);
-    the best parameters are kept and training stops after
-    ``patience`` measurements without improvement, or when the loss is no longer finite (the
-    learning rate too large or the temperature too small). Cross-validation needs at least 2
+    the best parameters are kept and training stops after ``patience`` measurements without
+    improvement, or when the loss is no longer finite (the learning rate too large or the
+    temperature too small). Cross-validation needs at least 2
     training frames (``check_frames``). Every loop is bounded by ``steps``. The trust
     exponents train only if ``learn_trust``; parameters named in ``frozen`` keep their starting
     values (see ``trainable_mask``). ``l2`` > 0 adds ``l2`` times the squared distance of the
