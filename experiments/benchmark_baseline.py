@@ -30,8 +30,9 @@ from tqdm import tqdm
 import jaxseg
 from jaxseg import benchmark
 from jaxseg.cli import check_new_file
+from jaxseg.errors import JaxsegError
 from jaxseg.features import BLACK, WHITE
-from jaxseg.overlay import overlay_image, write_png
+from jaxseg.overlay import check_png_name, overlay_image, write_png
 
 CONFIGS = {"all six features": jaxseg.FEATURES, "colour and edge": ("color", "edge")}
 TESTS = ("lab-test", "venue-test")
@@ -123,8 +124,11 @@ def main() -> None:
     for path in (args.json, args.grid):
         if path:
             check_new_file(Path(path), args.force)
-    if args.grid and Path(args.grid).suffix.lower() != ".png":
-        parser.error(f"--grid writes a PNG: give a name ending in .png, not {args.grid}")
+    if args.grid:
+        try:
+            check_png_name(args.grid)
+        except JaxsegError as error:
+            parser.error(str(error))
 
     start = time.perf_counter()
     splits = load_splits(args)

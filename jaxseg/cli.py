@@ -49,9 +49,9 @@ from .learn import (
     smoothing_note,
     trainable_mask,
 )
-from .model import fit_model, load_model, save_model
+from .model import fit_model, known_features, load_model, save_model
 from .names import OVERLAY
-from .overlay import overlay_image, write_png
+from .overlay import check_png_name, overlay_image, write_png
 from .params import paper_params
 from .pipeline import Segmenter
 from .segment import LABELLINGS, SELECTIONS, SegmentConfig
@@ -83,17 +83,8 @@ def parse_names(text: str | None) -> tuple[str, ...]:
 
 
 def parse_features(text: str | None) -> tuple[str, ...]:
-    if text is None:
-        return FEATURES
-    names = parse_names(text)
-    unknown = [name for name in names if name not in FEATURES]
-    if unknown or not names:
-        raise JaxsegError(
-            f"unknown feature {unknown[0] if unknown else text!r}; features: {','.join(FEATURES)}"
-        )
-    if len(set(names)) != len(names):
-        raise JaxsegError(f"--features {text!r} names a feature twice")
-    return names
+    """``--features``: all of them when not given (``known_features`` checks the names)."""
+    return FEATURES if text is None else known_features(parse_names(text))
 
 
 def whole_number(least: int, most: int | None = None) -> Callable[[str], int]:
@@ -399,10 +390,7 @@ def print_parameters(params, reference, columns: tuple[str, str]) -> None:
 
 def command_info(args) -> None:
     if args.tables:
-        if Path(args.tables).suffix.lower() != ".png":
-            raise JaxsegError(
-                f"--tables writes a PNG: give a name ending in .png, not {args.tables}"
-            )
+        check_png_name(args.tables)
         check_new_file(Path(args.tables), args.force)
     model = load_model(args.model)
     against = load_model(args.against) if args.against else None

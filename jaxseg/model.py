@@ -177,11 +177,14 @@ def known_features(names: Sequence[str]) -> tuple[str, ...]:
     >>> known_features(["edge", "color"])
     ('color', 'edge')
     """
-    if isinstance(names, str) or not names or len(set(names)) != len(names):
-        raise JaxsegError(f"features must list distinct names of {', '.join(FEATURES)}: {names!r}")
+    known = ", ".join(FEATURES)
+    if isinstance(names, str) or not names:
+        raise JaxsegError(f"features must list some of {known}, not {names!r}")
     unknown = [name for name in names if name not in FEATURES]
     if unknown:
-        raise JaxsegError(f"unknown feature {unknown[0]!r}; features are {', '.join(FEATURES)}")
+        raise JaxsegError(f"unknown feature {unknown[0]!r}; features are {known}")
+    if len(set(names)) != len(names):
+        raise JaxsegError(f"{','.join(names)} names a feature twice")
     return tuple(name for name in FEATURES if name in names)
 
 

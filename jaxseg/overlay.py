@@ -96,13 +96,18 @@ def _label(picture, mask, text, rgb):
     cv2.putText(picture, text, (x, y), cv2.FONT_HERSHEY_SIMPLEX, scale, rgb, 1, cv2.LINE_AA)
 
 
+def check_png_name(path: str | Path) -> None:
+    """Refuse a name for a PNG file that does not end in .png (callers check before work)."""
+    if Path(path).suffix.lower() != ".png":
+        raise JaxsegError(f"{path} would hold a PNG: give a name ending in .png")
+
+
 def write_png(path: str | Path, image: np.ndarray) -> None:
     """Write an RGB (H, W, 3) or single-channel image as PNG to ``path`` (ending in .png),
     raising JaxsegError on failure."""
     if image.ndim == 3:
         image = cv2.cvtColor(image, cv2.COLOR_RGB2BGR)
-    if Path(path).suffix.lower() != ".png":
-        raise JaxsegError(f"{path}: a PNG file's name ends in .png")
+    check_png_name(path)
     encoded, data = cv2.imencode(".png", image)
     if not encoded:
         raise JaxsegError(f"cannot encode {path} as PNG")
