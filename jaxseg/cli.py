@@ -789,6 +789,16 @@ def add_data_arguments(parser, frames_help: str) -> None:
     )
 
 
+def add_seed(parser, seeded: str) -> None:
+    """``--seed`` (0 to ``MAX_SEED``, default 0) of what is ``seeded``."""
+    parser.add_argument(
+        "--seed",
+        type=whole_number(0, MAX_SEED),
+        default=0,
+        help=f"seed of {seeded} (default %(default)s)",
+    )
+
+
 def add_variant_arguments(parser) -> None:
     group = parser.add_argument_group("variant (defaults: the paper's configuration)")
     group.add_argument(
@@ -844,12 +854,7 @@ def add_variant_arguments(parser) -> None:
         metavar="N",
         help="the forest's min_samples_leaf (default %(default)s)",
     )
-    group.add_argument(
-        "--seed",
-        type=whole_number(0, MAX_SEED),
-        default=0,
-        help="seed of extra candidates and random forests (default %(default)s)",
-    )
+    add_seed(group, "extra candidates and random forests")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -910,12 +915,7 @@ def build_parser() -> argparse.ArgumentParser:
         default=24,
         help="frames to generate, half to train on (default %(default)s)",
     )
-    demo.add_argument(
-        "--seed",
-        type=whole_number(0, MAX_SEED),
-        default=0,
-        help="seed of the synthetic frames (default %(default)s)",
-    )
+    add_seed(demo, "the synthetic frames")
     demo.add_argument("--force", action="store_true", help="write into a non-empty OUTDIR")
     demo.set_defaults(run=command_demo)
 
@@ -1003,12 +1003,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="write the synthetic warehouse benchmark (lab / venue lighting)",
     )
     bench.add_argument("-o", "--output", required=True, metavar="OUTDIR")
-    bench.add_argument(
-        "--seed",
-        type=whole_number(0, MAX_SEED),
-        default=0,
-        help="seed of the synthetic frames (default %(default)s)",
-    )
+    add_seed(bench, "the synthetic frames")
     bench.add_argument(
         "--frames-per-split",
         default=",".join(str(count) for count in benchmark.DEFAULT_FRAMES.values()),
