@@ -147,6 +147,23 @@ def prepare_output_dir(path: Path, force: bool, resuming: bool = False) -> None:
     (path / OUTPUT_MARKER).write_text("written by jaxseg; it may overwrite files here\n")
 
 
+@contextmanager
+def output_folder(path: Path, force: bool, resuming: bool = False):
+    """``prepare_output_dir``; if the run then stops, for whatever reason, before writing
+    anything, what it added (the folder, its marker) is taken away: a failed run leaves no
+    litter."""
+    made, marked = not path.exists(), (path / OUTPUT_MARKER).exists()
+    prepare_output_dir(path, force, resuming)
+    try:
+        yield path
+    except BaseException:
+        if not marked and [entry.name for entry in path.iterdir()] == [OUTPUT_MARKER]:
+            (path / OUTPUT_MARKER).unlink()
+            if made:
+                path.rmdir()
+        raise
+
+
 def check_dataset_folder(path: Path, force: bool) -> None:
     """Refuse, before any work, a data set folder that ``write_generic_dataset`` would replace
     without ``--force`` (its own message names the Python option)."""
@@ -548,13 +565,13 @@ def command_segment(args) -> None:
     args = with_data_found(args)
     check_apart(Path(args.data), output, "-o")
     settings = segment_settings(args)
-    prepare_output_dir(output, args.force, resuming=args.resume)
-    timing = segment_in_chunks(
-        args,
-        model,
-        lambda prepared, results: write_segments(output, prepared.frames, results, settings),
-        skip=frames_to_skip(output, settings, args.resume),
-    )
+    with output_folder(output, args.force, resuming=args.resume):
+        timing = segment_in_chunks(
+            args,
+            model,
+            lambda prepared, results: write_segments(output, prepared.frames, results, settings),
+            skip=frames_to_skip(output, settings, args.resume),
+        )
     per_frame = f" ({timing.segmentation * 1000:.1f} ms per frame)" if timing.frames else ""
     print(f"segmented {counted(timing.frames, 'frame')}{per_frame} -> {output}")
 
@@ -606,25 +623,25 @@ def command_demo(args) -> None:
     if args.frames < least:
         raise JaxsegError(f"--frames must be at least {least}, so that training shows every object")
     output = Path(args.output)
-    prepare_output_dir(output, args.force)
-    frames = generate_frames(args.frames, seed=args.seed)
-    half = args.frames // 2
-    prepared = prepare(frames)
-    model = fit_model(frames[:half], prepared.features[:half], info={"data": "synthetic demo"})
-    save_model(model, output / "model.json")
-    test = prepared._replace(frames=frames[half:], features=prepared.features[half:])
-    evaluation = evaluate(model, test)
-    print(
-        f"synthetic demo: {len(frames)} frames (seed {args.seed}), fit on {half}, tested on "
-        f"{len(frames) - half}"
-    )
-    print_evaluation(evaluation)
-    write_segments(output, test.frames, evaluation.results)
-    (output / "evaluation.json").write_text(json.dumps(evaluation.to_json(), indent=1))
-    print(
-        f"overlays, masks, model.json and evaluation.json in {output}/ "
-        f"({time.perf_counter() - start:.1f} s in all)"
-    )
+    with output_folder(output, args.force):
+        frames = generate_frames(args.frames, seed=args.seed)
+        half = args.frames // 2
+        prepared = prepare(frames)
+        model = fit_model(frames[:half], prepared.features[:half], info={"data": "synthetic demo"})
+        save_model(model, output / "model.json")
+        test = prepared._replace(frames=frames[half:], features=prepared.features[half:])
+        evaluation = evaluate(model, test)
+        print(
+            f"synthetic demo: {len(frames)} frames (seed {args.seed}), fit on {half}, tested on "
+            f"{len(frames) - half}"
+        )
+        print_evaluation(evaluation)
+        write_segments(output, test.frames, evaluation.results)
+        (output / "evaluation.json").write_text(json.dumps(evaluation.to_json(), indent=1))
+        print(
+            f"overlays, masks, model.json and evaluation.json in {output}/ "
+            f"({time.perf_counter() - start:.1f} s in all)"
+        )
 
 
 def validation_reporter(args) -> Callable:
@@ -734,14 +751,14 @@ def command_show(args) -> None:
     output = Path(args.output)
     typed, args = args.data, with_data_found(args)
     check_apart(Path(args.data), output, "-o")
-    prepare_output_dir(output, args.force)
-    prepared = load_selected(args, args.frames, args.quiet)
-    with progress_bar(len(prepared.frames), "drawing", args.quiet) as step:
-        for frame, features in zip(prepared.frames, prepared.features):
-            picture = frame_figure(frame, features, title=f"{typed}: {frame.name}")
-            write_png(output / f"{frame.name}.png", picture)
-            step(1)
-    print(f"drew {counted(len(prepared.frames), 'frame')} -> {output}/<frame>.png")
+    with output_folder(output, args.force):
+        prepared = load_selected(args, args.frames, args.quiet)
+        with progress_bar(len(prepared.frames), "drawing", args.quiet) as step:
+            for frame, features in zip(prepared.frames, prepared.features):
+                picture = frame_figure(frame, features, title=f"{typed}: {frame.name}")
+                write_png(output / f"{frame.name}.png", picture)
+                step(1)
+        print(f"drew {counted(len(prepared.frames), 'frame')} -> {output}/<frame>.png")
 
 
 def command_benchmark(args) -> None:

@@ -153,6 +153,26 @@ def test_writing_into_an_earlier_output_folder_says_what_stays(tmp_path, capsys)
     assert (photos / "holiday.png").read_text() == "keep"
 
 
+def test_a_run_that_fails_takes_away_only_the_empty_folder_it_made(tmp_path):
+    from jaxseg.cli import OUTPUT_MARKER, output_folder
+
+    def fail_in(path, write=False):
+        with pytest.raises(KeyboardInterrupt), output_folder(path, force=False):
+            if write:
+                (path / "frame-0").mkdir()
+            raise KeyboardInterrupt
+
+    fail_in(tmp_path / "new")
+    assert not (tmp_path / "new").exists()
+    fail_in(tmp_path / "partial", write=True)
+    assert (tmp_path / "partial" / "frame-0").is_dir()  # what a run wrote stays
+    (tmp_path / "mine").mkdir()
+    fail_in(tmp_path / "mine")
+    assert list((tmp_path / "mine").iterdir()) == []  # the user's folder stays, as it was
+    fail_in(tmp_path / "partial")
+    assert (tmp_path / "partial" / OUTPUT_MARKER).is_file()  # an earlier run's output stays
+
+
 def test_info_describes_a_model_and_a_closed_pipe_ends_it_quietly(
     tmp_path, capsys, synthetic_model
 ):
@@ -566,8 +586,7 @@ def test_frames_with_unknown_objects_are_refused_before_any_is_segmented(
             "2 of 3 frames name objects not in the model: rubber_chicken (in 1: 'odd'); "
             "zebra (in 1: 'odder'). It knows: " in error
         ), error
-    written = [path.name for path in output.iterdir()]
-    assert written == [".jaxseg-output"]  # nothing segmented, not even the good first frame
+    assert not output.exists()  # nothing segmented, not even the good first frame
     assert main(["-q", *segment, "--force", "--frames", "0"]) == 0
 
 
