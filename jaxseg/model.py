@@ -12,6 +12,7 @@ import tempfile
 from collections import defaultdict
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from numbers import Integral
 from pathlib import Path
 
 import jax.numpy as jnp
@@ -70,6 +71,15 @@ class Model:
         unknown = set(self.features) - set(FEATURES)
         if unknown or not self.features:
             raise ModelFileError(f"bad feature list {self.features}; features are {FEATURES}")
+        if not np.all(np.isfinite(self.counts) & (self.counts >= 0)):
+            raise ModelFileError("a model's histogram counts must be finite and >= 0")
+        extra = sorted(set(self.sizes) - set(self.objects))
+        if extra:
+            raise ModelFileError(f"sizes name {extra[0]!r}, which the model's objects do not list")
+        for name, values in self.sizes.items():
+            problem = _size_problem(name, values)
+            if problem:
+                raise ModelFileError(problem)
 
     @property
     def shelf_row(self) -> int:
@@ -244,7 +254,7 @@ def model_to_json(model: Model) -> dict:
             key: np.asarray(value).tolist() for key, value in model.params._asdict().items()
         },
         "params_natural": describe(model.params),
-        "sizes": model.sizes,
+        "sizes": {name: [int(size) for size in sizes] for name, sizes in model.sizes.items()},
         "counts": counts,
         "info": model.info,
     }
@@ -257,8 +267,16 @@ class _Damage(Exception):
         super().__init__(f"field {field!r}: {problem}")
 
 
+def _size_problem(name: str, values) -> str | None:
+    """What is wrong with the training sizes ``values`` of object ``name``; None if nothing."""
+    bad = [values] if not isinstance(values, list) else [v for v in values if not _is_count(v)]
+    if bad:
+        return f"the sizes of {name!r} must be whole pixel counts >= 1, got {bad[0]!r}"
+    return None
+
+
 def _is_count(value) -> bool:
-    return isinstance(value, int) and not isinstance(value, bool) and value >= 1
+    return isinstance(value, Integral) and not isinstance(value, bool) and value >= 1
 
 
 def _numbers(value) -> np.ndarray | None:
@@ -320,11 +338,9 @@ def _sizes(value, objects: tuple[str, ...]) -> dict[str, list[int]]:
         raise _Damage("sizes", f"has sizes for {extra[0]!r}, which 'objects' does not list")
     sizes = {}
     for name, values in value.items():
-        bad = [values] if not isinstance(values, list) else [v for v in values if not _is_count(v)]
-        if bad:
-            raise _Damage(
-                "sizes", f"the sizes of {name!r} must be whole pixel counts >= 1, got {bad[0]!r}"
-            )
+        problem = _size_problem(name, values)
+        if problem:
+            raise _Damage("sizes", problem)
         sizes[name] = list(values)
     return sizes
 
