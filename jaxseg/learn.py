@@ -31,7 +31,7 @@ from .features import FEATURES, FeatureImages
 from .frame import Frame
 from .metrics import summarize
 from .model import Model, fit_model, training_masks
-from .params import SLOTS, Params, describe, paper_params
+from .params import SLOTS, Params, describe, is_number, paper_params
 from .pipeline import Segmenter, build_canvas, canvas_shape
 from .soft import TEMPERATURE, LearnBatch
 from .tables import count_histograms, gaussian
@@ -204,13 +204,16 @@ def check_settings(
         "eval_every": eval_every,
         "patience": patience,
     }
+    for name, value in (positive | counts | {"l2": l2}).items():
+        if not is_number(value):
+            raise JaxsegError(f"{name} must be a number, got {value!r}")
     for name, value in positive.items():
         if not (np.isfinite(value) and value > 0):
             raise JaxsegError(f"{name} must be a finite number > 0, got {value}")
     if not (np.isfinite(l2) and l2 >= 0):
         raise JaxsegError(f"l2 must be a finite number >= 0, got {l2}")
     for name, value in counts.items():
-        if int(value) != value or value < 1:
+        if not np.isfinite(value) or int(value) != value or value < 1:
             raise JaxsegError(f"{name} must be a whole number >= 1, got {value}")
 
 

@@ -111,6 +111,11 @@ def make_params(
     positive = {f"sigma {name}": value for name, value in sigma.items()}
     positive |= {f"trust {name}": value for name, value in exponent.items()}
     positive |= {"posterior_sigma": posterior_sigma, "shelf_prior": shelf_prior}
+    for name, value in (
+        positive | {f"p_uni {name}": value for name, value in uniform.items()}
+    ).items():
+        if not is_number(value):
+            raise TypeError(f"{name} must be a number, got {value!r}")
     for name, value in positive.items():
         if not value > 0:
             raise ValueError(f"{name} must be positive, got {value}")
@@ -127,6 +132,15 @@ def make_params(
     if problem:
         raise ValueError(problem)
     return params
+
+
+def is_number(value) -> bool:
+    """Whether ``value`` is one real number (Python, NumPy or JAX; not text, not a bool).
+
+    >>> is_number(0.5), is_number(np.float32(2)), is_number("3"), is_number(True)
+    (True, True, False, False)
+    """
+    return np.ndim(value) == 0 and np.asarray(value).dtype.kind in "iuf"
 
 
 def out_of_range(params: Params) -> str | None:

@@ -224,6 +224,8 @@ def test_the_pull_is_the_gradient_of_l2_times_the_squared_distance(small):
         np.testing.assert_allclose(got, want, rtol=1e-6)
     with pytest.raises(JaxsegError, match="l2 must be a finite number >= 0"):
         learn_parameters(small[0], steps=1, l2=-1.0)
+    with pytest.raises(JaxsegError, match="learning_rate must be a number, got '0.1'"):
+        learn_parameters(small[0], steps=1, learning_rate="0.1")
 
 
 def test_training_stops_when_the_loss_is_no_longer_finite(small):

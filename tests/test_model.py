@@ -1,5 +1,6 @@
 """Model fitting, the model file (versioned, atomic, damage reported), unknown objects."""
 
+import dataclasses
 import json
 import re
 from pathlib import Path
@@ -17,7 +18,7 @@ from jaxseg import (
     load_model,
     save_model,
 )
-from jaxseg.model import VERSION, Model, known_features
+from jaxseg.model import VERSION, Model, known_features, model_from_json, model_to_json
 from jaxseg.params import make_params
 
 
@@ -58,6 +59,24 @@ def test_parameters_are_checked_where_they_are_made(synthetic_model):
         synthetic_model.with_params(zero)  # nothing unloadable is ever saved
     with pytest.raises(JaxsegError, match="unknown feature 'colour'"):
         known_features(["color", "colour"])
+    with pytest.raises(TypeError, match="posterior_sigma must be a number, got '3'"):
+        make_params(posterior_sigma="3")
+
+
+def test_a_model_built_in_python_is_checked_as_a_loaded_one(synthetic_model):
+    def build(**changes):
+        return dataclasses.replace(synthetic_model, **changes)
+
+    counts = synthetic_model.counts.copy()
+    counts[0, 0, 0] = np.nan
+    with pytest.raises(ModelFileError, match="counts must be finite and >= 0"):
+        build(counts=counts)
+    with pytest.raises(ModelFileError, match="sizes name 'zebra'"):
+        build(sizes={"zebra": [10]})
+    with pytest.raises(ModelFileError, match="whole pixel counts >= 1, got -5"):
+        build(sizes={synthetic_model.objects[1]: [-5]})
+    sized = build(sizes={synthetic_model.objects[1]: [np.int64(40)]})  # NumPy counts save too
+    assert model_from_json(json.loads(json.dumps(model_to_json(sized)))).sizes == sized.sizes
 
 
 def test_round_trip_keeps_everything(tmp_path, synthetic_model):
