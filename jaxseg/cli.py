@@ -157,7 +157,7 @@ def output_folder(path: Path, force: bool, resuming: bool = False):
     try:
         yield path
     except BaseException:
-        if not marked and [entry.name for entry in path.iterdir()] == [OUTPUT_MARKER]:
+        if not marked and path.is_dir() and [e.name for e in path.iterdir()] == [OUTPUT_MARKER]:
             (path / OUTPUT_MARKER).unlink()
             if made:
                 path.rmdir()
