@@ -123,6 +123,14 @@ def test_front_plane_hits_give_the_opening_and_the_crossing_height():
     ray = pose[:3, :3] @ ray
     t = -pose[0, 3] / ray[0]
     assert height[30, 80] == pytest.approx(pose[2, 3] + t * ray[2] - BOX.floor, abs=1e-9)
+    rays = pixel_rays(intrinsics, (120, 160)) @ pose[:3, :3].T  # every pixel, the direct way
+    with np.errstate(divide="ignore"):
+        t = np.where(rays[..., 0] * -pose[0, 3] > 0, -pose[0, 3] / rays[..., 0], np.nan)
+    y, z = pose[1, 3] + t * rays[..., 1], pose[2, 3] + t * rays[..., 2]
+    np.testing.assert_allclose(height, z - BOX.floor, rtol=0, atol=1e-12)
+    with np.errstate(invalid="ignore"):
+        opening = (y >= BOX.right) & (y <= BOX.left) & (z >= BOX.floor) & (z <= BOX.ceiling)
+    np.testing.assert_array_equal(inside, opening)
 
 
 def test_box_fit_recovers_a_box_from_walls_and_scene_points():
