@@ -86,18 +86,31 @@ def transform_points(pose: np.ndarray, points: np.ndarray) -> np.ndarray:
     return points @ pose[:3, :3].T + pose[:3, 3]
 
 
+def ray_steps(intrinsics: np.ndarray, shape: tuple[int, int]) -> tuple[np.ndarray, np.ndarray]:
+    """``(across, down)``: the x of the camera-frame rays (z = 1) through each column's pixel
+    centres, shape (W,), and their y through each row's, shape (H,).
+
+    >>> K = np.array([[100.0, 0, 1], [0, 50.0, 1], [0, 0, 1]])
+    >>> [steps.tolist() for steps in ray_steps(K, (3, 2))]
+    [[-0.01, 0.0], [-0.02, 0.0, 0.02]]
+    """
+    height, width = shape
+    fx, fy, cx, cy = intrinsics[0, 0], intrinsics[1, 1], intrinsics[0, 2], intrinsics[1, 2]
+    return (np.arange(width) - cx) / fx, (np.arange(height) - cy) / fy
+
+
 def pixel_rays(intrinsics: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
     """Camera-frame ray directions (z = 1) of every pixel centre, shape (H, W, 3), read-only
-    (the frames of a camera share one array: computing it was a sixth of the features' time)."""
+    (the frames of a camera share one array)."""
     fx, fy, cx, cy = intrinsics[0, 0], intrinsics[1, 1], intrinsics[0, 2], intrinsics[1, 2]
     return _pixel_rays(float(fx), float(fy), float(cx), float(cy), tuple(shape))
 
 
 @functools.lru_cache(maxsize=8)
 def _pixel_rays(fx: float, fy: float, cx: float, cy: float, shape: tuple[int, int]):
-    height, width = shape
-    u, v = np.meshgrid(np.arange(width, dtype=np.float64), np.arange(height, dtype=np.float64))
-    rays = np.stack([(u - cx) / fx, (v - cy) / fy, np.ones_like(u)], axis=-1)
+    across, down = ray_steps(np.array([[fx, 0, cx], [0, fy, cy], [0, 0, 1]]), shape)
+    u, v = np.meshgrid(across, down)
+    rays = np.stack([u, v, np.ones_like(u)], axis=-1)
     rays.flags.writeable = False
     return rays
 
@@ -120,7 +133,10 @@ def backproject_where(depth: np.ndarray, intrinsics: np.ndarray, where: np.ndarr
     >>> backproject_where(np.full((3, 3), 2.0), K, np.eye(3, dtype=bool))[1].tolist()
     [0.0, 0.0, 2.0]
     """
-    return pixel_rays(intrinsics, depth.shape)[where] * depth[where][:, None]
+    rows, columns = np.nonzero(where)
+    across, down = ray_steps(intrinsics, depth.shape)
+    z = depth[rows, columns]
+    return np.stack([across[columns] * z, down[rows] * z, z], axis=1)
 
 
 def _rectangle_squared_distance(points, axis, level, extents):
@@ -189,9 +205,7 @@ def front_plane_hits(
     A rotated ray's components are sums of a row and a column term, so no (H, W, 3) array is
     built (a fifth of the time of ``pixel_rays(...) @ rotation.T``).
     """
-    height, width = shape
-    fx, fy, cx, cy = intrinsics[0, 0], intrinsics[1, 1], intrinsics[0, 2], intrinsics[1, 2]
-    across, down = (np.arange(width) - cx) / fx, (np.arange(height) - cy) / fy
+    across, down = ray_steps(intrinsics, shape)
     rotation, origin = bin_from_camera[:3, :3], bin_from_camera[:3, 3]
 
     def ray(axis: int) -> np.ndarray:  # component ``axis`` of the rotated rays, (H, W)
