@@ -62,6 +62,7 @@ from .wording import counted
 OUTPUT_MARKER = ".jaxseg-output"
 MAX_SEED = 2**32 - 1  # scikit-learn's and NumPy's limit
 FRAME_SETTINGS = "settings.json"  # in a frame's output folder, written last: what made it
+RECORDED_FILES = "files"  # the key of FRAME_SETTINGS that lists the files written
 INTERRUPTED = 130  # the exit status after Ctrl-C
 BROKEN_PIPE = 141  # the exit status when stdout's reader has gone, as a shell reports SIGPIPE
 SEGMENT_CHUNK = 32  # frames that segment and evaluate hold in memory at a time
@@ -428,20 +429,27 @@ def command_info(args) -> None:
 
 def write_segments(output: Path, frames, results, settings: dict | None = None) -> None:
     """Per frame, a mask PNG per object and shelf and an overlay, in ``output/<frame>/``; last,
-    where given, the ``settings`` that made them (``FRAME_SETTINGS``: the frame is complete)."""
+    where given, the ``settings`` that made them and the files written (``FRAME_SETTINGS``:
+    the frame is complete). The files an earlier record lists and this frame does not write
+    again (masks of other candidates) are removed: a frame's folder holds one run's output."""
     for frame, result in zip(frames, results, strict=True):
         folder = output / frame.name
+        masks = result.full_masks()
+        files = [f"{name}.png" for name in masks] + [f"{OVERLAY}.png"]
+        earlier = recorded_files(recorded_settings(folder))
         try:
             folder.mkdir(exist_ok=True)
             (folder / FRAME_SETTINGS).unlink(missing_ok=True)
+            for name in set(earlier) - set(files):
+                (folder / name).unlink(missing_ok=True)
         except OSError as error:
             raise JaxsegError(f"cannot write {error.filename}: {error.strerror}") from None
-        masks = result.full_masks()
         for name, mask in masks.items():
             write_png(folder / f"{name}.png", mask.astype("uint8") * 255)
         write_png(folder / f"{OVERLAY}.png", overlay_image(frame.color, masks, frame.masks))
         if settings is not None:
-            (folder / FRAME_SETTINGS).write_text(json.dumps(settings, indent=1))
+            record = {**settings, RECORDED_FILES: files}
+            (folder / FRAME_SETTINGS).write_text(json.dumps(record, indent=1))
 
 
 class Timing(NamedTuple):
@@ -491,15 +499,29 @@ def segment_in_chunks(
     return Timing(len(positions), seconds / count, feature_seconds / count)
 
 
+def code_sha256() -> str:
+    """SHA-256 of jaxseg's own source files (an edited or updated install makes other masks).
+
+    >>> len(code_sha256())
+    64
+    """
+    digest = hashlib.sha256()
+    package = Path(__file__).parent
+    for path in sorted(package.rglob("*.py")):
+        digest.update(path.relative_to(package).as_posix().encode() + b"\0" + path.read_bytes())
+    return digest.hexdigest()
+
+
 def segment_settings(args) -> dict:
-    """What decides a segment run's files: jaxseg's version, the model's contents, the data
-    folder and every option but the output's and the display's."""
+    """What decides a segment run's files: jaxseg's version and code, the model's contents, the
+    data folder and every option but the output's and the display's."""
     ignored = {"run", "verb", "quiet", "force", "resume", "output", "model", "data"}
     options = {key: value for key, value in vars(args).items() if key not in ignored}
     if options.get("shelf_models"):
         options["shelf_models"] = str(Path(options["shelf_models"]).resolve())
     return {
         "jaxseg": __version__,
+        "code_sha256": code_sha256(),
         "model_sha256": hashlib.sha256(Path(args.model).read_bytes()).hexdigest(),
         "data": str(resolve_data_path(args.data).resolve()),
         **dict(sorted(options.items())),
@@ -507,12 +529,22 @@ def segment_settings(args) -> dict:
 
 
 def recorded_settings(folder: Path) -> dict | None:
-    """The settings a frame's output folder records; None if it has none (the frame is not
-    complete) or they cannot be read."""
+    """What a frame's output folder records (settings and files written); None if it has no
+    record (the frame is not complete) or the record cannot be read."""
     try:
-        return json.loads((folder / FRAME_SETTINGS).read_text())
+        record = json.loads((folder / FRAME_SETTINGS).read_text())
     except (OSError, UnicodeDecodeError, json.JSONDecodeError):
         return None
+    return record if isinstance(record, dict) else None
+
+
+def recorded_files(record: dict | None) -> list[str]:
+    """The file names a frame's record lists as written (none without a usable list; never a
+    path outside the frame's folder)."""
+    files = (record or {}).get(RECORDED_FILES)
+    if not isinstance(files, list):
+        return []
+    return [name for name in files if isinstance(name, str) and Path(name).name == name]
 
 
 def same_settings(made: dict | None, settings: dict) -> bool:
@@ -523,14 +555,32 @@ def same_settings(made: dict | None, settings: dict) -> bool:
     >>> same_settings({"frames": "0-3", "seed": 0}, {"frames": "0-9", "seed": 0})
     True
     """
-    if made is None or settings.get("extra_candidates"):
+    if made is None:
+        return False
+    made = {key: value for key, value in made.items() if key != RECORDED_FILES}
+    if settings.get("extra_candidates"):
         return made == settings
     return {**made, "frames": None} == {**settings, "frames": None}
 
 
-def frames_to_skip(output: Path, settings: dict, resume: bool) -> Callable[[list[str]], set[str]]:
+def complete(folder: Path, settings: dict) -> bool:
+    """Whether ``folder`` holds a frame made with ``settings``, every file it lists still there."""
+    record = recorded_settings(folder)
+    files = recorded_files(record)
+    return (
+        same_settings(record, settings)
+        and bool(files)
+        and all((folder / name).is_file() for name in files)
+    )
+
+
+def frames_to_skip(
+    output: Path, settings: dict, resume: bool, force: bool
+) -> Callable[[list[str]], set[str]]:
     """``segment_in_chunks``' ``skip`` for ``segment``: refuses, before any frame is read, a
-    file where a frame's folder of masks goes; with ``resume``, the ``frames_written``."""
+    file where a frame's folder of masks goes, and (without ``force``) a frame folder that
+    holds a frame of another data set of the same name; with ``resume``, the
+    ``frames_written``."""
 
     def skip(names: list[str]) -> set[str]:
         blocked = [name for name in names if (output / name).exists()]
@@ -540,6 +590,18 @@ def frames_to_skip(output: Path, settings: dict, resume: bool) -> Callable[[list
                 f"{output / blocked[0]} is a file, where the masks of frame {blocked[0]} go: "
                 "move it away"
             )
+        others = [
+            (name, made.get("data", "not recorded"))
+            for name in names
+            if (made := recorded_settings(output / name)) and made.get("data") != settings["data"]
+        ]
+        if others and not force:
+            name, data = others[0]
+            raise JaxsegError(
+                f"{output / name} holds frame {name} of another data set ({data}); "
+                f"{counted(len(others), 'frame')} of this run would replace another data set's: "
+                "pick another -o, or pass --force to replace them"
+            )
         return frames_written(output, names, settings) if resume else set()
 
     return skip
@@ -547,10 +609,11 @@ def frames_to_skip(output: Path, settings: dict, resume: bool) -> Callable[[list
 
 def frames_written(output: Path, names: list[str], settings: dict) -> set[str]:
     """The frames of ``names`` that ``output`` holds complete and made with ``settings``."""
-    recorded = [recorded_settings(output / name) for name in names]
-    done = {name for name, made in zip(names, recorded) if same_settings(made, settings)}
-    other = sum(made is not None and name not in done for name, made in zip(names, recorded))
-    again = f"; {other} made with other settings are segmented again" if other else ""
+    done = {name for name in names if complete(output / name, settings)}
+    other = sum(name not in done and recorded_settings(output / name) is not None for name in names)
+    again = (
+        f"; {other} made with other settings or missing files are segmented again" if other else ""
+    )
     print(
         f"resuming: {len(done)} of {len(names)} frames are in {output} already{again}",
         file=sys.stderr,
@@ -570,7 +633,7 @@ def command_segment(args) -> None:
             args,
             model,
             lambda prepared, results: write_segments(output, prepared.frames, results, settings),
-            skip=frames_to_skip(output, settings, args.resume),
+            skip=frames_to_skip(output, settings, args.resume, args.force),
         )
     per_frame = f" ({timing.segmentation * 1000:.1f} ms per frame)" if timing.frames else ""
     print(f"segmented {counted(timing.frames, 'frame')}{per_frame} -> {output}")

@@ -655,8 +655,8 @@ def test_a_stopped_segment_run_resumes_where_it_stopped(
     assert main([*arguments, "--resume"]) == 0
     printed = capsys.readouterr()
     assert (
-        f"resuming: 2 of 5 frames are in {resumed} already; 1 made with other settings are "
-        "segmented again" in printed.err
+        f"resuming: 2 of 5 frames are in {resumed} already; 1 made with other settings or "
+        "missing files are segmented again" in printed.err
     ), printed.err
     assert "segmented 3 frames" in printed.out
     assert {name: (resumed / name / "overlay.png").stat().st_mtime_ns for name in kept} == kept
@@ -664,6 +664,40 @@ def test_a_stopped_segment_run_resumes_where_it_stopped(
     for name in _files(whole):
         if name.endswith((".png", ".json")):
             assert (resumed / name).read_bytes() == (whole / name).read_bytes(), name
+
+
+def test_a_frame_segmented_again_holds_only_its_own_files(
+    tmp_path, capsys, synthetic_frames, synthetic_model
+):
+    from jaxseg import save_model
+    from jaxseg.io import write_generic_dataset
+
+    data = write_generic_dataset(synthetic_frames[:2], tmp_path / "two")
+    first, second = (tmp_path / "out" / frame.name for frame in synthetic_frames[:2])
+    model = tmp_path / "model.json"
+    save_model(synthetic_model, model)
+    run = ["-q", "segment", str(model), str(data), "-o", str(tmp_path / "out")]
+    assert main([*run, "--extra-candidates", "2"]) == 0
+    with_extras = {path.name for path in first.iterdir()}
+    assert main([*run, "--resume"]) == 0  # other settings: both frames again, without extras
+    fresh = tmp_path / "fresh"
+    assert main(["-q", "segment", str(model), str(data), "-o", str(fresh)]) == 0
+    assert {path.name for path in first.iterdir()} == {
+        path.name for path in (fresh / first.name).iterdir()
+    } < with_extras  # the extras' masks are gone
+    (first / "overlay.png").unlink()  # a listed file deleted
+    (second / "settings.json").write_text("[1]")  # a record that is not one
+    capsys.readouterr()
+    assert main([*run, "--resume"]) == 0
+    assert "resuming: 0 of 2 frames" in capsys.readouterr().err
+    assert (first / "overlay.png").is_file()
+    copy = write_generic_dataset(synthetic_frames[:2], tmp_path / "copy")  # the same frame names
+    run[3] = str(copy)
+    assert main(run) == 2
+    assert f"{first} holds frame {first.name} of another data set ({data.resolve()})" in (
+        capsys.readouterr().err
+    )
+    assert main([*run, "--force"]) == 0
 
 
 def test_evaluate_names_the_unlabelled_frames_it_does_not_score(
