@@ -12,6 +12,7 @@ import dataclasses
 import hashlib
 import json
 import os
+import signal
 import sys
 import time
 from collections import defaultdict
@@ -63,7 +64,9 @@ OUTPUT_MARKER = ".jaxseg-output"
 MAX_SEED = 2**32 - 1  # scikit-learn's and NumPy's limit
 FRAME_SETTINGS = "settings.json"  # in a frame's output folder, written last: what made it
 RECORDED_FILES = "files"  # the key of FRAME_SETTINGS that lists the files written
-INTERRUPTED = 130  # the exit status after Ctrl-C
+INTERRUPTED = 130  # the exit status after Ctrl-C, as a shell reports SIGINT
+TERMINATED = 143  # and after SIGTERM (a batch system's time limit, ``kill``)
+STOP_SIGNALS: list[int] = []  # the signals that asked the running command to stop
 BROKEN_PIPE = 141  # the exit status when stdout's reader has gone, as a shell reports SIGPIPE
 SEGMENT_CHUNK = 32  # frames that segment and evaluate hold in memory at a time
 CACHE_ENV = "JAXSEG_CACHE"
@@ -72,10 +75,27 @@ CACHE_MAX_BYTES = 512 * 2**20  # least recently used programs go first beyond th
 
 @contextmanager
 def progress_bar(total: int, description: str, quiet: bool, unit: str = "frame"):
+    """A bar on stderr and its step function; a step after a stop signal stops the command
+    (``stop_on_signal``)."""
     with tqdm(
         total=total, desc=description, unit=unit, disable=quiet, file=sys.stderr, leave=False
     ) as bar:
-        yield bar.update
+
+        def step(count: int = 1) -> None:
+            if STOP_SIGNALS:
+                raise KeyboardInterrupt
+            bar.update(count)
+
+        yield step
+
+
+def stop_on_signal(signum: int, frame) -> None:
+    """The command's SIGINT and SIGTERM handler: stop as Ctrl-C does, and note the signal. Where
+    the KeyboardInterrupt is swallowed (raised inside a garbage collector callback of JAX's:
+    "Exception ignored in _xla_gc_callback", and the run went on to the end), the next
+    progress step raises it again."""
+    STOP_SIGNALS.append(signum)
+    raise KeyboardInterrupt
 
 
 def parse_names(text: str | None) -> tuple[str, ...]:
@@ -628,13 +648,26 @@ def command_segment(args) -> None:
     args = with_data_found(args)
     check_apart(Path(args.data), output, "-o")
     settings = segment_settings(args)
-    with output_folder(output, args.force, resuming=args.resume):
-        timing = segment_in_chunks(
-            args,
-            model,
-            lambda prepared, results: write_segments(output, prepared.frames, results, settings),
-            skip=frames_to_skip(output, settings, args.resume, args.force),
-        )
+    written = []
+
+    def write(prepared, results) -> None:
+        for frame, result in zip(prepared.frames, results, strict=True):
+            write_segments(output, [frame], [result], settings)
+            written.append(frame.name)
+
+    try:
+        with output_folder(output, args.force, resuming=args.resume):
+            timing = segment_in_chunks(
+                args, model, write, skip=frames_to_skip(output, settings, args.resume, args.force)
+            )
+    except KeyboardInterrupt:
+        if written:
+            print(
+                f"note: {counted(len(written), 'frame')} of this run are in {output}; the same "
+                "command with --resume segments the others",
+                file=sys.stderr,
+            )
+        raise
     per_frame = f" ({timing.segmentation * 1000:.1f} ms per frame)" if timing.frames else ""
     print(f"segmented {counted(timing.frames, 'frame')}{per_frame} -> {output}")
 
@@ -1105,8 +1138,9 @@ def main(argv: list[str] | None = None) -> int:
         print(f"jaxseg: error: {error}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
-        print("jaxseg: interrupted", file=sys.stderr)
-        return INTERRUPTED
+        terminated = signal.SIGTERM in STOP_SIGNALS
+        print(f"jaxseg: {'terminated' if terminated else 'interrupted'}", file=sys.stderr)
+        return TERMINATED if terminated else INTERRUPTED
     except BrokenPipeError:  # stdout's reader went away (``jaxseg info MODEL | head``)
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())  # for the exit's flush
         return BROKEN_PIPE
@@ -1150,14 +1184,17 @@ def use_compilation_cache(folder: Path | None) -> None:
 
 
 def run() -> None:
-    """The ``jaxseg`` command: exits with ``main``'s status. After an interrupt the process ends
+    """The ``jaxseg`` command: exits with ``main``'s status. SIGTERM stops it as Ctrl-C does (its
+    clean-ups run: a failed ``segment`` leaves no empty folder). After either the process ends
     at once (``os._exit``, once ``main``'s clean-ups have run): XLA's compiler threads may still
     be busy, and the interpreter's shutdown then crashed (a segmentation fault in 2 of 8
     interrupts during a compile, measured). Compiled programs are cached between runs
     (``compilation_cache_dir``)."""
     use_compilation_cache(compilation_cache_dir(os.environ))
+    for signum in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(signum, stop_on_signal)
     status = main()
-    if status == INTERRUPTED:
+    if status in (INTERRUPTED, TERMINATED):
         sys.stdout.flush()
         sys.stderr.flush()
         os._exit(status)

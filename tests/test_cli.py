@@ -642,6 +642,9 @@ def test_a_stopped_segment_run_resumes_where_it_stopped(
     monkeypatch.setattr(cli, "write_png", stop_at_the_fourth_overlay)
     arguments = ["-q", "segment", str(model), str(data), "-o", str(resumed), *options]
     assert main(arguments) == cli.INTERRUPTED
+    assert f"note: 3 frames of this run are in {resumed}; the same command with --resume" in (
+        capsys.readouterr().err
+    )
     monkeypatch.setattr(cli, "write_png", write_png)
     assert not (resumed / names[3] / cli.FRAME_SETTINGS).exists()  # masks, no overlay
     assert not (resumed / names[4]).exists()
