@@ -48,9 +48,8 @@ def variants(learned: Params) -> dict[str, Params]:
 
 
 def main(argv=None) -> None:
-    parser = harness.parser(__doc__.splitlines()[0])
+    parser = harness.parser(__doc__, "ablate_learned")
     parser.add_argument("--model", required=True, metavar="FILE", help="a learned model")
-    parser.add_argument("--figure", default="ablate_learned", help="output file name")
     args = harness.parse(parser, argv)
     model = load_model(args.model)
     tests = [harness.load(spec, args) for spec in args.test]
@@ -78,7 +77,7 @@ def main(argv=None) -> None:
     axes[0, 0].legend(fontsize=8, ncol=3, loc="upper left")
     fig.suptitle("Learned parameters, one group at a time back to the paper's", fontsize=10)
     fig.tight_layout()
-    harness.write_outputs(args, args.figure, fig, "\n".join(lines), {"results": results})
+    harness.write_outputs(args, fig, "\n".join(lines), {"results": results})
 
 
 if __name__ == "__main__":

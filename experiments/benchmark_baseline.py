@@ -29,7 +29,7 @@ from tqdm import tqdm
 
 import jaxseg
 from jaxseg import benchmark
-from jaxseg.cli import check_new_file
+from jaxseg.cli import MAX_SEED, check_new_file, whole_number
 from jaxseg.errors import JaxsegError
 from jaxseg.features import BLACK, WHITE
 from jaxseg.overlay import check_png_name, overlay_image, write_png
@@ -112,7 +112,7 @@ def picture_grid(evaluations, prepared, count: int = 4) -> np.ndarray:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--seed", type=whole_number(0, MAX_SEED), default=0)
     parser.add_argument("--frames-per-split", default="100,50,50")
     parser.add_argument("--size", default="640x480")
     parser.add_argument("--relit", action="store_true", help="also lab-test under venue light")

@@ -22,6 +22,7 @@ import jax.numpy as jnp
 
 import jaxseg
 from jaxseg import gradient, learn, soft
+from jaxseg.cli import whole_number
 
 
 def seconds(function, repeats: int) -> tuple[float, float]:
@@ -38,8 +39,8 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("data", nargs="?", default="apc2016-mit-binB")
     parser.add_argument("--frames", default="0-7")
-    parser.add_argument("--batch", type=int, default=8)
-    parser.add_argument("--repeats", type=int, default=9)
+    parser.add_argument("--batch", type=whole_number(1), default=8)
+    parser.add_argument("--repeats", type=whole_number(1), default=9)
     parser.add_argument("--no-plain", action="store_true")
     args = parser.parse_args()
 

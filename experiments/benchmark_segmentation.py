@@ -18,6 +18,7 @@ import harness
 import numpy as np
 
 import jaxseg
+from jaxseg.cli import whole_number
 from jaxseg.pipeline import build_canvas, canvas_shape
 from jaxseg.segment import segment_frame
 
@@ -36,8 +37,8 @@ def main() -> None:
     parser.add_argument("data", nargs="?", default="apc2016-mit-binB")
     parser.add_argument("--train", default="0-7")
     parser.add_argument("--test", default="8-14")
-    parser.add_argument("--repeats", type=int, default=7)
-    parser.add_argument("--batch-size", type=int, default=jaxseg.pipeline.BATCH_SIZE)
+    parser.add_argument("--repeats", type=whole_number(1), default=7)
+    parser.add_argument("--batch-size", type=whole_number(1), default=jaxseg.pipeline.BATCH_SIZE)
     args = parser.parse_args()
 
     dataset = jaxseg.open_dataset(args.data)

@@ -18,6 +18,8 @@ import matplotlib.pyplot as plt
 from jaxseg import JaxsegError, load_model
 from jaxseg.params import describe
 
+HAND_TUNED = "hand-tuned"  # the name of the model fitted with the paper's parameters
+
 
 def named_file(item: str) -> tuple[str, str]:
     """``NAME=FILE`` split in two."""
@@ -28,15 +30,19 @@ def named_file(item: str) -> tuple[str, str]:
 
 
 def main(argv=None) -> None:
-    parser = harness.parser(__doc__.splitlines()[0])
+    parser = harness.parser(__doc__, "models")
     parser.add_argument("--model", action="append", default=[], metavar="NAME=FILE")
     parser.add_argument("--params-of", action="append", default=[], metavar="NAME=FILE")
-    parser.add_argument("--figure", default="models", help="output file name")
     args = harness.parse(parser, argv)
-    saved = {name: load_model(path) for name, path in map(named_file, args.model)}
-    donors = {name: load_model(path) for name, path in map(named_file, args.params_of)}
+    named = [named_file(item) for item in args.model], [named_file(i) for i in args.params_of]
+    names = [HAND_TUNED] + [name for pairs in named for name, _ in pairs]
+    twice = [name for name in names if names.count(name) > 1]
+    if twice:
+        raise JaxsegError(f"two models are named {twice[0]!r} ({HAND_TUNED!r} is the fitted one)")
+    saved = {name: load_model(path) for name, path in named[0]}
+    donors = {name: load_model(path) for name, path in named[1]}
     train, tests = harness.setup(args)
-    models = {"hand-tuned": harness.fit(train), **saved}
+    models = {HAND_TUNED: harness.fit(train), **saved}
     for name, donor in donors.items():
         models[name] = harness.fit(train, params=donor.params, use_features=donor.features)
     results = {split.label: {} for split in tests}
@@ -70,9 +76,7 @@ def main(argv=None) -> None:
             [[key, *(parameters[n][key] for n in names)] for key in parameters[names[0]]],
         )
     )
-    harness.write_outputs(
-        args, args.figure, fig, "\n".join(lines), {"results": results, "params": parameters}
-    )
+    harness.write_outputs(args, fig, "\n".join(lines), {"results": results, "params": parameters})
 
 
 if __name__ == "__main__":

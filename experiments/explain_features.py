@@ -214,7 +214,7 @@ def worst_object_pairs(split, evaluations, model) -> dict:
 
 
 def main(argv=None) -> None:
-    args = harness.parse(harness.parser(__doc__.splitlines()[0]), argv)
+    args = harness.parse(harness.parser(__doc__, "explain_features"), argv)
     train, tests = harness.setup(args)
     test = tests[0]
     model = harness.fit(train)
@@ -417,7 +417,7 @@ def main(argv=None) -> None:
             ],
         )
     )
-    harness.write_outputs(args, "explain_features", fig, "\n".join(lines), numbers)
+    harness.write_outputs(args, fig, "\n".join(lines), numbers)
 
 
 if __name__ == "__main__":

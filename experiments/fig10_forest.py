@@ -17,16 +17,19 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 from jaxseg import FEATURES
+from jaxseg.cli import whole_number
 from jaxseg.forest import N_TREES, Forests, ForestSegmenter
 
 FEATURE_SETS = {"all six": FEATURES, "colour+edge": ("color", "edge")}
 
 
 def main(argv=None) -> None:
-    parser = harness.parser(__doc__.splitlines()[0])
-    parser.add_argument("--trees", type=int, default=N_TREES)
-    parser.add_argument("--leaf", type=int, default=1, help="min_samples_leaf of the forests")
-    parser.add_argument("--seeds", type=int, default=3, help="forest seeds averaged")
+    parser = harness.parser(__doc__, "fig10")
+    parser.add_argument("--trees", type=whole_number(1), default=N_TREES)
+    parser.add_argument(
+        "--leaf", type=whole_number(1), default=1, help="min_samples_leaf of the forests"
+    )
+    parser.add_argument("--seeds", type=whole_number(1), default=3, help="forest seeds averaged")
     args = harness.parse(parser, argv)
     train, tests = harness.setup(args)
     model = harness.fit(train)
@@ -115,7 +118,7 @@ def main(argv=None) -> None:
     axes[0, 0].legend(fontsize=8, ncol=3, loc="upper left")
     fig.suptitle("Fig. 10: random forest against likelihoods", fontsize=10)
     fig.tight_layout()
-    harness.write_outputs(args, "fig10", fig, "\n".join(lines), {"results": results})
+    harness.write_outputs(args, fig, "\n".join(lines), {"results": results})
 
 
 if __name__ == "__main__":

@@ -25,7 +25,7 @@ def by_object_count(split, evaluation) -> dict[int, dict]:
 
 
 def main(argv=None) -> None:
-    args = harness.parse(harness.parser(__doc__.splitlines()[0]), argv)
+    args = harness.parse(harness.parser(__doc__, "fig4"), argv)
     train, tests = harness.setup(args)
     model = harness.fit(train)
     results = {}
@@ -87,7 +87,7 @@ def main(argv=None) -> None:
     axes[0, 0].legend(fontsize=8, ncol=3, loc="upper left")
     fig.suptitle("Fig. 4: paper configuration, per object and per number of objects", fontsize=10)
     fig.tight_layout()
-    harness.write_outputs(args, "fig4", fig, "\n".join(lines), {"results": results})
+    harness.write_outputs(args, fig, "\n".join(lines), {"results": results})
 
 
 if __name__ == "__main__":

@@ -19,6 +19,7 @@ import harness
 import matplotlib.pyplot as plt
 import numpy as np
 
+from jaxseg.cli import whole_number
 from jaxseg.extras import add_extra_candidates, with_objects
 
 
@@ -37,11 +38,13 @@ def taken_by_extras(frames, evaluation, k: int) -> float:
 
 
 def main(argv=None) -> None:
-    parser = harness.parser(__doc__.splitlines()[0])
-    parser.add_argument("--max-extra", type=int, default=20)
-    parser.add_argument("--seeds", type=int, default=3, help="random draws averaged per k")
+    parser = harness.parser(__doc__, "fig6")
+    parser.add_argument("--max-extra", type=whole_number(0), default=20)
+    parser.add_argument(
+        "--seeds", type=whole_number(1), default=3, help="random draws averaged per k"
+    )
     parser.add_argument("--distractors", action="append", default=[], metavar="DATA[:FRAMES]")
-    parser.add_argument("--synthetic-distractors", type=int, default=0, metavar="N")
+    parser.add_argument("--synthetic-distractors", type=whole_number(0), default=0, metavar="N")
     args = harness.parse(parser, argv)
     train, tests = harness.setup(args)
     model = harness.fit(train)
@@ -143,7 +146,6 @@ def main(argv=None) -> None:
     fig.tight_layout()
     harness.write_outputs(
         args,
-        "fig6",
         fig,
         "\n".join(lines),
         {"model_objects": list(model.objects), "results": results},

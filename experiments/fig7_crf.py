@@ -16,17 +16,29 @@ import harness
 import matplotlib.pyplot as plt
 
 from jaxseg import SegmentConfig
+from jaxseg.cli import whole_number
 from jaxseg.forest import N_TREES, Forests, ForestSegmenter
 
 CRF = SegmentConfig("graph_cut", "all", convex=False, shrink=False, greedy=False)
 
 
+def leaf_sizes(text: str) -> list[int]:
+    """An argparse type: comma-separated whole numbers >= 1.
+
+    >>> leaf_sizes("1,5")
+    [1, 5]
+    """
+    return [whole_number(1)(value) for value in text.split(",")]
+
+
 def main(argv=None) -> None:
-    parser = harness.parser(__doc__.splitlines()[0])
-    parser.add_argument("--leaves", default="1,5,25,125,625", help="min_samples_leaf values")
-    parser.add_argument("--trees", type=int, default=N_TREES)
+    parser = harness.parser(__doc__, "fig7")
+    parser.add_argument(
+        "--leaves", type=leaf_sizes, default="1,5,25,125,625", help="min_samples_leaf values"
+    )
+    parser.add_argument("--trees", type=whole_number(1), default=N_TREES)
     args = harness.parse(parser, argv)
-    leaves = [int(value) for value in args.leaves.split(",")]
+    leaves = args.leaves
     train, tests = harness.setup(args)
     model = harness.fit(train)
     splits = [train, *tests]
@@ -76,7 +88,7 @@ def main(argv=None) -> None:
     for label, r in ours.items():
         rows.append([f"paper's method, test {label}", "-", r["precision"], r["recall"], r["f05"]])
     lines.append(harness.table(["frames", "min_samples_leaf", "P", "R", "F0.5"], rows))
-    harness.write_outputs(args, "fig7", fig, "\n".join(lines), {"results": results, "ours": ours})
+    harness.write_outputs(args, fig, "\n".join(lines), {"results": results, "ours": ours})
 
 
 if __name__ == "__main__":

@@ -24,7 +24,7 @@ def feature_sets() -> dict[str, tuple[str, ...]]:
 
 
 def main(argv=None) -> None:
-    args = harness.parse(harness.parser(__doc__.splitlines()[0]), argv)
+    args = harness.parse(harness.parser(__doc__, "fig8"), argv)
     train, tests = harness.setup(args)
     model = harness.fit(train)
     sets = feature_sets()
@@ -69,7 +69,7 @@ def main(argv=None) -> None:
     axes[0, 0].legend(fontsize=8, ncol=3, loc="upper left")
     fig.suptitle("Fig. 8: each feature alone, each feature removed", fontsize=10)
     fig.tight_layout()
-    harness.write_outputs(args, "fig8", fig, "\n".join(lines), {"results": results})
+    harness.write_outputs(args, fig, "\n".join(lines), {"results": results})
 
 
 if __name__ == "__main__":

@@ -22,7 +22,7 @@ from jaxseg.segment import LABELLINGS, SELECTIONS
 
 
 def main(argv=None) -> None:
-    parser = harness.parser(__doc__.splitlines()[0])
+    parser = harness.parser(__doc__, "fig9a")
     parser.add_argument("--labellings", default=",".join(LABELLINGS))
     args = harness.parse(parser, argv)
     labellings = args.labellings.split(",")
@@ -86,7 +86,7 @@ def main(argv=None) -> None:
         lines.append("")
     fig.colorbar(image, ax=axes.ravel().tolist(), shrink=0.8)
     fig.suptitle("Fig. 9a: labelling x selection (convex, shrink, greedy on)", fontsize=10)
-    harness.write_outputs(args, "fig9a", fig, "\n".join(lines), {"results": results})
+    harness.write_outputs(args, fig, "\n".join(lines), {"results": results})
 
 
 if __name__ == "__main__":

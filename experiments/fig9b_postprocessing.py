@@ -23,7 +23,7 @@ def name(convex: bool, shrink: bool, greedy: bool) -> str:
 
 
 def main(argv=None) -> None:
-    parser = harness.parser(__doc__.splitlines()[0])
+    parser = harness.parser(__doc__, "fig9b")
     parser.add_argument("--labelling", default="max_smooth")
     args = harness.parse(parser, argv)
     train, tests = harness.setup(args)
@@ -59,7 +59,7 @@ def main(argv=None) -> None:
     axes[0, 0].legend(fontsize=8, ncol=3, loc="upper left")
     fig.suptitle("Fig. 9b: post-processing combinations", fontsize=10)
     fig.tight_layout()
-    harness.write_outputs(args, "fig9b", fig, "\n".join(lines), {"results": results})
+    harness.write_outputs(args, fig, "\n".join(lines), {"results": results})
 
 
 if __name__ == "__main__":

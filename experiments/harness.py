@@ -32,7 +32,12 @@ import numpy as np  # noqa: E402
 from tqdm import tqdm  # noqa: E402
 
 import jaxseg  # noqa: E402
-from jaxseg.cli import compilation_cache_dir, use_compilation_cache  # noqa: E402
+from jaxseg.cli import (  # noqa: E402
+    MAX_SEED,
+    compilation_cache_dir,
+    use_compilation_cache,
+    whole_number,
+)
 from jaxseg.evaluation import Evaluation, Prepared  # noqa: E402
 from jaxseg.synthetic import SyntheticObject, generate_frames  # noqa: E402
 
@@ -48,22 +53,29 @@ class Split(NamedTuple):
     prepared: Prepared
 
 
+OUTPUT_SUFFIXES = (".png", ".md", ".json")  # the three files of a figure
+
+
 def run(main: Callable[[], object], *, cache: bool = True) -> None:
-    """Run a script's ``main``; bad input ends it with one line (exit status 2), no traceback.
-    Compiled programs are cached between runs, as the ``jaxseg`` command's, unless ``cache`` is
-    False (a script that times compiling)."""
+    """Run a script's ``main``; bad input ends it with one line (exit status 2), no traceback;
+    Ctrl-C with one line and status 130. Compiled programs are cached between runs, as the
+    ``jaxseg`` command's, unless ``cache`` is False (a script that times compiling)."""
     if cache:
         use_compilation_cache(compilation_cache_dir(os.environ))
     try:
         main()
     except jaxseg.JaxsegError as error:
-        sys.exit(f"{Path(sys.argv[0]).name}: error: {error}")
+        print(f"{Path(sys.argv[0]).name}: error: {error}", file=sys.stderr)
+        sys.exit(2)
     except KeyboardInterrupt:
-        sys.exit(f"{Path(sys.argv[0]).name}: interrupted")
+        print(f"{Path(sys.argv[0]).name}: interrupted", file=sys.stderr)
+        sys.exit(130)
 
 
-def parser(description: str) -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(description=description)
+def parser(doc: str, figure: str) -> argparse.ArgumentParser:
+    """The options every script takes, described by the first paragraph of the script's
+    ``doc``; ``figure`` names its output files by default."""
+    parser = argparse.ArgumentParser(description=" ".join(doc.split("\n\n")[0].split()))
     parser.add_argument("--train", default="apc2016-mit-binB:0-7", metavar="DATA[:FRAMES]")
     parser.add_argument(
         "--test",
@@ -73,21 +85,51 @@ def parser(description: str) -> argparse.ArgumentParser:
     )
     parser.add_argument("--name", help="results folder name (default: the training data set's)")
     parser.add_argument("--out", type=Path, help="output folder (default: results/<name>)")
-    parser.add_argument("--synthetic-frames", type=int, default=48)
-    parser.add_argument("--synthetic-seed", type=int, default=0)
+    parser.add_argument(
+        "--figure", default=figure, help=f"name of the output files (default: {figure})"
+    )
+    parser.add_argument(
+        "--force", action="store_true", help="replace the figure's files where they exist"
+    )
+    parser.add_argument("--synthetic-frames", type=whole_number(1), default=48)
+    parser.add_argument("--synthetic-seed", type=whole_number(0, MAX_SEED), default=0)
     parser.add_argument("--shelf-models", help="folder of bin models")
-    parser.add_argument("--seed", type=int, default=0, help="seed of random choices")
+    parser.add_argument(
+        "--seed", type=whole_number(0, MAX_SEED), default=0, help="seed of random choices"
+    )
     parser.add_argument("-q", "--quiet", action="store_true", help="no progress bars")
     return parser
 
 
 def parse(parser: argparse.ArgumentParser, argv: Sequence[str] | None = None):
+    """The command line's arguments; where the figure's files would go is checked before any
+    work (``check_outputs``)."""
     args = parser.parse_args(argv)
     args.test = args.test or ["apc2016-mit-binB:8-14"]
+    twice = [spec for spec in args.test if args.test.count(spec) > 1]
+    if twice:
+        raise jaxseg.JaxsegError(f"--test {twice[0]} is given twice")
     name = args.name or Path(args.train.partition(":")[0]).name
     args.out = args.out or RESULTS / name
+    check_outputs(args.out, args.figure, args.force)
     args.started = time.perf_counter()
     return args
+
+
+def check_outputs(out: Path, figure: str, force: bool) -> None:
+    """Raise ``JaxsegError`` where the figure's files cannot go to folder ``out``: a figure
+    name that is not a plain file name, an ``out`` that is a file or whose parent folder is
+    missing, or, without ``force``, files of the figure already there."""
+    if not figure or Path(figure).name != figure or figure.startswith("."):
+        raise jaxseg.JaxsegError(f"--figure must be a plain file name, got {figure!r}")
+    if out.exists() and not out.is_dir():
+        raise jaxseg.JaxsegError(f"--out {out} is a file, not a folder")
+    if not out.absolute().parent.is_dir():
+        raise jaxseg.JaxsegError(f"--out {out}: folder {out.absolute().parent} does not exist")
+    there = [out / (figure + suffix) for suffix in OUTPUT_SUFFIXES]
+    there = [path for path in there if path.exists()]
+    if there and not force:
+        raise jaxseg.JaxsegError(f"{there[0]} exists; pass --force to replace it")
 
 
 def progress(total: int, description: str, quiet: bool, unit: str = "frame"):
@@ -207,9 +249,10 @@ def _commit() -> str:
         return "unknown"
 
 
-def write_outputs(args, figure: str, fig, markdown: str, numbers: dict) -> None:
+def write_outputs(args, fig, markdown: str, numbers: dict) -> None:
     """``<out>/<figure>.png``, ``.md`` and ``.json``; prints the table and the run time."""
-    args.out.mkdir(parents=True, exist_ok=True)
+    figure = args.figure
+    args.out.mkdir(exist_ok=True)
     seconds = time.perf_counter() - args.started
     command = "python experiments/" + Path(sys.argv[0]).name + " " + shlex.join(sys.argv[1:])
     fig.savefig(args.out / f"{figure}.png", dpi=DPI, bbox_inches="tight")

@@ -27,6 +27,7 @@ import harness
 import numpy as np
 
 import jaxseg
+from jaxseg.cli import whole_number
 from jaxseg.features import geometry_images
 from jaxseg.geometry import backproject, distance_to_shelf, fit_bin_box, transform_points
 from jaxseg.icp import depth_points, reference_from_model, refine_bin_pose
@@ -104,7 +105,7 @@ def scores(frames) -> dict[str, str]:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--perturbations", type=int, default=5)
+    parser.add_argument("--perturbations", type=whole_number(1), default=5)
     args = parser.parse_args()
     for name in SCENES:
         given_scene = jaxseg.open_dataset(name, refine_shelf=False)

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import argparse
 
+import harness
 import numpy as np
 
 import jaxseg
@@ -38,6 +39,8 @@ def best_shift(moving: np.ndarray, fixed: np.ndarray, reach: int = 90, step: int
 
 def main(folder: str = "rbo-apc2016-sample") -> None:
     dataset = jaxseg.open_dataset(folder)
+    if getattr(dataset, "format", None) != "rbo2016":
+        raise jaxseg.JaxsegError(f"{folder} is not an RBO 2016 data set")
     path = resolve_data_path(folder)
     for name in dataset.frame_names:
         data = load_pickle(path / f"{name}.pkl")
@@ -75,4 +78,4 @@ def main(folder: str = "rbo-apc2016-sample") -> None:
 if __name__ == "__main__":
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("folder", nargs="?", default="rbo-apc2016-sample")
-    main(parser.parse_args().folder)
+    harness.run(lambda: main(parser.parse_args().folder))

@@ -23,6 +23,7 @@ import numpy as np
 import optax
 
 from jaxseg import JaxsegError, gradient, learn
+from jaxseg.cli import whole_number
 from jaxseg.evaluation import evaluate
 
 
@@ -75,11 +76,12 @@ def summary(curve) -> dict:
 
 
 def main(argv=None) -> None:
-    parser = harness.parser(__doc__.splitlines()[0])
+    parser = harness.parser(__doc__, "learning_ceiling")
     parser.add_argument("--learning-rate", type=float, action="append", metavar="LR")
-    parser.add_argument("--steps", type=int, default=300)
-    parser.add_argument("--every", type=int, default=10, help="steps between test scores")
-    parser.add_argument("--figure", default="learning_ceiling", help="output file name")
+    parser.add_argument("--steps", type=whole_number(1), default=300)
+    parser.add_argument(
+        "--every", type=whole_number(1), default=10, help="steps between test scores"
+    )
     args = harness.parse(parser, argv)
     rates = args.learning_rate or [0.1, 0.2, 0.5]
     learn.check_settings(steps=args.steps, eval_every=args.every)
@@ -136,9 +138,7 @@ def main(argv=None) -> None:
     paper = runs[rates[0]]["soft loss on test"]["curve"][0][2]
     markdown = f"paper's parameters on {test.label}: F0.5 {paper:.3f}\n\n"
     markdown += harness.table(headers, rows)
-    harness.write_outputs(
-        args, args.figure, fig, markdown, {"runs": {str(r): v for r, v in runs.items()}}
-    )
+    harness.write_outputs(args, fig, markdown, {"runs": {str(r): v for r, v in runs.items()}})
 
 
 if __name__ == "__main__":

@@ -17,6 +17,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 from jaxseg import JaxsegError, learn
+from jaxseg.cli import whole_number
 
 
 def nudged(params, scale: float, seed: int):
@@ -45,12 +46,13 @@ def restart(model, train, test, args, *, learning_rate: float, bar) -> dict:
 
 
 def main(argv=None) -> None:
-    parser = harness.parser(__doc__.splitlines()[0])
+    parser = harness.parser(__doc__, "learning_spread")
     parser.add_argument("--learning-rate", type=float, action="append", metavar="LR")
-    parser.add_argument("--steps", type=int, default=200)
-    parser.add_argument("--restarts", type=int, default=3, help="nudged starts per rate")
+    parser.add_argument("--steps", type=whole_number(1), default=200)
+    parser.add_argument(
+        "--restarts", type=whole_number(1), default=3, help="nudged starts per rate"
+    )
     parser.add_argument("--nudge", type=float, default=1e-4, help="the noise's scale")
-    parser.add_argument("--figure", default="learning_spread", help="output file name")
     args = harness.parse(parser, argv)
     rates = args.learning_rate or [0.2, 0.5]
     learn.check_settings(steps=args.steps)
@@ -95,7 +97,7 @@ def main(argv=None) -> None:
     ax.set_title(f"Restarts nudged by {args.nudge:g} (star: not nudged)", fontsize=10)
     fig.tight_layout()
     headers = ["learning rate", "nudge seed", "kept step", "CV F0.5", "test F0.5"]
-    harness.write_outputs(args, args.figure, fig, harness.table(headers, rows), {"runs": runs})
+    harness.write_outputs(args, fig, harness.table(headers, rows), {"runs": runs})
 
 
 if __name__ == "__main__":

@@ -685,9 +685,11 @@ def test_a_frame_segmented_again_holds_only_its_own_files(
     assert main([*run, "--resume"]) == 0  # other settings: both frames again, without extras
     fresh = tmp_path / "fresh"
     assert main(["-q", "segment", str(model), str(data), "-o", str(fresh)]) == 0
-    assert {path.name for path in first.iterdir()} == {
-        path.name for path in (fresh / first.name).iterdir()
-    } < with_extras  # the extras' masks are gone
+    assert (
+        {path.name for path in first.iterdir()}
+        == {path.name for path in (fresh / first.name).iterdir()}
+        < with_extras
+    )  # the extras' masks are gone
     (first / "overlay.png").unlink()  # a listed file deleted
     (second / "settings.json").write_text("[1]")  # a record that is not one
     capsys.readouterr()

@@ -32,6 +32,12 @@ def test_a_figure_script_writes_png_table_and_json(tmp_path, synthetic_prepared)
     assert sum(row["n_pairs"] for row in result["object_count"].values()) == pairs
     assert "| **all** |" in (tmp_path / "fig4.md").read_text()
     assert cv2.imread(str(tmp_path / "fig4.png")).shape[2] == 3
+    before = (tmp_path / "fig4.json").read_bytes()
+    with pytest.raises(JaxsegError, match="fig4.png exists; pass --force to replace it"):
+        fig4_objects.main([*argv, "--out", str(tmp_path), "-q"])  # refused before any work
+    assert (tmp_path / "fig4.json").read_bytes() == before
+    with pytest.raises(JaxsegError, match="two models are named 'hand-tuned'"):
+        compare_models.main([*argv, "--out", str(tmp_path), "--model", "hand-tuned=m.json"])
 
 
 def test_ablation_resets_one_group_at_a_time():
