@@ -408,7 +408,7 @@ def print_objects(model) -> None:
     for name in model.objects:
         if name == SHELF:
             continue
-        sizes = model.sizes[name]
+        sizes = model.sizes.get(name, [])  # none for an object never visible
         note = (
             f"{len(sizes)} masks, mean {sum(sizes) / len(sizes):.0f} px"
             if sizes

@@ -30,6 +30,7 @@ from .tables import MAX_BINS, count_histograms
 
 FORMAT = "jaxseg-model"
 VERSION = 1
+MAX_COUNT = 1e15  # the most pixels a histogram bin or a training mask counts (float32-safe)
 
 
 @dataclass(frozen=True)
@@ -71,8 +72,8 @@ class Model:
         unknown = set(self.features) - set(FEATURES)
         if unknown or not self.features:
             raise ModelFileError(f"bad feature list {self.features}; features are {FEATURES}")
-        if not np.all(np.isfinite(self.counts) & (self.counts >= 0)):
-            raise ModelFileError("a model's histogram counts must be finite and >= 0")
+        if not np.all((self.counts >= 0) & (self.counts <= MAX_COUNT)):
+            raise ModelFileError(f"a model's histogram counts must lie from 0 to {MAX_COUNT:g}")
         extra = sorted(set(self.sizes) - set(self.objects))
         if extra:
             raise ModelFileError(f"sizes name {extra[0]!r}, which the model's objects do not list")
@@ -271,12 +272,15 @@ def _size_problem(name: str, values) -> str | None:
     """What is wrong with the training sizes ``values`` of object ``name``; None if nothing."""
     bad = [values] if not isinstance(values, list) else [v for v in values if not _is_count(v)]
     if bad:
-        return f"the sizes of {name!r} must be whole pixel counts >= 1, got {bad[0]!r}"
+        shown = repr(bad[0]) if len(repr(bad[0])) <= 40 else repr(bad[0])[:37] + "..."
+        return (
+            f"the sizes of {name!r} must be whole pixel counts from 1 to {MAX_COUNT:g}, got {shown}"
+        )
     return None
 
 
 def _is_count(value) -> bool:
-    return isinstance(value, Integral) and not isinstance(value, bool) and value >= 1
+    return isinstance(value, Integral) and not isinstance(value, bool) and 1 <= value <= MAX_COUNT
 
 
 def _numbers(value) -> np.ndarray | None:
@@ -319,13 +323,19 @@ def _counts(value, objects: tuple[str, ...]) -> np.ndarray:
             raise _Damage("counts", f"the entry of {name!r} must map features to histograms")
         for f, feature in enumerate(FEATURES):
             values = _numbers(histograms.get(feature))
-            if values is None or values.shape != (N_BINS[feature],) or not np.all(values >= 0):
+            if values is not None and values.shape == (N_BINS[feature],):
+                if not np.all(np.isfinite(values)):
+                    raise _Damage("counts", f"the {feature} histogram of {name!r} is not finite")
+            if (
+                values is None
+                or values.shape != (N_BINS[feature],)
+                or not np.all((values >= 0) & (values <= MAX_COUNT))
+            ):
                 raise _Damage(
                     "counts",
-                    f"the {feature} histogram of {name!r} must be {N_BINS[feature]} counts >= 0",
+                    f"the {feature} histogram of {name!r} must be {N_BINS[feature]} counts "
+                    f"from 0 to {MAX_COUNT:g}",
                 )
-            if not np.all(np.isfinite(values)):
-                raise _Damage("counts", f"the {feature} histogram of {name!r} is not finite")
             counts[row, f, : N_BINS[feature]] = values
     return counts
 
@@ -395,10 +405,14 @@ def model_from_json(data: dict, source: str = "model") -> Model:
     ``source`` and the field that is wrong."""
     if not isinstance(data, dict) or data.get("format") != FORMAT:
         raise ModelFileError(f"{source} is not a jaxseg model file")
-    if type(data.get("version")) is not int or data.get("version") != VERSION:
+    version = data.get("version")
+    if type(version) is not int:
         raise ModelFileError(
-            f"{source} is a version {data.get('version')} model; "
-            f"this jaxseg reads version {VERSION}"
+            f"{source} is damaged: field 'version' must be a whole number, got {version!r}"
+        )
+    if version != VERSION:
+        raise ModelFileError(
+            f"{source} is a version {version} model; this jaxseg reads version {VERSION}"
         )
     try:
         missing = [

@@ -18,6 +18,7 @@ from jaxseg import (
     load_model,
     save_model,
 )
+from jaxseg.cli import print_objects
 from jaxseg.model import VERSION, Model, known_features, model_from_json, model_to_json
 from jaxseg.params import make_params
 
@@ -69,11 +70,11 @@ def test_a_model_built_in_python_is_checked_as_a_loaded_one(synthetic_model):
 
     counts = synthetic_model.counts.copy()
     counts[0, 0, 0] = np.nan
-    with pytest.raises(ModelFileError, match="counts must be finite and >= 0"):
+    with pytest.raises(ModelFileError, match="counts must lie from 0 to 1e"):
         build(counts=counts)
     with pytest.raises(ModelFileError, match="sizes name 'zebra'"):
         build(sizes={"zebra": [10]})
-    with pytest.raises(ModelFileError, match="whole pixel counts >= 1, got -5"):
+    with pytest.raises(ModelFileError, match="whole pixel counts from 1 to 1e.15, got -5"):
         build(sizes={synthetic_model.objects[1]: [-5]})
     sized = build(sizes={synthetic_model.objects[1]: [np.int64(40)]})  # NumPy counts save too
     assert model_from_json(json.loads(json.dumps(model_to_json(sized)))).sizes == sized.sizes
@@ -156,7 +157,7 @@ def test_unknown_objects_and_unlabelled_frames_are_refused(
         fit_model([unlabelled], [compute_features(unlabelled)])
 
 
-def test_a_never_visible_candidate_gets_uniform_tables_and_no_sizes(synthetic_prepared):
+def test_a_never_visible_candidate_gets_uniform_tables_and_no_sizes(synthetic_prepared, capsys):
     frame = synthetic_prepared.frames[0]
     hidden = frame.__class__(
         frame.name,
@@ -173,6 +174,8 @@ def test_a_never_visible_candidate_gets_uniform_tables_and_no_sizes(synthetic_pr
     assert model.size_stats("ghost") is None
     assert model.counts[model.objects.index("ghost")].sum() == 0
     assert isinstance(model, Model)
+    print_objects(dataclasses.replace(model, sizes={}))  # as a model file may have it
+    assert "  ghost: never visible" in capsys.readouterr().out
 
 
 def _damage(data: dict, field: str) -> None:
@@ -180,6 +183,12 @@ def _damage(data: dict, field: str) -> None:
     name = next(name for name in data["objects"] if name != "shelf")
     if field == "negative size":
         data["sizes"][name] = [-5, *data["sizes"][name]]
+    elif field == "size too large":
+        data["sizes"][name] = [10**400]
+    elif field == "count too large":
+        data["counts"][name]["color"][0] = 1e308
+    elif field == "version as text":
+        data["version"] = "1"
     elif field == "size not a number":
         data["sizes"][name] = ["a"]
     elif field == "size of an unknown object":
@@ -211,7 +220,10 @@ def rename(data: dict, old: str, new: str) -> None:
 @pytest.mark.parametrize(
     "damage, message",
     [
-        ("negative size", "field 'sizes': the sizes of '.+' must be whole pixel counts >= 1"),
+        ("negative size", "field 'sizes': the sizes of '.+' must be whole pixel counts from 1"),
+        ("size too large", "field 'sizes': the sizes of '.+' must be .+, got 1000000000000000000"),
+        ("count too large", "field 'counts': the color histogram of '.+' must be 183 counts from"),
+        ("version as text", "field 'version' must be a whole number, got '1'"),
         ("size not a number", "field 'sizes': the sizes of '.+' must be .+, got 'a'"),
         ("size of an unknown object", "field 'sizes': has sizes for 'ghost', which 'objects'"),
         ("object twice", "field 'objects': 'shelf' is listed twice"),
