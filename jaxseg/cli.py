@@ -33,12 +33,12 @@ from .forest import MIN_SAMPLES_LEAF, N_TREES, Forests, ForestSegmenter
 from .frame import SHELF, frame_warnings
 from .io import (
     describe_dataset,
-    is_generic_dataset,
     open_dataset,
     resolve_data_path,
     select_frames,
     write_generic_dataset,
 )
+from .io.generic import check_destination
 from .learn import (
     BATCH_SIZE,
     TEMPERATURE,
@@ -188,12 +188,8 @@ def output_folder(path: Path, force: bool, resuming: bool = False):
 def check_dataset_folder(path: Path, force: bool) -> None:
     """Refuse, before any work, a data set folder that ``write_generic_dataset`` would replace
     without ``--force`` (its own message names the Python option)."""
-    if path.exists() and not path.is_dir():
-        raise JaxsegError(f"{path} exists and is not a folder")
+    check_destination(path, force, "--force")
     check_parent(path)
-    if path.is_dir() and any(path.iterdir()) and not force:
-        kind = "a generic data set" if is_generic_dataset(path) else "not empty"
-        raise JaxsegError(f"{path} is {kind}; pass --force to replace it")
 
 
 def with_data_found(args) -> argparse.Namespace:

@@ -165,6 +165,12 @@ def test_writer_refuses_to_clobber(tmp_path, synthetic_frames):
         write_generic_dataset([frames[0], frames[0]], tmp_path / "twice")
     with pytest.raises(DataError, match="not written"):
         write_generic_dataset(frames, tmp_path / "split", splits={"test": ["nope"]})
+    scene = tmp_path / "scene"  # an MIT scene (it needs only its cam.info.txt to be one)
+    scene.mkdir()
+    (scene / "cam.info.txt").write_text("# Objects: a\n")
+    with pytest.raises(DataError, match="holds a data set of another format; a generic one"):
+        write_generic_dataset(frames, scene, overwrite=True)  # would hide the scene
+    assert sorted(p.name for p in scene.iterdir()) == ["cam.info.txt"]
 
 
 def test_damaged_generic_data_sets(tmp_path, synthetic_frames):

@@ -34,8 +34,8 @@ from ..geometry import BinBox, check_bin_box
 from ..icp import reference_from_box, refine_frames
 from ..names import check_name
 from ..overlay import write_png
-from .mit import read_image
-from .rbo import read_mask
+from .mit import is_mit_scene, read_image
+from .rbo import rbo_format, read_mask
 
 FORMAT = "jaxseg-generic"
 VERSION = 1
@@ -301,6 +301,25 @@ def write_frame(frame: Frame, folder: Path) -> None:
     (folder / FRAME_FILE).write_text(json.dumps(_frame_json(frame, files), indent=1))
 
 
+def check_destination(folder: Path, overwrite: bool, option: str) -> None:
+    """Raise ``DataError`` unless a generic data set can be written to ``folder``: a file
+    there, a folder holding an MIT or RBO data set (the generic one would hide it) and,
+    without ``overwrite`` (``option`` names it), a non-empty folder are refused."""
+    if folder.exists() and not folder.is_dir():
+        raise DataError(f"{folder} exists and is not a folder")
+    if not folder.is_dir() or not any(folder.iterdir()):
+        return
+    generic = is_generic_dataset(folder)
+    if not generic and (is_mit_scene(folder) or rbo_format(folder)):
+        raise DataError(
+            f"{folder} holds a data set of another format; a generic one written there would "
+            "hide it: pick another folder"
+        )
+    if not overwrite:
+        kind = "a generic data set" if generic else "not empty"
+        raise DataError(f"{folder} is {kind}; pass {option} to replace it")
+
+
 def write_generic_dataset(
     frames: Iterable[Frame],
     folder: str | Path,
@@ -319,7 +338,8 @@ def write_generic_dataset(
       folder: the data set folder. It is built beside ``folder`` and moved into place at the
         end, so an interruption never leaves half a data set. An existing data set there, or a
         non-empty folder of other files, is replaced (only its dataset.json and frames/) when
-        ``overwrite`` is true and refused otherwise; an empty folder is used.
+        ``overwrite`` is true and refused otherwise; an empty folder is used. A folder that
+        holds an MIT or RBO data set is refused: the generic one would hide it.
       name: the data set's name (default: the folder's name).
       splits: split name -> frame names, e.g. {"train": [...], "test": [...]}.
       notes: warnings for its users (e.g. "colour features only"); readers print them.
@@ -336,11 +356,7 @@ def write_generic_dataset(
     if any(isinstance(members, str) for members in (splits or {}).values()):
         raise DataError("splits must map split names to lists of frame names, not to strings")
     folder = Path(folder)
-    if folder.exists() and not folder.is_dir():
-        raise DataError(f"{folder} exists and is not a folder")
-    if folder.is_dir() and any(folder.iterdir()) and not overwrite:
-        kind = "a generic data set" if is_generic_dataset(folder) else "not empty"
-        raise DataError(f"{folder} is {kind}; pass --force (overwrite=True) to replace it")
+    check_destination(folder, overwrite, "--force (overwrite=True)")
     try:
         folder.parent.mkdir(parents=True, exist_ok=True)
         building = Path(tempfile.mkdtemp(dir=folder.parent, prefix=f".{folder.name}.partial-"))
