@@ -358,6 +358,9 @@ def _sizes(value, objects: tuple[str, ...]) -> dict[str, list[int]]:
 def _params(value) -> Params:
     if not isinstance(value, dict):
         raise _Damage("params", "must map parameter names to values")
+    unknown = sorted(set(value) - set(Params._fields))
+    if unknown:
+        raise _Damage("params", f"has an unknown parameter {unknown[0]!r}")
     fields = {}
     for key, reference in paper_params()._asdict().items():
         if key not in value:
@@ -381,7 +384,11 @@ def _natural(value, params: Params) -> None:
     them: an edit there would otherwise be ignored."""
     if not isinstance(value, dict):
         raise _Damage("params_natural", "must map parameter names to values")
-    for name, natural in describe(params, digits=None).items():
+    naturals = describe(params, digits=None)
+    unknown = sorted(set(value) - set(naturals))
+    if unknown:
+        raise _Damage("params_natural", f"has an unknown parameter {unknown[0]!r}")
+    for name, natural in naturals.items():
         given = value.get(name)
         close = isinstance(given, (int, float)) and np.isclose(given, natural, 1e-4, 1e-6)
         if not close:  # the copy is rounded to 6 decimals

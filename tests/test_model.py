@@ -187,6 +187,10 @@ def _damage(data: dict, field: str) -> None:
         data["sizes"][name] = [10**400]
     elif field == "count too large":
         data["counts"][name]["color"][0] = 1e308
+    elif field == "parameter misspelt":
+        data["params"]["log_shelf_prio"] = data["params"]["log_shelf_prior"]
+    elif field == "natural copy misspelt":
+        data["params_natural"]["shelf_pri"] = 3.0
     elif field == "version as text":
         data["version"] = "1"
     elif field == "size not a number":
@@ -224,6 +228,8 @@ def rename(data: dict, old: str, new: str) -> None:
         ("size too large", "field 'sizes': the sizes of '.+' must be .+, got 1000000000000000000"),
         ("count too large", "field 'counts': the color histogram of '.+' must be 183 counts from"),
         ("version as text", "field 'version' must be a whole number, got '1'"),
+        ("parameter misspelt", "field 'params': has an unknown parameter 'log_shelf_prio'"),
+        ("natural copy misspelt", "field 'params_natural': has an unknown parameter 'shelf_pri'"),
         ("size not a number", "field 'sizes': the sizes of '.+' must be .+, got 'a'"),
         ("size of an unknown object", "field 'sizes': has sizes for 'ghost', which 'objects'"),
         ("object twice", "field 'objects': 'shelf' is listed twice"),
