@@ -124,6 +124,8 @@ def main() -> None:
     for path in (args.json, args.grid):
         if path:
             check_new_file(Path(path), args.force)
+    if args.json and args.grid and Path(args.json).resolve() == Path(args.grid).resolve():
+        raise JaxsegError("--json and --grid name the same file")
     if args.grid:
         try:
             check_png_name(args.grid)

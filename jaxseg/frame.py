@@ -9,7 +9,7 @@ import numpy as np
 
 from .errors import DataError
 from .geometry import BinBox, check_bin_box, check_pose
-from .names import check_name
+from .names import check_name, clash
 
 SHELF = "shelf"
 PRECOMPUTED_KEYS = ("dist2shelf", "height3d", "height2d")
@@ -77,8 +77,11 @@ class Frame:
             raise DataError(f"{where}: {error}") from None
         if not candidates:
             raise DataError(f"{where}: no candidate objects")
-        if SHELF in candidates or len(set(candidates)) != len(candidates):
-            raise DataError(f"{where}: candidates must be distinct objects without 'shelf'")
+        if clash((SHELF, *candidates)):
+            raise DataError(
+                f"{where}: candidates must be distinct objects without 'shelf', ignoring case "
+                f"(their masks are files): {' and '.join(map(repr, clash((SHELF, *candidates))))}"
+            )
         object.__setattr__(self, "candidates", candidates)
         if self.depth is not None:
             try:

@@ -23,7 +23,7 @@ from .errors import DataError, JaxsegError, ModelFileError, UnknownObjectError
 from .features import FEATURES, N_BINS, FeatureImages
 from .files import umask_mode
 from .frame import SHELF, Frame
-from .names import check_name
+from .names import check_name, clash
 from .params import Params, describe, out_of_range, paper_params
 from .segment import SizeStats
 from .tables import MAX_BINS, count_histograms
@@ -61,9 +61,12 @@ class Model:
             raise ModelFileError(f"a model's parameters must be usable: {problem}")
         if SHELF not in self.objects:
             raise ModelFileError("a model must have a 'shelf' entry")
-        twice = [name for name in self.objects if self.objects.count(name) > 1]
+        twice = clash(self.objects)
         if twice:
-            raise ModelFileError(f"a model lists each object once; {twice[0]!r} is listed twice")
+            raise ModelFileError(
+                f"a model lists each object once, ignoring case (masks are files named after "
+                f"them): {' and '.join(map(repr, twice))}"
+            )
         if self.counts.shape != (len(self.objects), len(FEATURES), MAX_BINS):
             raise ModelFileError(
                 f"counts have shape {self.counts.shape}, expected "
@@ -434,15 +437,13 @@ def model_from_json(data: dict, source: str = "model") -> Model:
         info = data.get("info", {})
         if not isinstance(info, dict):
             raise _Damage("info", "must be a mapping")
-        return Model(
-            objects,
-            _counts(data["counts"], objects),
-            _sizes(data["sizes"], objects),
-            params,
-            _features(data["features"]),
-            dict(info),
-        )
+        counts, sizes = _counts(data["counts"], objects), _sizes(data["sizes"], objects)
+        features = _features(data["features"])
     except _Damage as error:
+        raise ModelFileError(f"{source} is damaged: {error}") from None
+    try:
+        return Model(objects, counts, sizes, params, features, dict(info))
+    except ModelFileError as error:
         raise ModelFileError(f"{source} is damaged: {error}") from None
 
 

@@ -22,3 +22,18 @@ def check_name(name: str, what: str) -> str:
             f"object name {name!r} is taken: segment writes {OVERLAY}.png beside the masks"
         )
     return name
+
+
+def clash(names) -> tuple[str, str] | None:
+    """The first two of ``names`` that are one file name on a disk that ignores case (macOS,
+    Windows: ``Book.png`` is ``book.png``), equal names included; None if there are none.
+
+    >>> clash(["book", "cup", "Book"])
+    ('book', 'Book')
+    """
+    seen = {}
+    for name in names:
+        if name.lower() in seen:
+            return seen[name.lower()], name
+        seen[name.lower()] = name
+    return None

@@ -201,6 +201,8 @@ def test_frames_without_depth_or_geometry_use_what_they_have():
         ({"depth": np.full((4, 4), np.inf)}, "positive metres"),
         ({"candidates": ()}, "no candidate"),
         ({"candidates": ("shelf",)}, "without 'shelf'"),
+        ({"candidates": ("Shelf",)}, "without 'shelf', ignoring case .+: 'shelf' and 'Shelf'"),
+        ({"candidates": ("book", "Book")}, "ignoring case .+: 'book' and 'Book'"),
         ({"masks": {"b": np.ones((4, 4), bool)}}, "not a candidate"),
         ({"bin_mask": None}, "needs either a bin mask"),
         ({"camera_pose": np.ones((4, 4)), "bin_mask": None}, "not a rigid transform"),

@@ -163,6 +163,9 @@ def test_writer_refuses_to_clobber(tmp_path, synthetic_frames):
     assert sorted(p.name for p in tmp_path.iterdir()) == ["photos"]  # no partial folder left
     with pytest.raises(DataError, match="two frames are named"):
         write_generic_dataset([frames[0], frames[0]], tmp_path / "twice")
+    upper = dataclasses.replace(frames[1], name=frames[0].name.upper())
+    with pytest.raises(DataError, match="two frames are named .+ \\(case aside\\)"):
+        write_generic_dataset([frames[0], upper], tmp_path / "twice")  # one folder on macOS
     with pytest.raises(DataError, match="not written"):
         write_generic_dataset(frames, tmp_path / "split", splits={"test": ["nope"]})
     scene = tmp_path / "scene"  # an MIT scene (it needs only its cam.info.txt to be one)

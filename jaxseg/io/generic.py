@@ -32,7 +32,7 @@ from ..files import umask_mode
 from ..frame import PRECOMPUTED_KEYS, Frame
 from ..geometry import BinBox, check_bin_box
 from ..icp import reference_from_box, refine_frames
-from ..names import check_name
+from ..names import check_name, clash
 from ..overlay import write_png
 from .mit import is_mit_scene, read_image
 from .rbo import rbo_format, read_mask
@@ -222,8 +222,11 @@ class GenericDataset:
         if not isinstance(frames, list) or not frames:
             raise DataError(f"{source}: 'frames' must list at least one frame name")
         self.frame_names = tuple(check_name(name, "frame") for name in frames)
-        if len(set(self.frame_names)) != len(self.frame_names):
-            raise DataError(f"{source} lists a frame twice")
+        if clash(self.frame_names):
+            twice = " and ".join(map(repr, clash(self.frame_names)))
+            raise DataError(
+                f"{source} lists a frame twice (frames name folders; case aside): {twice}"
+            )
         splits, notes = info.get("splits") or {}, info.get("notes") or []
         if not isinstance(splits, dict) or not all(isinstance(v, list) for v in splits.values()):
             raise DataError(f"{source}: 'splits' must map split names to lists of frame names")
@@ -364,11 +367,12 @@ def write_generic_dataset(
     except OSError as error:
         raise DataError(f"cannot write into {folder.parent}: {error.strerror}") from None
     try:
-        names = []
+        names, folders = [], set()  # frames name folders: case aside (macOS, Windows)
         for frame in frames:
-            if frame.name in names:
-                raise DataError(f"two frames are named {frame.name!r}")
+            if frame.name.lower() in folders:
+                raise DataError(f"two frames are named {frame.name!r} (case aside)")
             names.append(frame.name)
+            folders.add(frame.name.lower())
             write_frame(frame, building / FRAMES_DIR / check_name(frame.name, "frame"))
             if progress is not None:
                 progress(1)
