@@ -579,9 +579,9 @@ def same_settings(made: dict | None, settings: dict) -> bool:
     return {**made, "frames": None} == {**settings, "frames": None}
 
 
-def complete(folder: Path, settings: dict) -> bool:
-    """Whether ``folder`` holds a frame made with ``settings``, every file it lists still there."""
-    record = recorded_settings(folder)
+def complete(folder: Path, record: dict | None, settings: dict) -> bool:
+    """Whether ``folder``, recording ``record``, holds a frame made with ``settings``, every
+    file it lists still there."""
     files = recorded_files(record)
     return (
         same_settings(record, settings)
@@ -606,10 +606,11 @@ def frames_to_skip(
                 f"{output / blocked[0]} is a file, where the masks of frame {blocked[0]} go: "
                 "move it away"
             )
+        records = {name: recorded_settings(output / name) for name in names}
         others = [
             (name, made.get("data", "not recorded"))
-            for name in names
-            if (made := recorded_settings(output / name)) and made.get("data") != settings["data"]
+            for name, made in records.items()
+            if made is not None and made.get("data") != settings["data"]
         ]
         if others and not force:
             name, data = others[0]
@@ -618,20 +619,21 @@ def frames_to_skip(
                 f"{counted(len(others), 'frame')} of this run would replace another data set's: "
                 "pick another -o, or pass --force to replace them"
             )
-        return frames_written(output, names, settings) if resume else set()
+        return frames_written(output, records, settings) if resume else set()
 
     return skip
 
 
-def frames_written(output: Path, names: list[str], settings: dict) -> set[str]:
-    """The frames of ``names`` that ``output`` holds complete and made with ``settings``."""
-    done = {name for name in names if complete(output / name, settings)}
-    other = sum(name not in done and recorded_settings(output / name) is not None for name in names)
+def frames_written(output: Path, records: dict[str, dict | None], settings: dict) -> set[str]:
+    """The frames (names -> their ``recorded_settings``) that ``output`` holds complete and
+    made with ``settings``."""
+    done = {name for name, made in records.items() if complete(output / name, made, settings)}
+    other = sum(name not in done and made is not None for name, made in records.items())
     again = (
         f"; {other} made with other settings or missing files are segmented again" if other else ""
     )
     print(
-        f"resuming: {len(done)} of {len(names)} frames are in {output} already{again}",
+        f"resuming: {len(done)} of {len(records)} frames are in {output} already{again}",
         file=sys.stderr,
     )
     return done
