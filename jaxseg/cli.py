@@ -38,7 +38,7 @@ from .io import (
     select_frames,
     write_generic_dataset,
 )
-from .io.generic import check_destination
+from .io.generic import check_destination, leftovers
 from .learn import (
     BATCH_SIZE,
     TEMPERATURE,
@@ -190,6 +190,13 @@ def check_dataset_folder(path: Path, force: bool) -> None:
     without ``--force`` (its own message names the Python option)."""
     check_destination(path, force, "--force")
     check_parent(path)
+    left = leftovers(path)
+    if left:
+        print(
+            f"note: {left[0]}{' and others' if len(left) > 1 else ''} beside {path.name}: "
+            "left by an earlier write that was killed; delete it",
+            file=sys.stderr,
+        )
 
 
 def with_data_found(args) -> argparse.Namespace:

@@ -173,6 +173,17 @@ def test_a_run_that_fails_takes_away_only_the_empty_folder_it_made(tmp_path):
     assert (tmp_path / "partial" / OUTPUT_MARKER).is_file()  # an earlier run's output stays
 
 
+def test_a_killed_writes_leftovers_are_named(tmp_path, capsys):
+    from jaxseg.cli import check_dataset_folder
+
+    check_dataset_folder(tmp_path / "bench", force=False)
+    assert capsys.readouterr().err == ""
+    (tmp_path / ".bench.partial-x1y2").mkdir()  # what a killed write leaves
+    check_dataset_folder(tmp_path / "bench", force=False)
+    err = capsys.readouterr().err
+    assert f"note: {tmp_path / '.bench.partial-x1y2'} beside bench: left by an earlier" in err
+
+
 def test_info_describes_a_model_and_a_closed_pipe_ends_it_quietly(
     tmp_path, capsys, synthetic_model
 ):

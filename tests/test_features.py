@@ -211,6 +211,7 @@ def test_frames_without_depth_or_geometry_use_what_they_have():
         ({"masks": [np.ones((4, 4), bool)]}, "masks must map object names to masks"),
         ({"candidates": "duck"}, "candidates must be a list of names, not 'duck'"),
         ({"candidates": ("a b",)}, "object name 'a b' is not usable as a file name"),
+        ({"candidates": ("a" * 201,)}, "object name a{20}... has 201 characters; file names"),
         ({"bin_box": (0.4, -0.1, 0.1, 0.0, 0.2)}, "bin_box must be a BinBox, not tuple"),
         ({"bin_box": BinBox(0.4, 0.1, -0.1, 0.0, 0.2)}, "bin_box right \\(0.1\\) must be less"),
     ],

@@ -304,6 +304,23 @@ def write_frame(frame: Frame, folder: Path) -> None:
     (folder / FRAME_FILE).write_text(json.dumps(_frame_json(frame, files), indent=1))
 
 
+PARTIAL, OLD = "partial", "old"  # the hidden work folders of a write, beside its data set
+
+
+def _work_prefix(folder: Path, kind: str) -> str:
+    return f".{folder.name}.{kind}-"
+
+
+def leftovers(folder: Path) -> list[Path]:
+    """The work folders that writes to ``folder`` left beside it when killed (a kill leaves no
+    time to remove them; they are never read as data)."""
+    prefixes = tuple(_work_prefix(folder, kind) for kind in (PARTIAL, OLD))
+    parent = folder.absolute().parent
+    if not parent.is_dir():
+        return []
+    return sorted(entry for entry in parent.iterdir() if entry.name.startswith(prefixes))
+
+
 def check_destination(folder: Path, overwrite: bool, option: str) -> None:
     """Raise ``DataError`` unless a generic data set can be written to ``folder``: a file
     there, a folder holding an MIT or RBO data set (the generic one would hide it) and,
@@ -362,7 +379,7 @@ def write_generic_dataset(
     check_destination(folder, overwrite, "--force (overwrite=True)")
     try:
         folder.parent.mkdir(parents=True, exist_ok=True)
-        building = Path(tempfile.mkdtemp(dir=folder.parent, prefix=f".{folder.name}.partial-"))
+        building = Path(tempfile.mkdtemp(dir=folder.parent, prefix=_work_prefix(folder, PARTIAL)))
         building.chmod(umask_mode(0o777))
     except OSError as error:
         raise DataError(f"cannot write into {folder.parent}: {error.strerror}") from None
@@ -406,7 +423,7 @@ def _install(building: Path, folder: Path) -> None:
     if not folder.exists():
         building.rename(folder)
         return
-    old = Path(tempfile.mkdtemp(dir=folder.parent, prefix=f".{folder.name}.old-"))
+    old = Path(tempfile.mkdtemp(dir=folder.parent, prefix=_work_prefix(folder, OLD)))
     moved_out, moved_in = [], []
     try:
         for entry in (FRAMES_DIR, DATASET_FILE):
