@@ -123,9 +123,11 @@ def check_outputs(out: Path, figure: str, force: bool) -> None:
     if not figure or Path(figure).name != figure or figure.startswith("."):
         raise jaxseg.JaxsegError(f"--figure must be a plain file name, got {figure!r}")
     if out.exists() and not out.is_dir():
-        raise jaxseg.JaxsegError(f"--out {out} is a file, not a folder")
+        raise jaxseg.JaxsegError(f"output folder {out} is a file, not a folder")
     if not out.absolute().parent.is_dir():
-        raise jaxseg.JaxsegError(f"--out {out}: folder {out.absolute().parent} does not exist")
+        raise jaxseg.JaxsegError(
+            f"output folder {out}: folder {out.absolute().parent} does not exist"
+        )
     there = [out / (figure + suffix) for suffix in OUTPUT_SUFFIXES]
     there = [path for path in there if path.exists()]
     if there and not force:

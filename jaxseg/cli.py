@@ -51,7 +51,7 @@ from .learn import (
     trainable_mask,
 )
 from .model import fit_model, known_features, load_model, save_model
-from .names import OVERLAY
+from .names import OVERLAY, SAFE_NAME
 from .overlay import check_png_name, overlay_image, write_png
 from .params import paper_params
 from .pipeline import Segmenter
@@ -87,6 +87,14 @@ def progress_bar(total: int, description: str, quiet: bool, unit: str = "frame")
             bar.update(count)
 
         yield step
+
+
+def handle_stop_signals() -> None:
+    """``stop_on_signal`` for SIGINT and SIGTERM, but where the command was started to ignore
+    one (a shell's background job ignores Ctrl-C)."""
+    for signum in (signal.SIGINT, signal.SIGTERM):
+        if signal.getsignal(signum) is not signal.SIG_IGN:
+            signal.signal(signum, stop_on_signal)
 
 
 def stop_on_signal(signum: int, frame) -> None:
@@ -161,7 +169,8 @@ def prepare_output_dir(path: Path, force: bool, resuming: bool = False) -> None:
         print(
             f"note: {path} holds {held} ({len(earlier)} "
             f"entr{'y' if len(earlier) == 1 else 'ies'}); files this run writes replace "
-            "those of the same names, the others stay",
+            "those of the same names (a frame segmented again also drops the masks its "
+            "earlier run wrote), the others stay",
             file=sys.stderr,
         )
     path.mkdir(exist_ok=True)
@@ -562,12 +571,22 @@ def recorded_settings(folder: Path) -> dict | None:
 
 
 def recorded_files(record: dict | None) -> list[str]:
-    """The file names a frame's record lists as written (none without a usable list; never a
-    path outside the frame's folder)."""
-    files = (record or {}).get(RECORDED_FILES)
-    if not isinstance(files, list):
+    """The mask and overlay files a frame's record lists as written: none unless the record is
+    jaxseg's (it names the code and the model that made the frame), and only names of the
+    form ``<object>.png`` (never another file, never a path).
+
+    >>> recorded_files({"code_sha256": "c", "model_sha256": "m", "files": ["a.png", "../b.png"]})
+    ['a.png']
+    """
+    record = record or {}
+    files = record.get(RECORDED_FILES)
+    if not isinstance(files, list) or not {"code_sha256", "model_sha256"} <= set(record):
         return []
-    return [name for name in files if isinstance(name, str) and Path(name).name == name]
+    return [
+        name
+        for name in files
+        if isinstance(name, str) and name.endswith(".png") and SAFE_NAME.match(name[:-4])
+    ]
 
 
 def same_settings(made: dict | None, settings: dict) -> bool:
@@ -1196,8 +1215,7 @@ def run() -> None:
     interrupts during a compile, measured). Compiled programs are cached between runs
     (``compilation_cache_dir``)."""
     use_compilation_cache(compilation_cache_dir(os.environ))
-    for signum in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(signum, stop_on_signal)
+    handle_stop_signals()
     status = main()
     if status in (INTERRUPTED, TERMINATED):
         sys.stdout.flush()

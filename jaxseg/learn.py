@@ -31,13 +31,14 @@ from .features import FEATURES, FeatureImages
 from .frame import Frame
 from .metrics import summarize
 from .model import Model, fit_model, training_masks
-from .params import SLOTS, Params, describe, is_number, paper_params
+from .params import SLOTS, Params, describe, is_finite_number, is_number, paper_params
 from .pipeline import Segmenter, build_canvas, canvas_shape
 from .soft import TEMPERATURE, LearnBatch
 from .tables import count_histograms, gaussian
-from .wording import counted
+from .wording import counted, shown
 
 BATCH_SIZE = 8
+MAX_COUNT_SETTING = 10**9  # the most steps, frames per batch, ... a run is given
 
 
 def frame_counts(frame: Frame, features: FeatureImages, objects: Sequence[str]) -> np.ndarray:
@@ -208,13 +209,15 @@ def check_settings(
         if not is_number(value):
             raise JaxsegError(f"{name} must be a number, got {value!r}")
     for name, value in positive.items():
-        if not (np.isfinite(value) and value > 0):
-            raise JaxsegError(f"{name} must be a finite number > 0, got {value}")
-    if not (np.isfinite(l2) and l2 >= 0):
-        raise JaxsegError(f"l2 must be a finite number >= 0, got {l2}")
+        if not (is_finite_number(value) and value > 0):
+            raise JaxsegError(f"{name} must be a finite number > 0, got {shown(value)}")
+    if not (is_finite_number(l2) and l2 >= 0):
+        raise JaxsegError(f"l2 must be a finite number >= 0, got {shown(l2)}")
     for name, value in counts.items():
-        if not np.isfinite(value) or int(value) != value or value < 1:
-            raise JaxsegError(f"{name} must be a whole number >= 1, got {value}")
+        if not is_finite_number(value) or int(value) != value or value < 1:
+            raise JaxsegError(f"{name} must be a whole number >= 1, got {shown(value)}")
+        if value > MAX_COUNT_SETTING:
+            raise JaxsegError(f"{name} must be at most {MAX_COUNT_SETTING}, got {shown(value)}")
 
 
 def check_frames(train: Sequence[str], val: Sequence[str] | None = None) -> None:

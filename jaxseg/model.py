@@ -27,6 +27,7 @@ from .names import check_name, clash
 from .params import Params, describe, out_of_range, paper_params
 from .segment import SizeStats
 from .tables import MAX_BINS, count_histograms
+from .wording import shown
 
 FORMAT = "jaxseg-model"
 VERSION = 1
@@ -275,9 +276,9 @@ def _size_problem(name: str, values) -> str | None:
     """What is wrong with the training sizes ``values`` of object ``name``; None if nothing."""
     bad = [values] if not isinstance(values, list) else [v for v in values if not _is_count(v)]
     if bad:
-        shown = repr(bad[0]) if len(repr(bad[0])) <= 40 else repr(bad[0])[:37] + "..."
         return (
-            f"the sizes of {name!r} must be whole pixel counts from 1 to {MAX_COUNT:g}, got {shown}"
+            f"the sizes of {name!r} must be whole pixel counts from 1 to {MAX_COUNT:g}, "
+            f"got {shown(repr(bad[0]), 40)}"
         )
     return None
 

@@ -7,6 +7,7 @@
 
 from __future__ import annotations
 
+from numbers import Real
 from typing import NamedTuple
 
 import jax
@@ -14,6 +15,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from .features import FEATURES
+from .wording import shown
 
 # Histogram smoothing sigmas, in bins: hue (circular), white/gray/black (edge-clamped),
 # dist2shelf (the shelf's half-Gaussian, 1 bin = 1 mm), height3d, height2d (1 bin = 2 mm).
@@ -116,17 +118,19 @@ def make_params(
     ).items():
         if not is_number(value):
             raise TypeError(f"{name} must be a number, got {value!r}")
+        if not is_finite_number(value):
+            raise ValueError(f"{name} must be a finite number, got {shown(value)}")
     for name, value in positive.items():
         if not value > 0:
             raise ValueError(f"{name} must be positive, got {value}")
     if not all(0 < value < 1 for value in uniform.values()):
         raise ValueError(f"p_uni values must lie strictly between 0 and 1, got {uniform}")
     params = Params(
-        log_table_sigma=_float32(np.log([sigma[name] for name in SMOOTHED])),
-        logit_p_uni=_float32(_logit(np.array([uniform[name] for name in FEATURES]))),
-        log_posterior_sigma=_float32(np.log(posterior_sigma)),
-        log_shelf_prior=_float32(np.log(shelf_prior)),
-        log_trust=_float32(np.log([exponent[name] for name in FEATURES])),
+        log_table_sigma=_float32(np.log([float(sigma[name]) for name in SMOOTHED])),
+        logit_p_uni=_float32(_logit(np.array([float(uniform[name]) for name in FEATURES]))),
+        log_posterior_sigma=_float32(np.log(float(posterior_sigma))),
+        log_shelf_prior=_float32(np.log(float(shelf_prior))),
+        log_trust=_float32(np.log([float(exponent[name]) for name in FEATURES])),
     )
     problem = out_of_range(params)
     if problem:
@@ -137,10 +141,26 @@ def make_params(
 def is_number(value) -> bool:
     """Whether ``value`` is one real number (Python, NumPy or JAX; not text, not a bool).
 
-    >>> is_number(0.5), is_number(np.float32(2)), is_number("3"), is_number(True)
-    (True, True, False, False)
+    >>> is_number(0.5), is_number(np.float32(2)), is_number(10**30), is_number("3"), is_number(True)
+    (True, True, True, False, False)
     """
-    return np.ndim(value) == 0 and np.asarray(value).dtype.kind in "iuf"
+    if isinstance(value, bool):
+        return False
+    if isinstance(value, Real):  # Python numbers of any size, NumPy scalars
+        return True
+    return np.ndim(value) == 0 and np.asarray(value).dtype.kind in "iuf"  # 0-d arrays
+
+
+def is_finite_number(value) -> bool:
+    """``is_number`` and finite as a float64.
+
+    >>> is_finite_number(1e300), is_finite_number(10**400), is_finite_number(float("nan"))
+    (True, False, False)
+    """
+    try:
+        return is_number(value) and bool(np.isfinite(float(value)))
+    except OverflowError:
+        return False
 
 
 def out_of_range(params: Params) -> str | None:

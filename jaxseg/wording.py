@@ -1,4 +1,4 @@
-"""How messages say things: counts of things."""
+"""How messages say things: counts of things, values cut to a readable length."""
 
 
 def counted(count: int, noun: str) -> str:
@@ -8,3 +8,13 @@ def counted(count: int, noun: str) -> str:
     ('1 frame', '3 frames')
     """
     return f"{count} {noun}{'s' * (count != 1)}"
+
+
+def shown(value, most: int = 24) -> str:
+    """``value`` as text for a message, cut to ``most`` characters (a 400-digit number).
+
+    >>> shown(0.5), shown(10**30, 12)
+    ('0.5', '100000000...')
+    """
+    text = str(value)
+    return text if len(text) <= most else text[: most - 3] + "..."

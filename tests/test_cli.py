@@ -173,6 +173,29 @@ def test_a_run_that_fails_takes_away_only_the_empty_folder_it_made(tmp_path):
     assert (tmp_path / "partial" / OUTPUT_MARKER).is_file()  # an earlier run's output stays
 
 
+def test_stop_signals_stop_at_the_next_step_and_ignored_ones_stay_ignored(monkeypatch):
+    import signal
+
+    from jaxseg import cli
+
+    before = {signum: signal.getsignal(signum) for signum in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        signal.signal(signal.SIGINT, signal.SIG_IGN)  # as a shell starts a background job
+        signal.signal(signal.SIGTERM, signal.SIG_DFL)
+        cli.handle_stop_signals()
+        assert signal.getsignal(signal.SIGINT) is signal.SIG_IGN
+        assert signal.getsignal(signal.SIGTERM) is cli.stop_on_signal
+    finally:
+        for signum, handler in before.items():
+            signal.signal(signum, handler)
+    monkeypatch.setattr(cli, "STOP_SIGNALS", [])
+    with pytest.raises(KeyboardInterrupt):
+        cli.stop_on_signal(signal.SIGTERM, None)
+    with cli.progress_bar(3, "test", quiet=True) as step:  # the interrupt was swallowed: again
+        with pytest.raises(KeyboardInterrupt):
+            step(1)
+
+
 def test_a_killed_writes_leftovers_are_named(tmp_path, capsys):
     from jaxseg.cli import check_dataset_folder
 
@@ -701,6 +724,11 @@ def test_a_frame_segmented_again_holds_only_its_own_files(
         == {path.name for path in (fresh / first.name).iterdir()}
         < with_extras
     )  # the extras' masks are gone
+    forged = {"files": ["notes.png", "overlay.png"]}  # a record jaxseg did not write
+    (second / "notes.png").write_text("keep")
+    (second / "settings.json").write_text(json.dumps(forged))
+    assert main([*run, "--resume", "--force"]) == 0  # no data named: --force to replace
+    assert (second / "notes.png").read_text() == "keep"  # not a file of jaxseg's record
     (first / "overlay.png").unlink()  # a listed file deleted
     (second / "settings.json").write_text("[1]")  # a record that is not one
     capsys.readouterr()

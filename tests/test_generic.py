@@ -174,6 +174,12 @@ def test_writer_refuses_to_clobber(tmp_path, synthetic_frames):
     with pytest.raises(DataError, match="holds a data set of another format; a generic one"):
         write_generic_dataset(frames, scene, overwrite=True)  # would hide the scene
     assert sorted(p.name for p in scene.iterdir()) == ["cam.info.txt"]
+    mixed = tmp_path / "mixed"  # RBO frames of both years: damaged, but still a data set
+    mixed.mkdir()
+    for name in ("x_bin_A.jpg", "x_bin_A.pbm", "y_bin_b.jpg"):
+        (mixed / name).write_text("")
+    with pytest.raises(DataError, match="holds a data set of another format"):
+        write_generic_dataset(frames, mixed, overwrite=True)
 
 
 def test_damaged_generic_data_sets(tmp_path, synthetic_frames):

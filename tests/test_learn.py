@@ -226,6 +226,8 @@ def test_the_pull_is_the_gradient_of_l2_times_the_squared_distance(small):
         learn_parameters(small[0], steps=1, l2=-1.0)
     with pytest.raises(JaxsegError, match="learning_rate must be a number, got '0.1'"):
         learn_parameters(small[0], steps=1, learning_rate="0.1")
+    with pytest.raises(JaxsegError, match="steps must be at most 1000000000, got 1000"):
+        learn_parameters(small[0], steps=10**30)  # a whole number, but no run ends
 
 
 def test_training_stops_when_the_loss_is_no_longer_finite(small):

@@ -330,7 +330,7 @@ def check_destination(folder: Path, overwrite: bool, option: str) -> None:
     if not folder.is_dir() or not any(folder.iterdir()):
         return
     generic = is_generic_dataset(folder)
-    if not generic and (is_mit_scene(folder) or rbo_format(folder)):
+    if not generic and (is_mit_scene(folder) or _holds_rbo(folder)):
         raise DataError(
             f"{folder} holds a data set of another format; a generic one written there would "
             "hide it: pick another folder"
@@ -338,6 +338,14 @@ def check_destination(folder: Path, overwrite: bool, option: str) -> None:
     if not overwrite:
         kind = "a generic data set" if generic else "not empty"
         raise DataError(f"{folder} is {kind}; pass {option} to replace it")
+
+
+def _holds_rbo(folder: Path) -> bool:
+    """Whether ``folder`` holds RBO frames (of one year or, damaged, of both)."""
+    try:
+        return rbo_format(folder) is not None
+    except DataError:
+        return True
 
 
 def write_generic_dataset(
