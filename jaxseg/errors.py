@@ -1,8 +1,10 @@
 """The errors jaxseg raises on bad input: each names the problem in one line."""
 
 
-class JaxsegError(Exception):
-    """Base class: a problem with the user's input, reported without a traceback by the CLI."""
+class JaxsegError(ValueError):
+    """Base class: a problem with the user's input, reported without a traceback by the CLI.
+
+    A ``ValueError``, so code that expects bad values to raise one keeps working."""
 
 
 class DataError(JaxsegError):
@@ -15,3 +17,7 @@ class ModelFileError(JaxsegError):
 
 class UnknownObjectError(JaxsegError):
     """A candidate object has no entry in the model."""
+
+
+class SettingError(JaxsegError):
+    """A parameter or setting is not a number, out of its range, or unknown."""

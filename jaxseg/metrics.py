@@ -13,6 +13,8 @@ from typing import NamedTuple
 
 import numpy as np
 
+from .errors import DataError
+
 
 class PairScore(NamedTuple):
     frame: str
@@ -52,7 +54,7 @@ def score_pair(frame: str, target: str, predicted: np.ndarray, true: np.ndarray)
     """
     predicted, true = np.asarray(predicted, bool), np.asarray(true, bool)
     if predicted.shape != true.shape:
-        raise ValueError(f"prediction {predicted.shape} and truth {true.shape} differ in shape")
+        raise DataError(f"prediction {predicted.shape} and truth {true.shape} differ in shape")
     n_predicted, n_true = int(predicted.sum()), int(true.sum())
     overlap = int(np.logical_and(predicted, true).sum())
     precision = overlap / n_predicted if n_predicted else 0.0

@@ -14,6 +14,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from .errors import SettingError
 from .features import FEATURES
 from .wording import shown
 
@@ -106,7 +107,7 @@ def make_params(
     ):
         unknown = sorted(set(given or {}) - set(names))
         if unknown:
-            raise ValueError(f"{what} has no {unknown[0]!r}; its names are {', '.join(names)}")
+            raise SettingError(f"{what} has no {unknown[0]!r}; its names are {', '.join(names)}")
     sigma = PAPER_TABLE_SIGMA | (table_sigma or {})
     uniform = PAPER_P_UNI | (p_uni or {})
     exponent = dict.fromkeys(FEATURES, 1.0) | (trust or {})
@@ -117,14 +118,14 @@ def make_params(
         positive | {f"p_uni {name}": value for name, value in uniform.items()}
     ).items():
         if not is_number(value):
-            raise TypeError(f"{name} must be a number, got {value!r}")
+            raise SettingError(f"{name} must be a number, got {value!r}")
         if not is_finite_number(value):
-            raise ValueError(f"{name} must be a finite number, got {shown(value)}")
+            raise SettingError(f"{name} must be a finite number, got {shown(value)}")
     for name, value in positive.items():
         if not value > 0:
-            raise ValueError(f"{name} must be positive, got {value}")
+            raise SettingError(f"{name} must be positive, got {value}")
     if not all(0 < value < 1 for value in uniform.values()):
-        raise ValueError(f"p_uni values must lie strictly between 0 and 1, got {uniform}")
+        raise SettingError(f"p_uni values must lie strictly between 0 and 1, got {uniform}")
     params = Params(
         log_table_sigma=_float32(np.log([float(sigma[name]) for name in SMOOTHED])),
         logit_p_uni=_float32(_logit(np.array([float(uniform[name]) for name in FEATURES]))),
@@ -134,7 +135,7 @@ def make_params(
     )
     problem = out_of_range(params)
     if problem:
-        raise ValueError(problem)
+        raise SettingError(problem)
     return params
 
 
