@@ -84,9 +84,7 @@ def build_page(snippets=SNIPPETS, results=RESULTS):
     """The text of experiments/README.md."""
     used = set()
     parts = [expand(p.read_text(), used, results) for p in sorted(snippets.glob("*.md"))]
-    rest = sorted(
-        f"{d}/{p.name}" for d in datasets(results) for p in (results / d).glob("*.md")
-    )
+    rest = sorted(f"{d}/{p.name}" for d in datasets(results) for p in (results / d).glob("*.md"))
     rest = [name for name in rest if name not in used]
     if rest:
         links = [f"- [{name}](results/{name})" for name in rest]
