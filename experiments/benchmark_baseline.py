@@ -32,7 +32,8 @@ from jaxseg import benchmark
 from jaxseg.cli import MAX_SEED, check_new_file, whole_number
 from jaxseg.errors import JaxsegError
 from jaxseg.features import BLACK, WHITE
-from jaxseg.overlay import check_png_name, overlay_image, write_png
+from jaxseg.files import check_png_name, write_png
+from jaxseg.overlay import overlay_image
 
 CONFIGS = {"all six features": jaxseg.FEATURES, "colour and edge": ("color", "edge")}
 TESTS = ("lab-test", "venue-test")

@@ -9,7 +9,7 @@ Prints, for apc2016-mit-binB and apc2016-mit-pencilcup:
 - the median distance of the in-bin background points (depth pixels inside the bin mask, outside
   every object mask) to the shelf box, with the given pose and with the refined one (each with
   its own bin mask, and on the pixels both masks share);
-- F0.5 (SPEC section 5) of fit on frames 0-7, evaluate on 8-14, without and with refinement
+- F0.5 of fit on frames 0-7, evaluate on 8-14, without and with refinement
   (what ``jaxseg fit DATA --frames 0-7 [--refine-shelf|--no-refine-shelf] -o M && jaxseg
   evaluate M DATA --frames 8-14 [...]`` prints), and with the refined pose but the unrefined
   box's ceiling (the top of the opening), which separates the two effects of refinement; each
@@ -29,9 +29,9 @@ import numpy as np
 import jaxseg
 from jaxseg.cli import whole_number
 from jaxseg.features import geometry_images
-from jaxseg.geometry import backproject, distance_to_shelf, fit_bin_box, transform_points
-from jaxseg.icp import depth_points, reference_from_model, refine_bin_pose
+from jaxseg.geometry import backproject, distance_to_shelf, transform_points
 from jaxseg.io.ply import read_ply_points
+from jaxseg.shelf import depth_points, fit_bin_box, reference_from_model, refine_bin_pose
 
 SCENES = ("apc2016-mit-binB", "apc2016-mit-pencilcup")
 
@@ -112,7 +112,7 @@ def main() -> None:
         refined_scene = jaxseg.open_dataset(name, refine_shelf=True)
         given = [given_scene[i] for i in range(len(given_scene))]
         refined = [refined_scene[i] for i in range(len(refined_scene))]
-        refinement = refined_scene.shelf_refinement
+        refinement = refined_scene.shelf_report
         print(f"== {name}\n{refinement.report.line()}")
         world = np.concatenate(
             [depth_points(frame.depth, frame.intrinsics, frame.camera_pose) for frame in given]

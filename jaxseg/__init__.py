@@ -28,13 +28,7 @@ from .features import compute_features as compute_features
 from .frame import SHELF as SHELF
 from .frame import Frame as Frame
 from .geometry import BinBox as BinBox
-from .geometry import fit_bin_box as fit_bin_box
-from .icp import reference_from_box as reference_from_box
-from .icp import reference_from_model as reference_from_model
-from .icp import refine_bin_pose as refine_bin_pose
-from .icp import refine_frames as refine_frames
 from .io import data_root as data_root
-from .io import open_dataset as open_dataset
 from .io import parse_frame_selection as parse_frame_selection
 from .io import select_frames as select_frames
 from .io import write_generic_dataset as write_generic_dataset
@@ -55,4 +49,10 @@ from .params import make_params as make_params
 from .params import paper_params as paper_params
 from .pipeline import Segmenter as Segmenter
 from .segment import SegmentConfig as SegmentConfig
+from .shelf import fit_bin_box as fit_bin_box
+from .shelf import open_dataset as open_dataset
+from .shelf import reference_from_box as reference_from_box
+from .shelf import reference_from_model as reference_from_model
+from .shelf import refine_bin_pose as refine_bin_pose
+from .shelf import refine_frames as refine_frames
 from .synthetic import generate_frames as generate_frames

@@ -29,15 +29,10 @@ from .errors import JaxsegError
 from .evaluation import Evaluation, evaluate, prepare, score_results, scored, segment_timed
 from .extras import add_extra_candidates
 from .features import FEATURES
+from .files import check_png_name, write_png
 from .forest import MIN_SAMPLES_LEAF, N_TREES, Forests, ForestSegmenter
 from .frame import SHELF, frame_warnings
-from .io import (
-    describe_dataset,
-    open_dataset,
-    resolve_data_path,
-    select_frames,
-    write_generic_dataset,
-)
+from .io import describe_dataset, resolve_data_path, select_frames, write_generic_dataset
 from .io.generic import check_destination, leftovers
 from .learn import (
     BATCH_SIZE,
@@ -52,10 +47,11 @@ from .learn import (
 )
 from .model import fit_model, known_features, load_model, save_model
 from .names import OVERLAY, SAFE_NAME
-from .overlay import check_png_name, overlay_image, write_png
+from .overlay import overlay_image
 from .params import paper_params
 from .pipeline import Segmenter
 from .segment import LABELLINGS, SELECTIONS, SegmentConfig
+from .shelf import open_dataset
 from .show import frame_figure, tables_figure
 from .synthetic import DEMO_CATALOGUE, generate_frames
 from .wording import counted
@@ -293,7 +289,7 @@ class FrameWarnings:
 
 def print_refinement(dataset) -> None:
     """The shelf tracking's report line, where the data set's pose was refined."""
-    refinement = getattr(dataset, "shelf_refinement", None)
+    refinement = dataset.shelf_report
     if refinement is not None:
         print(refinement.report.line())
 

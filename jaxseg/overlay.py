@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 from collections.abc import Mapping
-from pathlib import Path
 
 import cv2
 import numpy as np
@@ -94,24 +93,3 @@ def _label(picture, mask, text, rgb):
     y = int(np.clip(rows.mean() + height / 2, height, picture.shape[0] - 1))
     cv2.putText(picture, text, (x, y), cv2.FONT_HERSHEY_SIMPLEX, scale, (0, 0, 0), 3, cv2.LINE_AA)
     cv2.putText(picture, text, (x, y), cv2.FONT_HERSHEY_SIMPLEX, scale, rgb, 1, cv2.LINE_AA)
-
-
-def check_png_name(path: str | Path) -> None:
-    """Refuse a name for a PNG file that does not end in .png (callers check before work)."""
-    if Path(path).suffix.lower() != ".png":
-        raise JaxsegError(f"{path} would hold a PNG: give a name ending in .png")
-
-
-def write_png(path: str | Path, image: np.ndarray) -> None:
-    """Write an RGB (H, W, 3) or single-channel image as PNG to ``path`` (ending in .png),
-    raising JaxsegError on failure."""
-    if image.ndim == 3:
-        image = cv2.cvtColor(image, cv2.COLOR_RGB2BGR)
-    check_png_name(path)
-    encoded, data = cv2.imencode(".png", image)
-    if not encoded:
-        raise JaxsegError(f"cannot encode {path} as PNG")
-    try:
-        Path(path).write_bytes(data.tobytes())
-    except OSError as error:
-        raise JaxsegError(f"cannot write {path}: {error.strerror}") from None

@@ -21,10 +21,10 @@ from jaxseg.geometry import (
     backproject_where,
     distance_to_shelf,
     face_distances,
-    fit_bin_box,
     front_plane_hits,
     pixel_rays,
 )
+from jaxseg.shelf import fit_bin_box
 from jaxseg.synthetic import BOX, intrinsics_for, look_at
 
 

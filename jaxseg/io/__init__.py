@@ -1,4 +1,5 @@
-"""Data set readers: ``open_dataset`` detects a folder's format and returns a lazy sequence."""
+"""Data set readers: ``read_dataset`` detects a folder's format and returns a lazy sequence of
+frames, their bin pose as given (the shelf stage, ``jaxseg.shelf``, fits and refines it)."""
 
 from __future__ import annotations
 
@@ -13,13 +14,16 @@ from ..frame import Frame
 from ..wording import counted
 from .generic import DATASET_FILE, GenericDataset, is_generic_dataset
 from .generic import write_generic_dataset as write_generic_dataset
-from .mit import MitScene, is_mit_scene
-from .rbo import RboFolder, rbo_format
+from .mit import MitScene as MitScene
+from .mit import is_mit_scene
+from .rbo import RboFolder as RboFolder
+from .rbo import rbo_format
 
 
 class Dataset(Protocol):
     """A sequence of frames loaded on demand; ``frame_names`` gives their order; ``notes`` are
-    warnings about what the data cannot provide (the CLI prints them once)."""
+    warnings about what the data cannot provide (the CLI prints them once). A data set opened by
+    ``jaxseg.open_dataset`` also has ``shelf_report`` (see ``jaxseg.shelf``)."""
 
     name: str
     format: str
@@ -60,32 +64,24 @@ def resolve_data_path(path: str | Path) -> Path:
     raise DataError(f"no data set folder {path} (nor {shared}; set ${DATA_ENV} to the data folder)")
 
 
-def open_dataset(
-    path: str | Path,
-    *,
-    shelf_models: str | Path | None = None,
-    refine_shelf: bool | None = None,
-) -> Dataset:
-    """Open a data set folder, detecting its format.
+def read_dataset(path: str | Path, *, shelf_models: str | Path | None = None) -> Dataset:
+    """Read a data set folder, detecting its format; the shelf stage is not run (for frames
+    with a fitted bin box and a refined pose, use ``jaxseg.open_dataset``).
 
     Args:
       path: the folder (a generic data set, a MIT-Princeton scene, an RBO 2015 or 2016 folder:
         see ``KNOWN_FORMATS``), or a folder name under ``data_root()``.
       shelf_models: folder of bin models, for formats that need them.
-      refine_shelf: refine the bin pose by ICP (``jaxseg.icp``): True always, False never, None
-        where the data set marks the pose as an estimate (or, for MIT scenes, it evidently is).
     """
     path = resolve_data_path(path)
     if is_generic_dataset(path):
-        return GenericDataset(path, refine_shelf=refine_shelf)
+        return GenericDataset(path)
     if is_mit_scene(path):
-        return MitScene(path, shelf_models=shelf_models, refine_shelf=refine_shelf)
+        return MitScene(path, shelf_models=shelf_models)
     if rbo_format(path):
-        if refine_shelf:
-            raise DataError(f"{path}: RBO frames carry no poses, so their shelf cannot be refined")
         return RboFolder(path)
     if (path / DATASET_FILE).is_file():  # a damaged one: GenericDataset names the problem
-        return GenericDataset(path, refine_shelf=refine_shelf)
+        return GenericDataset(path)
     raise DataError(f"{path}: unknown data set format; known formats: {KNOWN_FORMATS}")
 
 

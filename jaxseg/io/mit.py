@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import json
 import re
+from collections.abc import Iterator
 from functools import cached_property
 from pathlib import Path
 
@@ -18,22 +19,15 @@ import cv2
 import numpy as np
 
 from ..errors import DataError
+from ..files import read_image
 from ..frame import Frame
-from ..geometry import BinBox, box_from_model, fit_bin_box, transform_points
-from ..icp import (
-    Refinement,
-    depth_points,
-    pose_looks_estimated,
-    reference_from_model,
-    refine_bin_pose,
-)
+from ..geometry import BinBox
 from .ply import read_ply_points
 
 OBJECT_NAMES_FILE = "apc2016-object-names.txt"
 SHELF_MODELS_DIR = "apc2016-mit-bins"
 LABEL_STEP = 6
 BACKGROUND_LABEL = 0
-JPEG_START = b"\xff\xd8\xff"
 
 
 def is_mit_scene(path: Path) -> bool:
@@ -50,37 +44,6 @@ def decode_depth(raw: np.ndarray) -> np.ndarray:
     depth = (((value << 13) | (value >> 3)) & 0xFFFF).astype(np.float32) / 10000.0
     depth[depth == 0] = np.nan
     return depth
-
-
-def read_image(path: Path, flags: int) -> np.ndarray:
-    """cv2.imread that raises DataError for a missing, unreadable or truncated file (every
-    reader's images come through here)."""
-    if not path.is_file():
-        raise DataError(f"missing file {path}")
-    try:
-        data = path.read_bytes()
-    except OSError as error:
-        raise DataError(f"cannot read {path}: {error.strerror}") from None
-    if data.startswith(JPEG_START) and not jpeg_is_complete(data):
-        raise DataError(f"{path}: truncated JPEG (no end-of-image marker after its image data)")
-    image = cv2.imdecode(np.frombuffer(data, np.uint8), flags) if data else None
-    if image is None:
-        raise DataError(f"cannot decode image {path} (corrupt or not an image)")
-    return image
-
-
-def jpeg_is_complete(data: bytes) -> bool:
-    """Whether a JPEG file's bytes hold its end-of-image marker (FF D9) after its last
-    start-of-scan marker (FF DA). OpenCV decodes a truncated JPEG without complaint (grey below
-    the cut); neither marker can occur inside entropy-coded data, and whatever follows the end
-    marker (padding, a maker's trailer) is allowed.
-
-    >>> whole = bytes.fromhex("ffd8 ffda 0102 ffd9 0a")
-    >>> jpeg_is_complete(whole), jpeg_is_complete(whole[:6])
-    (True, False)
-    """
-    scan = data.rfind(b"\xff\xda")
-    return scan >= 0 and data.find(b"\xff\xd9", scan + 2) >= 0
 
 
 def parse_cam_info(text: str, source: str = "cam.info.txt") -> dict:
@@ -133,29 +96,24 @@ def read_object_names(path: Path) -> list[str]:
 class MitScene:
     """A MIT-Princeton scene folder: frames load on demand, in frame-number order.
 
-    The bin's box model is fitted once per scene to the bin model
-    (``<shelf_models>/bin<ID>.ply``, default ``apc2016-mit-bins`` next to the scene) and to the
-    depth points of all its frames.
-
-    ``refine_shelf``: refine the scene's bin pose by ICP against the model from all frames'
-    depth points (``jaxseg.icp``) before fitting the box: True always, False never, None (the
-    default) when the pose is evidently an estimate (the format has no marker for it:
-    ``pose_looks_estimated``, the walls the scene shows lie over 1 cm off the model's).
-    ``shelf_refinement`` is the result (None when not refined).
+    The format gives the bin pose (``bin_pose``, world_from_bin) but not the bin's box, nor
+    whether the pose is an estimate (``pose_is_estimate`` is None): the shelf stage
+    (``jaxseg.shelf``) fits the box to the bin model (``bin_model_path``: ``<shelf_models>/
+    bin<ID>.ply``, default ``apc2016-mit-bins`` next to the scene) and to the depth points of
+    all frames (``depth_views``), and reads the frames with it (``read_frame``).
     """
 
     format = "mit"
     notes: tuple[str, ...] = ()
+    pose_is_estimate = None  # the format does not say
 
     def __init__(
         self,
         path: str | Path,
         *,
         shelf_models: str | Path | None = None,
-        refine_shelf: bool | None = None,
     ):
         self.path = Path(path)
-        self.refine_shelf = refine_shelf
         self.name = self.path.name
         info_path = self.path / "cam.info.txt"
         self.info = parse_cam_info(info_path.read_text(errors="replace"), str(info_path))
@@ -214,44 +172,19 @@ class MitScene:
             )
         return decode_depth(raw)
 
-    @cached_property
-    def _shelf(self) -> tuple[np.ndarray, BinBox, Refinement | None]:
-        """The bin pose (world_from_bin), its box, fitted to the model and to every fourth depth
-        pixel of all frames, and the ICP refinement (None if the given pose is kept)."""
-        world = np.concatenate(
-            [
-                depth_points(self._depth(name), self.info["intrinsics"], self.info["poses"][name])
-                for name in self.frame_names
-            ]
-        )
-        model = read_ply_points(self.bin_model_path)
-        given = self.info["bin_pose"]
-        points = transform_points(np.linalg.inv(given), world)
-        box = fit_bin_box(model, points)
-        refine = self.refine_shelf
-        if refine is None:
-            refine = pose_looks_estimated(box, box_from_model(model))
-        if not refine:
-            return given, box, None
-        refinement = refine_bin_pose(
-            points,
-            reference_from_model(model),
-            box=box,
-            fit_box=lambda moved: fit_bin_box(model, moved),
-        )
-        return refinement.world_from_bin(given), refinement.box, refinement
-
     @property
     def bin_pose(self) -> np.ndarray:
-        return self._shelf[0]
+        """The bin pose (world_from_bin) as the scene gives it."""
+        return self.info["bin_pose"]
 
-    @property
-    def bin_box(self) -> BinBox:
-        return self._shelf[1]
+    def bin_model_points(self) -> np.ndarray:
+        """The (N, 3) points of the bin model, in the bin frame."""
+        return read_ply_points(self.bin_model_path)
 
-    @property
-    def shelf_refinement(self) -> Refinement | None:
-        return self._shelf[2]
+    def depth_views(self) -> Iterator[tuple[np.ndarray, np.ndarray, np.ndarray]]:
+        """(depth, intrinsics, world_from_camera) of every frame, in order, without colour."""
+        for name in self.frame_names:
+            yield self._depth(name), self.info["intrinsics"], self.info["poses"][name]
 
     def _masks(self, name: str) -> dict[str, np.ndarray] | None:
         path = self.path / "segm" / f"{name}.segm.png"
@@ -282,6 +215,13 @@ class MitScene:
         return f"no object: labels are {LABEL_STEP} x an index in {OBJECT_NAMES_FILE}"
 
     def __getitem__(self, index: int) -> Frame:
+        raise DataError(
+            f"{self.path}: a MIT-Princeton scene gives no bin box: fit it with "
+            "jaxseg.shelf.fit_shelf (or open the scene with jaxseg.open_dataset)"
+        )
+
+    def read_frame(self, index: int, *, bin_pose: np.ndarray, bin_box: BinBox) -> Frame:
+        """Frame ``index`` with the bin pose and box the shelf stage fitted."""
         name = self.frame_names[index]
         color = read_image(self.path / f"{name}.color.png", cv2.IMREAD_COLOR)
         return Frame(
@@ -291,7 +231,7 @@ class MitScene:
             depth=self._depth(name),
             intrinsics=self.info["intrinsics"],
             camera_pose=self.info["poses"][name],
-            bin_pose=self.bin_pose,
-            bin_box=self.bin_box,
+            bin_pose=bin_pose,
+            bin_box=bin_box,
             masks=self._masks(name),
         )

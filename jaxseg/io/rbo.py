@@ -1,32 +1,11 @@
 """The RBO file formats of the 2015 and 2016 Amazon Picking Challenges.
 
-A folder holds frames ``X.jpg`` (colour), ``X.pbm`` (bin mask), ``X_<object>.pbm`` (object masks,
-possibly empty) and ``X.pkl`` (a Python 2 pickle of 3D feature images). Frame names end in
-``_bin_<letter>``: upper case in the 2015 data set (the paper's own), lower case in 2016 (written by
-the JSK team's tools). Neither format has camera intrinsics or poses: the 3D features come from the
-pickle's precomputed images (``Frame.precomputed``), and a frame without its pickle loads with
-colour features only.
-
-2015 pickle: ``objects``, ``has3D_image``, ``depth_image`` (m, -1 missing), ``dist2shelf_image``
-(mm), ``height3D_image`` and ``height2D_image`` (m above the bin floor). ``X_shelf.pbm`` labels the
-shelf explicitly; when it is empty the shelf is "bin minus objects" as usual.
-
-2016 pickle: ``objects``, ``target_object``, ``depth_image`` (float16 m, NaN missing),
-``dist2shelf_image`` (float16 mm) and ``height3D_image`` (float16, 510 x (h + 0.04 m); 0 = no
-point, or a point outside the bin's box). No has3D, no height2D. As RBO's own 2016 reader does,
-jaxseg takes "has 3D" to be height3D > 0 (miss3D follows from it). Measured on the shared sample
-(``python experiments/inspect_rbo2016.py``):
-
-- height3D is nearly uninformative: the image holds the 66 integers 0..65 only; 91.2 % of the
-  bin's pixels are 0, the rest take 25 values 2..26, i.e. h = -0.036..+0.011 m, although the
-  objects stand 10-20 cm tall: the upper part of every object has no 3D value.
-- the depth image does not line up with the colour image, nor with the feature images (which,
-  judged by eye, do): its valid pixels overlap the pixels with feature values with IoU 0.23,
-  0.38 at the best pure shift (24 px), and its shelf lip lies tens of pixels off the colour
-  image's. So it is not loaded: a 2016 frame has no depth (``Frame.depth`` None).
-
-Pickles are read with a restricted unpickler that builds numpy arrays and nothing else, so a data
-file cannot run code.
+A folder holds frames ``X.jpg`` (colour), ``X.pbm`` (bin mask), ``X_<object>.pbm`` (object masks)
+and ``X.pkl`` (a Python 2 pickle of 3D feature images, read by a restricted unpickler that builds
+numpy arrays only). Names end in ``_bin_<letter>``: upper case for 2015, lower case for 2016.
+Neither format has intrinsics or poses: the 3D features are the pickle's precomputed images. A
+2016 frame has no height2D and no depth (its depth image does not line up with the colour image),
+and its height3D is nearly uninformative (a few integer levels; 0 on most of the bin).
 """
 
 from __future__ import annotations
@@ -42,8 +21,8 @@ import cv2
 import numpy as np
 
 from ..errors import DataError
+from ..files import read_image, read_mask
 from ..frame import SHELF, Frame
-from .mit import read_image
 
 FRAME_PATTERN = re.compile(r"^(?P<name>.+_bin_(?P<bin>[A-La-l]))\.jpg$")
 HEIGHT3D_2016_SCALE = 510.0
@@ -114,13 +93,6 @@ def rbo_format(path: Path) -> str | None:
     return "rbo2015" if cases == {True} else "rbo2016"
 
 
-def read_mask(path: Path) -> np.ndarray:
-    """A mask image as bool (non-zero = in the mask): PNG, or .pbm whether 1-bit P4 or, as in
-    the 2016 files despite the name, 8-bit P5."""
-    image = read_image(path, cv2.IMREAD_GRAYSCALE)
-    return image > 0
-
-
 def _image(data: dict, key: str, shape: tuple[int, int], source: Path) -> np.ndarray:
     if key not in data:
         raise DataError(f"{source}: no {key!r} in the pickle")
@@ -151,7 +123,7 @@ def features_2016(data: dict, shape: tuple[int, int], source: Path):
     """(None, precomputed) of a 2016 pickle: 3D images where height3D > 0 (as RBO's own 2016
     reader: 0 means no point, or a point outside the bin's box), height3D converted back to
     metres above the floor, no height2D. The pickle's depth image is not returned: it does not
-    line up with the colour image (see the module docstring)."""
+    line up with the colour image."""
     height = _image(data, "height3D_image", shape, source)
     has3d = height > 0
     dist2shelf = _image(data, "dist2shelf_image", shape, source)

@@ -1,48 +1,12 @@
-"""Shelf tracking (SPEC section 1): refine a bin pose by robust point-to-plane ICP.
-
-The pose a robot's kinematics (or a data set) gives for a shelf bin is often a centimetre or two
-and a few degrees off. ``refine_bin_pose`` takes depth points expressed in the bin frame of that
-initial pose (from one frame or from a whole sequence) and finds the rigid correction that puts
-them onto the bin: the inner faces of its box and the shelf's front frame.
-
-What fixes what (``ShelfReference``). Moving every face of a box together with the points fits
-equally well, so the pose needs surfaces whose position the bin model defines:
-- the front frame: the model's surfaces facing x or z in its front 6 cm (the lips above and
-  below the opening, the front strip of the floor, the front edges of the side walls), matched
-  point to plane with their normals. It fixes x and z. The box's plane x = 0 would be too crude:
-  the side walls' front edges lie 2-5 cm behind it and the lips stand above the floor and hang
-  below the ceiling.
-- the side walls: the box's, about the centre line of the model's walls (y); their distance
-  apart (the width) and the back wall (the depth) are estimated with the pose.
-- the floor and the ceiling (at the reference's levels) only where they are seen
-  (``ShelfReference.faces``; synthetic bins). In the MIT-Princeton bins the floor is shiny metal,
-  mostly without depth, with mirror images below it, and the ceiling is the shiny underside of
-  the bin above, with mirror images above it and the top lip below it: fitting them would tilt
-  the pose. A face that is not matched is left out altogether: its points go to their nearest
-  matched surface, where the gate and the robust weights discount them.
-
-Box and pose. The ICP estimates the pose with the width and depth of a box anchored to the model
-(one pass, no alternation). The box the frames then use is for the caller to fit with the refined
-pose (``fit_box``): the MIT loader refits all five faces to the scene with ``fit_bin_box``,
-exactly as without refinement, so that only the pose differs.
-
-The loop (bounded): assign each point to its nearest surface, keep the points within a gate,
-weight them by Tukey's biweight on their point-to-plane residuals (scale from their median
-absolute residual), solve the weighted least-squares problem in the 8 unknowns (rotation vector,
-translation, half width, depth) with optimistix's Levenberg-Marquardt in JAX, and step towards
-its solution by at most 1 degree and 1 cm. The gate narrows from ``gate`` to ``min_gate`` after
-each whole step. The width is held at the model's until the pose has settled, then estimated
-too: a narrower box, tilted, could otherwise rest on books leaning on the walls (a false optimum
-found on apc2016-mit-binB). Objects in the bin, mirror images and stray points fall outside the
-gate or get weight 0. A refinement that does not converge, lacks the points to fix the pose along
-each axis, or moves the bin further than a sane bound raises ``DataError``: a bad pose is never
-returned silently.
+"""Refining a bin pose by robust point-to-plane ICP: depth points in the bin frame of an initial
+pose are matched to the shelf's surfaces (``ShelfReference``), weighted by Tukey's biweight, and
+the rigid correction (with the box's width and depth) solved by Levenberg-Marquardt in JAX.
+A refinement that does not converge, is not pinned down, or moves too far raises ``DataError``.
 """
 
 from __future__ import annotations
 
-import dataclasses
-from collections.abc import Callable, Sequence
+from collections.abc import Callable
 from functools import partial
 from typing import NamedTuple
 
@@ -54,20 +18,10 @@ import numpy as np
 import optimistix as optx
 from scipy.spatial import cKDTree
 
-from .errors import DataError
-from .frame import Frame
-from .geometry import (
-    SHELF_FACES,
-    BinBox,
-    backproject,
-    box_from_model,
-    distance_to_shelf,
-    face_distances,
-    transform_points,
-)
+from ..errors import DataError
+from ..geometry import BinBox, distance_to_shelf, face_distances, transform_points
+from .reference import BOX_FACES, FACING, ICP_FACES, ShelfReference
 
-BOX_FACES = SHELF_FACES[:5]  # floor, ceiling, right, left, back
-ICP_FACES = (*BOX_FACES, "front")
 _FRONT = ICP_FACES.index("front")
 # per face: its plane's normal and selector of the free dimensions (half width, depth):
 # normal . p = offset + selector . dimensions (offsets: floor, ceiling, wall centre; front: per
@@ -82,71 +36,6 @@ _MAD_TO_SIGMA = 1.4826
 # many points (negligible against the thousands on a visible face)
 _PRIOR_POINTS = 10.0
 _FIXED_POINTS = 1e6  # ... and a dimension held (nearly) fixed
-_FACING = np.cos(np.radians(25))  # a surface faces an axis when its normal is this close to it
-
-
-class ShelfReference(NamedTuple):
-    """What a bin pose is refined against, in the bin frame.
-
-    Attributes:
-      box: the centre of its side walls fixes y; its width and depth are starting values
-        (re-estimated); its floor and ceiling fix z where they are matched.
-      front_points: (M, 3) points of the shelf's front frame (surfaces facing x, or z).
-      front_normals: (M, 3) their unit normals.
-      faces: the faces of the box that are matched (a subset of ``BOX_FACES``; leave out those
-        mostly unseen or mirrored: then the front frame must fix z).
-    """
-
-    box: BinBox
-    front_points: np.ndarray
-    front_normals: np.ndarray
-    faces: tuple[str, ...]
-
-
-def reference_from_box(box: BinBox, *, border: float = 0.05, spacing: float = 0.005):
-    """A reference for a bin whose box is exact and whose faces are all seen (synthetic data):
-    the front frame is the plane x = 0 in a ``border`` around the opening, sampled every
-    ``spacing`` metres; the floor and the ceiling fix z.
-
-    >>> reference_from_box(BinBox(0.4, -0.1, 0.1, 0.0, 0.2)).front_points.shape
-    (2121, 3)
-    """
-    y, z = np.meshgrid(
-        np.arange(box.right - border, box.left + border + 1e-9, spacing),
-        np.arange(box.floor - border, box.ceiling + border + 1e-9, spacing),
-    )
-    y, z = y.ravel(), z.ravel()
-    outside = (y < box.right) | (y > box.left) | (z < box.floor) | (z > box.ceiling)
-    points = np.stack([np.zeros(outside.sum()), y[outside], z[outside]], axis=1)
-    normals = np.tile([1.0, 0.0, 0.0], (len(points), 1))
-    return ShelfReference(box, points, normals, faces=BOX_FACES)
-
-
-def reference_from_model(
-    model_points: np.ndarray, *, front: float = 0.06, neighbours: int = 16
-) -> ShelfReference:
-    """A reference from a bin model point cloud (side walls and lips, as the MIT-Princeton
-    models): the box of ``box_from_model``, and as the front frame the model's points in its
-    front ``front`` metres on surfaces facing x or z (normals from the covariance of each
-    point's ``neighbours``). Only the side walls and the back of the box are matched (the floor
-    and the ceiling are shiny in these bins)."""
-    points = np.asarray(model_points, dtype=np.float64)
-    box = box_from_model(points)._replace(floor=0.0)  # the models put z = 0 at the floor lip
-    points = points[np.all(np.isfinite(points), axis=1)]
-    _, index = cKDTree(points).query(points, neighbours)
-    around = points[index] - points[index].mean(axis=1, keepdims=True)
-    _, vectors = np.linalg.eigh(np.einsum("nki,nkj->nij", around, around))
-    normals = vectors[:, :, 0]
-    facing = (np.abs(normals[:, 0]) > _FACING) | (np.abs(normals[:, 2]) > _FACING)
-    kept = facing & (points[:, 0] < front)
-    for axis, name in ((0, "x"), (2, "z")):
-        count = int(np.sum(kept & (np.abs(normals[:, axis]) > _FACING)))
-        if count < 50:
-            raise DataError(
-                f"the bin model has only {count} points on front surfaces facing {name}: "
-                "its front frame cannot fix the pose"
-            )
-    return ShelfReference(box, points[kept], normals[kept], faces=("right", "left", "back"))
 
 
 class IcpReport(NamedTuple):
@@ -336,6 +225,7 @@ def refine_bin_pose(
       min_axis_points: final inliers needed on each side wall, on the front frame facing x and
         on surfaces facing z.
 
+    >>> from jaxseg.shelf import reference_from_box
     >>> from jaxseg.synthetic import BOX
     >>> rng = np.random.default_rng(0)
     >>> floor = np.c_[rng.uniform(0, 0.4, 500), rng.uniform(-0.14, 0.14, 500), np.zeros(500)]
@@ -450,7 +340,7 @@ def _check_constrained(faces: np.ndarray, normals: np.ndarray, least: int) -> No
                 f"shelf refinement needs both side walls in view: only {count} depth points lie "
                 f"on the {wall} wall"
             )
-    facing = np.abs(normals) > _FACING
+    facing = np.abs(normals) > FACING
     for axis, count, where in (
         ("x", np.sum((faces == _FRONT) & facing[:, 0]), "the shelf's front frame facing x"),
         ("z", np.sum(facing[:, 2]), "shelf surfaces facing z"),
@@ -460,69 +350,3 @@ def _check_constrained(faces: np.ndarray, normals: np.ndarray, least: int) -> No
                 f"shelf refinement cannot fix the bin's position along {axis}: only {int(count)} "
                 f"depth points lie on {where}"
             )
-
-
-def depth_points(
-    depth: np.ndarray, intrinsics: np.ndarray, pose: np.ndarray, *, stride: int = 4
-) -> np.ndarray:
-    """The 3D points (M, 3) of every ``stride``-th pixel (both ways) with depth, mapped by
-    ``pose`` (4x4, from the camera frame)."""
-    cloud = backproject(depth, intrinsics)[::stride, ::stride]
-    return transform_points(pose, cloud[np.isfinite(cloud[..., 2])])
-
-
-def refine_frames(
-    frames: Sequence[Frame],
-    reference: ShelfReference,
-    *,
-    stride: int = 4,
-    fit_box: Callable[[np.ndarray], BinBox] | None = None,
-    **options,
-) -> tuple[list[Frame], Refinement]:
-    """Refine the bin pose that ``frames`` share (one bin, one camera pose per frame, as in a
-    robot's sequence; for a single frame pass a list of one) from their depth points, and return
-    the frames with the refined ``bin_pose`` and box. ``options`` go to ``refine_bin_pose``.
-
-    >>> from jaxseg.synthetic import BOX, generate_frames
-    >>> frames = generate_frames(2, seed=0)
-    >>> refined, refinement = refine_frames(frames, reference_from_box(BOX))
-    >>> refinement.report.translation_mm < 2 and refinement.report.rotation_deg < 0.2
-    True
-    """
-    if not frames:
-        raise DataError("shelf refinement needs at least one frame")
-    missing = [frame.name for frame in frames if not frame.has_geometry or frame.depth is None]
-    if missing:
-        raise DataError(f"shelf refinement needs depth, intrinsics and poses: {missing[0]!r}")
-    initial = frames[0].bin_pose
-    if not all(np.allclose(frame.bin_pose, initial, atol=1e-9) for frame in frames):
-        raise DataError("shelf refinement of several frames needs them to share one bin pose")
-    points = np.concatenate(
-        [
-            depth_points(frame.depth, frame.intrinsics, frame.bin_from_camera, stride=stride)
-            for frame in frames
-        ]
-    )
-    refinement = refine_bin_pose(
-        points, reference, box=frames[0].bin_box, fit_box=fit_box, **options
-    )
-    world_from_bin = refinement.world_from_bin(initial)
-    refined = [
-        dataclasses.replace(frame, bin_pose=world_from_bin, bin_box=refinement.box)
-        for frame in frames
-    ]
-    return refined, refinement
-
-
-def pose_looks_estimated(fitted: BinBox, model: BinBox, *, tolerance: float = 0.01) -> bool:
-    """Whether a bin pose is evidently only an estimate: the side walls the scene shows (``fitted``
-    to its depth points with that pose) are centred more than ``tolerance`` (m) away from the
-    model's walls. (The model's walls are where the bin's walls are; its floor, ceiling and
-    depth are not measured well enough to judge by.)
-
-    >>> model = BinBox(depth=0.42, right=-0.15, left=0.15, floor=0.0, ceiling=0.25)
-    >>> pose_looks_estimated(model._replace(right=-0.128, left=0.165), model)
-    True
-    """
-    shift = (fitted.left + fitted.right) / 2 - (model.left + model.right) / 2
-    return bool(abs(shift) > tolerance)
