@@ -12,6 +12,7 @@ import jaxseg
 from jaxseg import DataError, compute_features, open_dataset
 from jaxseg.cli import main
 from jaxseg.features import FEATURES, NO_VALUE
+from jaxseg.io import read_dataset
 from jaxseg.io.generic import write_generic_dataset
 
 from .conftest import shared_path
@@ -123,8 +124,11 @@ def test_a_robot_teams_hand_written_frame(tmp_path, synthetic_frames):
     (view / "frame.json").write_text(json.dumps(info))
     loaded = open_dataset(folder, refine_shelf=False)[0]
     assert loaded.pose_is_estimate and loaded.name == "view1"
-    refined = open_dataset(folder)[0]  # marked as an estimate: refined by ICP (exact here)
+    np.testing.assert_array_equal(read_dataset(folder)[0].bin_pose, loaded.bin_pose)  # as given
+    opened = open_dataset(folder)
+    refined = opened[0]  # marked as an estimate: refined by ICP (exact here)
     assert not np.array_equal(refined.bin_pose, loaded.bin_pose)
+    assert opened.shelf_report is None  # each frame is refined on its own
     assert np.abs(refined.bin_pose[:3, 3] - loaded.bin_pose[:3, 3]).max() < 0.003
     np.testing.assert_array_equal(np.isfinite(loaded.depth), np.isfinite(frame.depth))
     assert np.nanmax(np.abs(loaded.depth - frame.depth)) <= 0.0005 + 1e-7

@@ -1,4 +1,4 @@
-"""Shelf tracking by ICP (jaxseg.icp): the JAX residuals against a NumPy transcription, recovery of
+"""Shelf tracking (jaxseg.shelf): the JAX residuals against a NumPy transcription, recovery of
 perturbed poses on synthetic and real frames, the automatic trigger, and errors on bad input."""
 
 import dataclasses
@@ -12,18 +12,17 @@ import pytest
 from jaxseg import DataError, open_dataset
 from jaxseg.cli import main
 from jaxseg.geometry import BinBox
-from jaxseg.icp import (
-    Correspondences,
-    correction_matrix,
+from jaxseg.io import read_dataset
+from jaxseg.io.ply import read_ply_points
+from jaxseg.shelf import (
+    fit_shelf,
     pose_looks_estimated,
     reference_from_box,
     reference_from_model,
     refine_bin_pose,
     refine_frames,
-    residuals,
-    rotation_matrix,
 )
-from jaxseg.io.ply import read_ply_points
+from jaxseg.shelf.icp import Correspondences, correction_matrix, residuals, rotation_matrix
 from jaxseg.synthetic import BOX
 
 from .conftest import BIN_B, PENCILCUP, shared_path
@@ -139,10 +138,10 @@ def test_recovers_a_perturbed_bin_b_pose(bin_b):
 def test_an_estimated_pose_is_refined_automatically(bin_b):
     """apc2016-mit-pencilcup's pose is an estimate: its walls lie 2.3 cm off the model's, so
     opening it refines the pose; apc2016-mit-binB's is kept unless refinement is asked for."""
-    assert bin_b.shelf_refinement is None
+    assert bin_b.shelf_report is None
     assert np.array_equal(bin_b[0].bin_pose, bin_b.info["bin_pose"])
     pencilcup = open_dataset(shared_path(PENCILCUP))
-    refinement = pencilcup.shelf_refinement
+    refinement = pencilcup.shelf_report
     assert refinement is not None
     report = refinement.report
     assert report.residual_after_mm < 0.6 * report.residual_before_mm
@@ -150,8 +149,27 @@ def test_an_estimated_pose_is_refined_automatically(bin_b):
     frame = pencilcup[0]
     given = pencilcup.info["bin_pose"]
     np.testing.assert_allclose(frame.bin_pose, refinement.world_from_bin(given))
-    assert frame.bin_box == refinement.box
-    assert open_dataset(shared_path(PENCILCUP), refine_shelf=False).shelf_refinement is None
+    assert frame.bin_box == refinement.box == pencilcup.bin_box
+    assert open_dataset(shared_path(PENCILCUP), refine_shelf=False).shelf_report is None
+
+
+def test_the_shelf_stage_runs_on_what_the_reader_read():
+    """The reader gives the pose as the scene does, no box and no verdict on the pose; the stage
+    (``fit_shelf``) returns the frames with box and pose and its report, as ``open_dataset``."""
+    scene = read_dataset(shared_path(PENCILCUP))
+    assert scene.pose_is_estimate is None and np.array_equal(scene.bin_pose, scene.info["bin_pose"])
+    with pytest.raises(DataError, match="gives no bin box: fit it with jaxseg.shelf.fit_shelf"):
+        scene[0]
+    fitted, refinement = fit_shelf(scene)
+    assert fitted.shelf_report is refinement and refinement is not None
+    opened = open_dataset(shared_path(PENCILCUP))
+    assert refinement.report == opened.shelf_report.report
+    np.testing.assert_array_equal(fitted[2].bin_pose, opened[2].bin_pose)
+    assert fitted[2].bin_box == opened[2].bin_box
+    kept, none = fit_shelf(scene, refine=False)
+    assert none is None and np.array_equal(kept.bin_pose, scene.bin_pose)
+    with pytest.raises(IndexError):
+        kept[len(kept)]
 
 
 def test_the_cli_refines_on_request(tmp_path, capsys):

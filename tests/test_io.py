@@ -1,15 +1,18 @@
 """The MIT-Princeton loader on the real files, and the readers' errors on damaged copies."""
 
+import ast
 import json
 import shutil
+from pathlib import Path
 
 import cv2
 import numpy as np
 import pytest
 
 from jaxseg import DataError, compute_features, open_dataset, parse_frame_selection, select_frames
+from jaxseg.files import read_image
 from jaxseg.io.generic import read_frame
-from jaxseg.io.mit import decode_depth, read_image
+from jaxseg.io.mit import decode_depth
 from jaxseg.model import training_masks
 
 from .conftest import BIN_B, shared_path
@@ -241,3 +244,19 @@ def test_frame_selection():
     ]:
         with pytest.raises(DataError, match=message):
             parse_frame_selection(bad, 15)
+
+
+def test_readers_only_read():
+    """No module under jaxseg/io imports the shelf stage (box fitting, ICP) or the CLI."""
+    io = Path(__file__).parents[1] / "jaxseg" / "io"
+    banned = ("shelf", "icp", "cli")
+    for path in sorted(io.rglob("*.py")):
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.ImportFrom):
+                parts = [*(node.module or "").split("."), *(a.name for a in node.names)]
+            elif isinstance(node, ast.Import):
+                parts = [part for alias in node.names for part in alias.name.split(".")]
+            else:
+                continue
+            found = [p for p in parts if p in banned or p.startswith(("fit_", "refine_"))]
+            assert not found, f"{path.relative_to(io.parent)} imports {found}"

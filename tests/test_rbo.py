@@ -10,8 +10,9 @@ import pytest
 
 from jaxseg import DataError, compute_features, open_dataset
 from jaxseg.features import FEATURES, NO_VALUE, dist2shelf_code, height_code
+from jaxseg.files import read_mask
 from jaxseg.frame import SHELF, Frame
-from jaxseg.io.rbo import load_pickle, read_mask
+from jaxseg.io.rbo import load_pickle
 from jaxseg.model import training_masks
 
 from .conftest import shared_path
@@ -28,7 +29,9 @@ def codes(features, name):
 def test_rbo2016_sample_loads_its_precomputed_3d_images():
     path = shared_path(RBO2016)
     dataset = open_dataset(path)
-    assert dataset.format == "rbo2016" and len(dataset) == 1
+    assert dataset.format == "rbo2016" and len(dataset) == 1 and dataset.shelf_report is None
+    with pytest.raises(DataError, match="RBO frames carry no poses, so their shelf cannot be"):
+        open_dataset(path, refine_shelf=True)
     assert len(dataset.notes) == 1 and "height3D is nearly uninformative" in dataset.notes[0]
     frame = dataset[0]
     assert frame.candidates == (
