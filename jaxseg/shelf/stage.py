@@ -115,10 +115,9 @@ def _fit_scene(
 
 
 class TrackedDataset:
-    """A data set with its shelf tracked: the reader's frames, names and notes, the frames with
-    the fitted box and pose; ``shelf_report`` is the ICP refinement (None when the pose was
-    kept); the reader (``reader``) answers for what only its format has (``path``, ``splits``,
-    ``info`` ...)."""
+    """A data set with its shelf tracked: the reader's frame names and notes, its frames with the
+    fitted box and pose. ``shelf_report`` is the ICP refinement (None when the pose was kept);
+    the reader (``reader``) answers for what only its format has (``path``, ``splits``, ...)."""
 
     shelf_report: Refinement | None = None
 
