@@ -13,7 +13,6 @@ True
 
 __version__ = "0.1.0"  # before the imports: jaxseg.model records it in model files
 
-from .benchmark import generate_benchmark as generate_benchmark
 from .errors import DataError as DataError
 from .errors import JaxsegError as JaxsegError
 from .errors import ModelFileError as ModelFileError
@@ -46,8 +45,8 @@ from .metrics import score_pair as score_pair
 from .metrics import summarize as summarize
 from .model import Model as Model
 from .model import fit_model as fit_model
-from .model import load_model as load_model
-from .model import save_model as save_model
+from .model_file import load_model as load_model
+from .model_file import save_model as save_model
 from .overlay import overlay_image as overlay_image
 from .params import Params as Params
 from .params import constrain as constrain
@@ -55,4 +54,5 @@ from .params import make_params as make_params
 from .params import paper_params as paper_params
 from .pipeline import Segmenter as Segmenter
 from .segment import SegmentConfig as SegmentConfig
+from .synthetic import generate_benchmark as generate_benchmark
 from .synthetic import generate_frames as generate_frames

@@ -24,7 +24,7 @@ from typing import NamedTuple
 import jax
 from tqdm import tqdm
 
-from . import __version__, benchmark
+from . import __version__
 from .errors import JaxsegError
 from .evaluation import Evaluation, evaluate, prepare, score_results, scored, segment_timed
 from .extras import add_extra_candidates
@@ -42,22 +42,22 @@ from .io.generic import check_destination, leftovers
 from .learn import (
     BATCH_SIZE,
     TEMPERATURE,
+    LearnConfig,
     check_frames,
-    check_settings,
     learn_parameters,
     learning_curve_png,
     parameter_table,
     smoothing_note,
-    trainable_mask,
 )
-from .model import fit_model, known_features, load_model, save_model
+from .model import fit_model, known_features
+from .model_file import load_model, save_model
 from .names import OVERLAY, SAFE_NAME
 from .overlay import check_png_name, overlay_image, write_png
 from .params import paper_params
 from .pipeline import Segmenter
 from .segment import LABELLINGS, SELECTIONS, SegmentConfig
 from .show import frame_figure, tables_figure
-from .synthetic import DEMO_CATALOGUE, generate_frames
+from .synthetic import DEMO_CATALOGUE, benchmark, generate_frames
 from .wording import counted
 
 OUTPUT_MARKER = ".jaxseg-output"
@@ -781,13 +781,14 @@ def command_learn(args) -> None:
     curve = output.with_suffix(".curve.png")
     check_new_file(curve, args.force)
     frozen = parse_names(args.freeze)
-    trainable_mask(learn_trust=args.trust, frozen=frozen)  # bad names fail before any reading
-    check_settings(
+    config = LearnConfig(  # bad settings fail before any reading
         steps=args.steps,
         learning_rate=args.learning_rate,
-        temperature=args.temperature,
-        l2=args.l2,
         batch_size=args.batch_size,
+        temperature=args.temperature,
+        learn_trust=args.trust,
+        frozen=frozen,
+        l2=args.l2,
     )
     features = parse_features(args.features)  # before any frame is read
     init = load_model(args.init) if args.init else None
@@ -808,16 +809,10 @@ def command_learn(args) -> None:
     with progress_bar(args.steps, "learning", args.quiet, unit="step") as step:
         learned = learn_parameters(
             train,
+            config,
             val=val,
             init=init,
             features=features,
-            steps=args.steps,
-            learning_rate=args.learning_rate,
-            learn_trust=args.trust,
-            frozen=frozen,
-            temperature=args.temperature,
-            l2=args.l2,
-            batch_size=args.batch_size,
             info={
                 **training_info(args),
                 "val_frames": args.val_frames,

@@ -1,9 +1,8 @@
 """Segmenting many frames: batching onto fixed canvases, the JAX dense stages, the host stages.
 
 Crops are padded to canvases whose sides are multiples of ``CANVAS_STEP`` (a 640 x 480 crop fits
-one exactly), so a data set of varied crops compiles a few shapes only. Frames are grouped by
-(canvas, number of candidates) and run in batches of ``batch_size``; a short last batch is filled
-with copies of its first frame, so the batch size never changes the compiled shape either.
+one exactly), so a data set of varied crops compiles a few shapes only; ``canvas_batches`` groups
+frames onto them, for segmentation and for learning alike.
 """
 
 from __future__ import annotations
@@ -73,6 +72,40 @@ def build_canvas(
     )
 
 
+class CanvasBatch(NamedTuple):
+    """Frames on one canvas: ``indices`` of the frames (the first ``real``, then copies of the
+    first to fill the batch), the canvas size (h, w) and the stacked ``Canvas``."""
+
+    indices: list[int]
+    real: int
+    shape: tuple[int, int]
+    canvas: Canvas
+
+
+def canvas_batches(
+    features: Sequence[FeatureImages],
+    rows: Sequence[Sequence[int]],
+    batch_size: int,
+    *,
+    slots: int | None = None,
+) -> Iterator[CanvasBatch]:
+    """Frames grouped by canvas (and, unless ``slots`` fixes it for all, by their number of
+    table ``rows``), in batches of ``batch_size``; a short batch is filled with copies of its
+    first frame, so the batch size never changes the compiled shape."""
+    groups = defaultdict(list)
+    for index, (f, frame_rows) in enumerate(zip(features, rows, strict=True)):
+        shape = canvas_shape(f.bin_mask.shape)
+        groups[shape, slots or len(frame_rows)].append(index)
+    for (shape, _), members in groups.items():
+        for start in range(0, len(members), batch_size):
+            chunk = members[start : start + batch_size]
+            padded = chunk + [chunk[0]] * (batch_size - len(chunk))
+            canvas = build_canvas(
+                [features[i] for i in padded], [rows[i] for i in padded], shape, slots=slots
+            )
+            yield CanvasBatch(padded, len(chunk), shape, canvas)
+
+
 class Segmented(NamedTuple):
     """The result for one frame: crop-sized segments per candidate (and "shelf")."""
 
@@ -133,15 +166,9 @@ class Segmenter:
         return cv2.GaussianBlur(image, (size, size), self.sigma, borderType=cv2.BORDER_REFLECT_101)
 
     def _batches(self, features, candidates) -> Iterator[tuple[list[int], Canvas]]:
-        groups = defaultdict(list)
-        for index, (f, names) in enumerate(zip(features, candidates, strict=True)):
-            groups[(canvas_shape(f.bin_mask.shape), len(names))].append(index)
-        for (canvas, _), members in groups.items():
-            for start in range(0, len(members), self.batch_size):
-                chunk = members[start : start + self.batch_size]
-                padded = chunk + [chunk[0]] * (self.batch_size - len(chunk))
-                rows = [self.model.rows(candidates[i]) for i in padded]
-                yield chunk, build_canvas([features[i] for i in padded], rows, canvas)
+        rows = [self.model.rows(names) for names in candidates]
+        for batch in canvas_batches(features, rows, self.batch_size):
+            yield batch.indices[: batch.real], batch.canvas
 
     def grid(self, features: FeatureImages, frame: Frame | None):
         """The graph-cut labellings' Potts weights for a frame's crop (None for the others);

@@ -29,14 +29,13 @@ import cv2
 import numpy as np
 
 from .errors import JaxsegError
+from .sizes import SizeStats
 
 GRAPH_CUTS = ("graph_cut", "graph_cut_depth")
 LABELLINGS = ("max", "max_smooth", *GRAPH_CUTS)
 SELECTIONS = ("all", "largest", "max_smooth")
 SHRINK_STEP = 0.05
 MAX_SHRINK_STEPS = math.ceil(1.0 / SHRINK_STEP) + 1
-SHRINK_LIMIT = 1.2  # x the largest training size
-PLAUSIBLE_MIN = 0.5  # x the mean training size
 GREEDY_FACTOR = 0.2
 
 
@@ -59,19 +58,6 @@ class SegmentConfig(NamedTuple):
         if self.selection not in SELECTIONS:
             raise JaxsegError(f"unknown selection {self.selection!r}; choose from {SELECTIONS}")
         return self
-
-
-class SizeStats(NamedTuple):
-    """Pixel counts of an object's training masks: their mean and maximum."""
-
-    mean: float
-    max: float
-
-    def too_large(self, size: int) -> bool:
-        return size > SHRINK_LIMIT * self.max
-
-    def plausible(self, size: int) -> bool:
-        return PLAUSIBLE_MIN * self.mean <= size <= SHRINK_LIMIT * self.max
 
 
 def label_pixels(scores: Sequence[np.ndarray], bin_mask: np.ndarray) -> np.ndarray:

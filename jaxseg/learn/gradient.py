@@ -1,4 +1,4 @@
-"""The gradient of the soft loss (``jaxseg.soft.soft_loss``), written out by hand for CPU speed.
+"""The gradient of the soft loss (``soft.soft_loss``), written out by hand for CPU speed.
 
 ``loss_and_grad(params, step_data(batch), ...)`` returns what
 ``jax.value_and_grad(soft_loss)(params, batch, ...)`` returns (tested against it and against
@@ -8,13 +8,8 @@ zero-padded cotangent; sigma's cotangent comes from the kernel's derivative), an
 sequence of 18 small jit-compiled stages, each one call for all frames, with every frame and
 every candidate slot a separate (h, w) plane inside.
 
-Why stages: XLA:CPU fuses a blur's 31 shifted slices, a pad, a gather or a softmax's normaliser
-into every consumer and recomputes them there (measured 3-30x slower stages);
-``lax.optimization_barrier`` does not stop it (XLA:CPU drops barriers before fusing), a jit
-boundary does. The shift-and-add stages are compiled without XLA's YNNPACK fusions
-(``shift_add_options``), which copy every slice; the reductions keep them (7x faster there).
-Stacked (O, h, w) arrays compile into scalar code where planes vectorise, and one call per
-stage (not per frame) keeps Python's dispatching off the critical path.
+It runs as small jit-compiled stages because XLA:CPU otherwise fuses a blur's shifted slices,
+pads and gathers into every consumer and recomputes them there; a jit boundary stops it.
 
 With x the object posteriors on the padded canvas, H and V the horizontal and vertical passes of
 the blur and ' the derivative in sigma:
@@ -34,9 +29,9 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from .blur import RADIUS, correlate, gaussian_kernel
-from .params import Params, constrain
-from .posterior import batch_joint_tables, plane_sum
+from ..blur import RADIUS, correlate, gaussian_kernel
+from ..params import Params, constrain
+from ..posterior import batch_joint_tables, plane_sum
 from .soft import LearnBatch, candidate_tables, precision_recall_from_sums, soft_f05
 
 
@@ -320,7 +315,7 @@ def _table_cotangents(d_joint, factors, frame: FrameData, *, sizes):
 def loss_and_grad(
     params: Params, data: StepData, *, shelf_row: int, feature_weights, temperature: float
 ):
-    """``jax.value_and_grad(jaxseg.soft.soft_loss)(params, batch, ...)`` for
+    """``jax.value_and_grad(jaxseg.learn.soft.soft_loss)(params, batch, ...)`` for
     ``data = step_data(batch)``, stage by stage.
 
     Not itself jit-compiled (its stages are); returns (loss, gradient as ``Params``).

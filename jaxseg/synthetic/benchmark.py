@@ -1,56 +1,8 @@
-"""A synthetic warehouse benchmark in the spirit of the paper's: 25 APC 2015 products, 1-4 per bin,
-two lighting regimes, three splits (lab-train, lab-test, venue-test), deterministic seeds.
+"""A synthetic warehouse benchmark: the 25 APC 2015 products, 1-4 per bin, three splits
+(lab-train, lab-test, venue-test) under two lighting regimes, deterministic seeds.
 
-It is rendered by ``jaxseg.synthetic`` and is built to have the properties that made the Amazon
-Picking Challenge hard for the paper's method:
-
-- similar colour histograms: red-and-white boxes (cheezit_big_original, genuine_joe_plastic_stir
-  _sticks, champion_copper_plus_spark_plug), a group of yellow objects (crayola_64_ct, highland
-  _6539_self_stick_notes, munchkin_white_hot_duck_bath_toy, kong_duck_dog_toy, stanley_66_052),
-  two greens (kong_sitting_frog_dog_toy, feline_greenies_dental_treats);
-- white flat objects that look like the bright shelf floor (mead_index_cards, mark_twain
-  _huckleberry_finn, laugh_out_loud_joke_book), and whites that are not flat (genuine_joe_plastic
-  _stir_sticks, elmers_washable_no_run_school_glue, mommys_helper_outlet_plugs);
-- soft objects whose size and outline change from bin to bin (bumpy, squashed ellipsoids: the
-  plush toys, the treats bag, the plush eggs);
-- transparent and shiny objects without depth (the bottle of dr_browns_bottle_brush, the clear
-  packs of safety glasses and outlet plugs, the wire-mesh pencil cup, the foil treats bag) and
-  shiny ones with depth (blister cards, the glue bottle, the rubber duck);
-- loosely coupled parts: one object, several separate pieces (three tennis balls, three plush
-  eggs, two cups, four pencils, two pads of notes);
-- dark objects that lose depth (pencils, pencil cup, eraser).
-
-Every bin is new: its width, height and depth vary (0.25-0.30 x 0.22-0.27 x 0.40-0.44 m, as the
-bins of the APC shelf), as do the objects' positions and yaws (packed side by side without
-overlapping, so objects stand partly in front of each other), soft objects' shapes, the camera
-pose, the light (exposure +-12 %, direction, colour cast) and the sensor noise. Each object keeps
-at least ``MIN_VISIBLE`` of the image in view when one of ``ARRANGE_TRIES`` arrangements allows
-it. The objects meant for each bin (its order) come from ``bin_orders``: frame i's order holds
-catalogue object i mod 25, so any 25 consecutive frames show every object. lab-train has orders
-of its own; lab-test and venue-test share theirs (the same objects in frame i of both, so the
-two test splits differ in light, not in what they hold), but every split renders its own bins,
-arrangements and views from its own seed, so no two splits share a scene.
-
-Two lighting regimes:
-
-- "lab": soft light from the front left, weak highlights, no cast shadows.
-- "venue": a bright light from above the shelf's front: highlights and light surfaces saturate
-  (hues shift where one channel clips), the shelf's ceiling and the objects cast hard shadows
-  that are black, and the light is warm (the camera keeps the lab's white balance: blue x 0.7,
-  green x 0.88). The lamp also drowns the depth sensor's own infrared light on surfaces it hits
-  squarely (``Lighting.washout``: up to 80 % of such pixels lose their depth); depth in the
-  shadows is as in the lab.
-
-What it does not model, honestly: real product artwork (objects are one or two colours with
-stripes, checks, a label band or blocks of "print"), real shapes (everything is a box, standing
-cylinder or ellipsoid, or several of them; nothing leans, lies on top of another object or hangs
-over the lip), refraction (see-through objects blend colours, they do not bend the view),
-inter-reflections and the mirror images in the shiny floor, soft shadows and light falling off
-with distance, depth-sensor artefacts beyond random and surface-dependent dropout (no flying
-pixels, no registration error, no multipath, no quantisation), motion blur, defocus, JPEG
-artefacts, imperfect bin poses (the bin box is exact, where a robot would refine an estimate by
-ICP). The washout is a plausible mechanism, not a measured one. Its scores are not the paper's:
-the point is a reproducible lab -> venue gap that later work can try to close.
+Every bin is new (size, objects, arrangement, view, light); lab-test and venue-test hold the same
+objects in frame i, so the two test splits differ in light, not in what they hold.
 
 >>> frame = next(generate_split("venue-test", 1, seed=0, shape=(120, 160)))
 >>> frame.name, frame.color.shape, frame.candidates[0]
@@ -65,10 +17,12 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import JaxsegError
-from .frame import Frame
-from .geometry import BinBox
-from .synthetic import (
+from ..errors import JaxsegError
+from ..frame import Frame
+from ..geometry import BinBox
+from .catalogue import CATALOGUE, LIGHTING
+from .render import labelled_frame, render
+from .scene import (
     Lighting,
     Placement,
     SyntheticObject,
@@ -76,189 +30,9 @@ from .synthetic import (
     covers,
     instance_shape,
     intrinsics_for,
-    labelled_frame,
     random_view,
-    render,
 )
 
-Object = SyntheticObject
-RED, WHITE, YELLOW, BLACK = (195, 30, 28), (240, 238, 232), (238, 198, 30), (30, 30, 32)
-
-CATALOGUE = (
-    Object("oreo_mega_stuf", "box", (0.07, 0.20, 0.09), (25, 60, 160), WHITE, "text", shine=0.3),
-    Object("cheezit_big_original", "box", (0.06, 0.15, 0.20), RED, (245, 232, 210), "band"),
-    Object("genuine_joe_plastic_stir_sticks", "box", (0.09, 0.13, 0.10), WHITE, RED, "band"),
-    Object(
-        "champion_copper_plus_spark_plug",
-        "box",
-        (0.025, 0.09, 0.15),
-        (205, 40, 35),
-        WHITE,
-        "text",
-        shine=0.8,
-    ),
-    Object("crayola_64_ct", "box", (0.05, 0.14, 0.12), YELLOW, (40, 140, 60), "stripes"),
-    Object(
-        "highland_6539_self_stick_notes",
-        "box",
-        (0.076, 0.076, 0.025),
-        (245, 225, 70),
-        parts=((0.0, -0.05), (0.0, 0.05)),
-    ),
-    Object(
-        "munchkin_white_hot_duck_bath_toy",
-        "ellipsoid",
-        (0.09, 0.07, 0.07),
-        (242, 205, 40),
-        shine=0.7,
-    ),
-    Object("kong_duck_dog_toy", "ellipsoid", (0.12, 0.08, 0.08), (228, 188, 45), deform=0.2),
-    Object("kong_sitting_frog_dog_toy", "ellipsoid", (0.10, 0.09, 0.10), (80, 165, 50), deform=0.2),
-    Object(
-        "feline_greenies_dental_treats",
-        "ellipsoid",
-        (0.05, 0.15, 0.19),
-        (40, 120, 60),
-        (240, 210, 60),
-        "text",
-        no_depth=True,
-        shine=0.6,
-        deform=0.12,
-    ),
-    Object(
-        "kong_air_dog_squeakair_tennis_ball",
-        "ellipsoid",
-        (0.063, 0.063, 0.063),
-        (195, 215, 55),
-        parts=((0.0, -0.075), (0.0, 0.0), (0.0, 0.075)),
-    ),
-    Object(
-        "kyjen_squeakin_eggs_plush_puppies",
-        "ellipsoid",
-        (0.06, 0.05, 0.05),
-        (120, 170, 220),
-        WHITE,
-        "checker",
-        parts=((-0.04, -0.055), (0.03, 0.0), (-0.03, 0.06)),
-        deform=0.15,
-    ),
-    Object(
-        "first_years_take_and_toss_straw_cup",
-        "cylinder",
-        (0.075, 0.075, 0.10),
-        (50, 170, 210),
-        WHITE,
-        "stripes",
-        shine=0.6,
-        parts=((0.0, -0.045), (0.0, 0.045)),
-    ),
-    Object(
-        "paper_mate_12_count_mirado_black_warrior",
-        "box",
-        (0.19, 0.012, 0.012),
-        BLACK,
-        (200, 165, 60),
-        "text",
-        parts=((0, -0.03), (0, -0.01), (0, 0.01), (0, 0.03)),
-    ),
-    Object(
-        "rolodex_jumbo_pencil_cup",
-        "cylinder",
-        (0.09, 0.09, 0.14),
-        (28, 28, 30),
-        no_depth=True,
-        shine=0.3,
-        opacity=0.8,
-    ),
-    Object("expo_dry_erase_board_eraser", "box", (0.13, 0.05, 0.035), BLACK, (30, 80, 170), "band"),
-    Object(
-        "stanley_66_052",
-        "box",
-        (0.025, 0.10, 0.20),
-        YELLOW,
-        BLACK,
-        "band",
-        shine=0.8,
-    ),
-    Object("mead_index_cards", "box", (0.13, 0.08, 0.02), (244, 244, 240)),
-    Object(
-        "mark_twain_huckleberry_finn",
-        "box",
-        (0.11, 0.18, 0.025),
-        (235, 228, 205),
-        (60, 60, 80),
-        "text",
-    ),
-    Object(
-        "laugh_out_loud_joke_book", "box", (0.13, 0.19, 0.012), WHITE, (230, 120, 30), "checker"
-    ),
-    Object(
-        "elmers_washable_no_run_school_glue",
-        "cylinder",
-        (0.05, 0.05, 0.15),
-        WHITE,
-        (235, 120, 20),
-        "band",
-        shine=0.8,
-    ),
-    Object(
-        "safety_works_safety_glasses",
-        "box",
-        (0.05, 0.17, 0.10),
-        (200, 215, 230),
-        BLACK,
-        "band",
-        no_depth=True,
-        shine=1.0,
-        opacity=0.3,
-    ),
-    Object(
-        "mommys_helper_outlet_plugs",
-        "box",
-        (0.025, 0.10, 0.15),
-        (235, 235, 240),
-        (40, 90, 180),
-        "text",
-        no_depth=True,
-        shine=1.0,
-        opacity=0.5,
-    ),
-    Object(
-        "dr_browns_bottle_brush",
-        "cylinder",
-        (0.06, 0.06, 0.20),
-        (150, 190, 230),
-        WHITE,
-        "band",
-        no_depth=True,
-        shine=1.0,
-        opacity=0.4,
-    ),
-    Object(
-        "sharpie_accent_tank_style_highlighters",
-        "box",
-        (0.02, 0.12, 0.17),
-        (230, 80, 160),
-        (245, 230, 50),
-        "stripes",
-        shine=0.9,
-    ),
-)
-
-LIGHTING = {
-    "lab": Lighting(direction=(-0.45, 0.3, 0.84), ambient=0.5, key=0.55, specular=0.25, noise=4.0),
-    "venue": Lighting(
-        direction=(-0.7, 0.15, 0.7),
-        ambient=0.06,
-        key=1.5,
-        specular=1.0,
-        gain=1.4,
-        tint=(1.0, 0.88, 0.7),
-        noise=6.0,
-        shadows=True,
-        washout=0.8,
-    ),
-}
 # split -> (lighting, orders): the test splits fill their bins with the same objects
 SPLITS = {
     "lab-train": ("lab", "train"),

@@ -1,14 +1,14 @@
-"""The soft pipeline that ``jaxseg learn`` differentiates (SPEC sections 3, 5 with soft masks).
+"""The soft pipeline that ``jaxseg learn`` differentiates: segmentation with soft masks.
 
 Likelihood tables -> posteriors -> Gaussian smoothing -> a soft max-smooth labelling
 ``softmax(S / temperature)`` over the candidates, inside the bin. Per (frame, target) pair it
 gives a soft precision ``sum(s t) / sum(s)`` and recall ``sum(s t) / |t|`` (``|t|`` counted on
 the full frame, as the protocol does), their means over the pairs of a batch, and F0.5 of the two
 means. ``soft_loss`` is the definition, differentiable by plain autodiff;
-``jaxseg.gradient.loss_and_grad`` computes the same value and gradient faster.
+``gradient.loss_and_grad`` computes the same value and gradient faster.
 
 Where this deviates from optax: ``1 - optax.losses.dice_loss(..., alpha=0.8, beta=0.2)`` is a soft
-F0.5 *per pair*, whose mean is the mean of per-pair F, which SPEC section 5 says is not the score;
+F0.5 *per pair*, whose mean is the mean of per-pair F, which is not the protocol's score;
 so the loss is written out (and tested to equal dice for a single pair).
 """
 
@@ -20,12 +20,10 @@ from typing import NamedTuple
 import jax
 import jax.numpy as jnp
 
-from .blur import blur_valid, gaussian_kernel
-from .params import Params, constrain
-from .posterior import Canvas, plane_sum, posteriors_from_tables
-from .tables import likelihood_tables
-
-TEMPERATURE = 0.05
+from ..blur import blur_valid, gaussian_kernel
+from ..params import Params, constrain
+from ..posterior import Canvas, plane_sum, posteriors_from_tables
+from ..tables import likelihood_tables
 
 
 class LearnBatch(NamedTuple):

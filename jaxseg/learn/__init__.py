@@ -1,0 +1,35 @@
+"""Learning the parameters by gradient descent on a soft F0.5.
+
+``soft`` (the differentiable pipeline), ``gradient`` (its gradient by hand), ``batches``,
+``loop`` (``learn_parameters``) and ``report``. The settings (``config``) import no JAX; the
+rest is imported when first used, so reading the defaults starts nothing.
+"""
+
+import importlib
+
+from .config import BATCH_SIZE as BATCH_SIZE
+from .config import TEMPERATURE as TEMPERATURE
+from .config import LearnConfig as LearnConfig
+from .config import check_frames as check_frames
+
+_LAZY = {
+    "LearnBatch": "soft",
+    "frame_counts": "batches",
+    "make_batches": "batches",
+    "Learned": "loop",
+    "Step": "loop",
+    "frozen_mask": "loop",
+    "learn_parameters": "loop",
+    "with_pull": "loop",
+    "learning_curve_png": "report",
+    "parameter_table": "report",
+    "smoothing_note": "report",
+}
+
+__all__ = ["BATCH_SIZE", "TEMPERATURE", "LearnConfig", "check_frames", *_LAZY]
+
+
+def __getattr__(name: str):
+    if name not in _LAZY:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    return getattr(importlib.import_module(f".{_LAZY[name]}", __name__), name)
