@@ -28,11 +28,11 @@ import numpy as np
 from tqdm import tqdm
 
 import jaxseg
-from jaxseg import benchmark
 from jaxseg.cli import MAX_SEED, check_new_file, whole_number
 from jaxseg.errors import JaxsegError
 from jaxseg.features import BLACK, WHITE
 from jaxseg.overlay import check_png_name, overlay_image, write_png
+from jaxseg.synthetic import benchmark
 
 CONFIGS = {"all six features": jaxseg.FEATURES, "colour and edge": ("color", "edge")}
 TESTS = ("lab-test", "venue-test")

@@ -3,9 +3,9 @@
     python experiments/benchmark_learning.py [DATA] [--frames 0-7] [--batch 8] [--repeats 9]
 
 A batch of ``--batch`` frames padded to one canvas (apc2016-mit-binB: 640 x 480, 4 objects +
-shelf). Prints, per frame, the step as ``jaxseg learn`` runs it (``jaxseg.gradient``: the
+shelf). Prints, per frame, the step as ``jaxseg learn`` runs it (``jaxseg.learn.gradient``: the
 hand-written backward pass), the forward pass alone, and plain autodiff of the loss's definition
-(``jax.value_and_grad(jaxseg.soft.soft_loss)``; ``--no-plain`` skips its slow compile); the
+(``jax.value_and_grad(jaxseg.learn.soft.soft_loss)``; ``--no-plain`` skips its slow compile); the
 median and the fastest of ``--repeats`` runs, after one warm-up run.
 """
 
@@ -21,8 +21,9 @@ import jax
 import jax.numpy as jnp
 
 import jaxseg
-from jaxseg import gradient, learn, soft
+from jaxseg import learn
 from jaxseg.cli import whole_number
+from jaxseg.learn import gradient, soft
 
 
 def seconds(function, repeats: int) -> tuple[float, float]:
@@ -52,7 +53,7 @@ def main() -> None:
     options = dict(
         shelf_row=model.shelf_row,
         feature_weights=jnp.asarray(model.feature_weights),
-        temperature=soft.TEMPERATURE,
+        temperature=learn.TEMPERATURE,
     )
     frames, (_, height, width) = args.batch, batch.canvas.appearance.shape
     print(

@@ -22,15 +22,17 @@ import matplotlib.pyplot as plt
 import numpy as np
 import optax
 
-from jaxseg import JaxsegError, gradient, learn
+from jaxseg import JaxsegError, learn
 from jaxseg.cli import whole_number
 from jaxseg.evaluation import evaluate
+from jaxseg.learn import gradient
+from jaxseg.learn.loop import loss_function
 
 
 def curve_on_test(model, test, *, learning_rate: float, steps: int, every: int, bar):
     """(steps, soft F0.5 of the test frames, hard test F0.5) of Adam on the test frames' loss."""
     batches = [gradient.step_data(b) for b in learn.make_batches(test, model, leave_one_out=False)]
-    loss_and_grad = learn.loss_function(model)
+    loss_and_grad = loss_function(model)
     optimiser = optax.adam(learning_rate)
     params = model.params
     state = optimiser.init(params)
@@ -51,16 +53,10 @@ def curve_on_test(model, test, *, learning_rate: float, steps: int, every: int, 
 
 def curve_on_train(train, test, *, learning_rate: float, steps: int, every: int, bar):
     """The same for ``jaxseg learn``'s loss (the training frames), validated on the test frames."""
-    learned = learn.learn_parameters(
-        train,
-        val=test,
-        steps=steps,
-        learning_rate=learning_rate,
-        learn_trust=True,
-        eval_every=every,
-        patience=steps,
-        progress=bar.update,
+    config = learn.LearnConfig(
+        steps=steps, learning_rate=learning_rate, learn_trust=True, eval_every=every, patience=steps
     )
+    learned = learn.learn_parameters(train, config, val=test, progress=bar.update)
     return [(s.step, s.train_f05, s.val_f05) for s in learned.history if s.val_f05 is not None]
 
 
@@ -84,9 +80,9 @@ def main(argv=None) -> None:
     )
     args = harness.parse(parser, argv)
     rates = args.learning_rate or [0.1, 0.2, 0.5]
-    learn.check_settings(steps=args.steps, eval_every=args.every)
+    learn.LearnConfig(steps=args.steps, eval_every=args.every)
     for rate in rates:
-        learn.check_settings(learning_rate=rate)
+        learn.LearnConfig(learning_rate=rate)
     if len(args.test) != 1:
         raise JaxsegError("learning_ceiling.py takes one --test")
     train, (test,) = harness.setup(args)

@@ -30,14 +30,8 @@ def nudged(params, scale: float, seed: int):
 
 def restart(model, train, test, args, *, learning_rate: float, bar) -> dict:
     """One ``jaxseg learn`` run from ``model``'s parameters: its CV and test scores."""
-    learned = learn.learn_parameters(
-        train.prepared,
-        init=model,
-        steps=args.steps,
-        learning_rate=learning_rate,
-        learn_trust=True,
-        progress=bar.update,
-    )
+    config = learn.LearnConfig(steps=args.steps, learning_rate=learning_rate, learn_trust=True)
+    learned = learn.learn_parameters(train.prepared, config, init=model, progress=bar.update)
     kept = next(step for step in learned.history if step.step == learned.best_step)
     evaluation = harness.evaluate(learned.model, test, args, description="test")
     return {"kept_step": learned.best_step, "cv_f05": round(kept.val_f05, 6)} | harness.scores(
@@ -55,9 +49,9 @@ def main(argv=None) -> None:
     parser.add_argument("--nudge", type=float, default=1e-4, help="the noise's scale")
     args = harness.parse(parser, argv)
     rates = args.learning_rate or [0.2, 0.5]
-    learn.check_settings(steps=args.steps)
+    learn.LearnConfig(steps=args.steps)  # settings checked before any work
     for rate in rates:
-        learn.check_settings(learning_rate=rate)
+        learn.LearnConfig(learning_rate=rate)
     if args.restarts < 0 or not args.nudge > 0:
         raise JaxsegError("--restarts must be >= 0 and --nudge > 0")
     if len(args.test) != 1:

@@ -6,25 +6,25 @@ import cv2
 import numpy as np
 import pytest
 
-from jaxseg import benchmark
-from jaxseg.benchmark import (
-    CATALOGUE,
-    LIGHTING,
-    bin_orders,
-    generate_benchmark,
-    generate_split,
-)
 from jaxseg.cli import main
 from jaxseg.features import BLACK, compute_features
 from jaxseg.synthetic import (
     BOX,
     Placement,
+    benchmark,
     intrinsics_for,
     light_reaching,
     look_at,
     object_hit,
     object_parts,
     render,
+)
+from jaxseg.synthetic.benchmark import (
+    CATALOGUE,
+    LIGHTING,
+    bin_orders,
+    generate_benchmark,
+    generate_split,
 )
 
 SMALL = (120, 160)

@@ -7,19 +7,21 @@ import optax
 import pytest
 
 from jaxseg import JaxsegError, Segmenter, load_model, paper_params, save_model
-from jaxseg.gradient import loss_and_grad, step_data
 from jaxseg.learn import (
+    LearnConfig,
     Learned,
     check_frames,
     frame_counts,
+    frozen_mask,
     learn_parameters,
     learning_curve_png,
     make_batches,
-    trainable_mask,
     with_pull,
 )
+from jaxseg.learn.gradient import loss_and_grad, step_data
+from jaxseg.learn.loop import from_slots, optimiser, slots
+from jaxseg.learn.soft import soft_f05, soft_loss, soft_precision_recall
 from jaxseg.model import fit_model
-from jaxseg.soft import soft_f05, soft_loss, soft_precision_recall
 
 
 @pytest.fixture(scope="module")
@@ -82,14 +84,14 @@ def test_cross_validation_needs_two_training_frames(small):
     with pytest.raises(
         JaxsegError, match="cross-validation needs at least 2 training frames, got 1"
     ):
-        learn_parameters(one, steps=1)  # refused before fitting or compiling
+        learn_parameters(one, LearnConfig(steps=1))  # refused before fitting or compiling
     with pytest.raises(JaxsegError, match=r"include 2 training frames \(b, a\): validation on"):
         check_frames(["a", "b", "c"], ["b", "a", "d"])
     check_frames(["a"], ["b"])  # validation frames apart: fine
     with pytest.raises(JaxsegError, match="include 4 training frames"):
-        learn_parameters(train, val=train, steps=1)  # the API checks as the CLI does
+        learn_parameters(train, LearnConfig(steps=1), val=train)  # the API checks as the CLI does
     with pytest.raises(JaxsegError, match="no validation frames"):
-        learn_parameters(train, val=one._replace(frames=[], features=[]), steps=1)
+        learn_parameters(train, LearnConfig(steps=1), val=one._replace(frames=[], features=[]))
 
 
 def test_batches_without_leave_one_out_use_the_models_tables(small):
@@ -165,7 +167,7 @@ def test_learning_improves_the_soft_score_and_the_model_is_usable(
     tmp_path, small, synthetic_prepared
 ):
     train, _, _ = small
-    learned = learn_parameters(train, steps=8, learning_rate=0.1, batch_size=4)
+    learned = learn_parameters(train, LearnConfig(steps=8, learning_rate=0.1, batch_size=4))
     assert isinstance(learned, Learned) and len(learned.history) == 9
     scores = [step.train_f05 for step in learned.history[1:]]
     assert scores[-1] > scores[0]
@@ -182,17 +184,13 @@ def test_learning_improves_the_soft_score_and_the_model_is_usable(
 
 def test_frozen_parameters_keep_their_values(small):
     train, _, _ = small
-    assert float(trainable_mask(learn_trust=False).log_trust.sum()) == 0.0
+    trust = [name for name in frozen_mask(LearnConfig()) if name.startswith("trust_")]
+    assert all(frozen_mask(LearnConfig())[name] for name in trust) and len(trust) == 6
     frozen = ["sigma_hue", "posterior_sigma", "p_uni_edge"]
     heard = []
+    config = LearnConfig(steps=6, learning_rate=0.1, batch_size=4, eval_every=2, frozen=frozen)
     learned = learn_parameters(
-        train,
-        steps=6,
-        learning_rate=0.1,
-        batch_size=4,
-        eval_every=2,
-        frozen=frozen,
-        on_validation=lambda step, best: heard.append((step, best)),
+        train, config, on_validation=lambda step, best: heard.append((step, best))
     )
     assert learned.best_step > 0  # so the kept parameters have been trained
     validated = [step for step in learned.history if step.val_f05 is not None]
@@ -205,10 +203,31 @@ def test_frozen_parameters_keep_their_values(small):
     assert float(end.logit_p_uni[1]) == float(start.logit_p_uni[1])
     assert float(end.log_table_sigma[1]) != float(start.log_table_sigma[1])  # the rest trains
     with pytest.raises(JaxsegError, match="cannot freeze 'sigma_color'"):
-        trainable_mask(learn_trust=True, frozen=["sigma_color"])
+        LearnConfig(learn_trust=True, frozen=["sigma_color"])
     with pytest.raises(JaxsegError, match="cannot freeze 'trust_edge': .* only with --trust"):
-        trainable_mask(learn_trust=False, frozen=["sigma_hue", "trust_edge"])
-    assert float(trainable_mask(learn_trust=True, frozen=["trust_edge"]).log_trust.sum()) == 5.0
+        LearnConfig(learn_trust=False, frozen=["sigma_hue", "trust_edge"])
+    mask = frozen_mask(LearnConfig(learn_trust=True, frozen=["trust_edge"]))
+    assert [name for name in trust if mask[name]] == ["trust_edge"]
+
+
+def test_freezing_zeroes_the_frozen_updates_and_leaves_adams_others():
+    config = LearnConfig(learn_trust=True, frozen=["sigma_hue", "posterior_sigma"])
+    params = paper_params()
+    for again, value in zip(from_slots(slots(params)), params):
+        assert again.dtype == value.dtype and np.array_equal(again, value)
+    grads = jax.tree.map(lambda x: jnp.cos(jnp.arange(x.size, dtype=jnp.float32)) + 0.5, params)
+    grads = jax.tree.map(lambda g, p: g.reshape(p.shape), grads, params)
+    adam = optax.adam(config.learning_rate)
+    plain, _ = adam.update(grads, adam.init(params))
+    frozen = optimiser(config)
+    updates, _ = frozen.update(slots(grads), frozen.init(slots(params)))
+    updates = from_slots(updates)
+    expected = plain._replace(
+        log_table_sigma=plain.log_table_sigma.at[0].set(0.0),
+        log_posterior_sigma=jnp.zeros((), jnp.float32),
+    )
+    for got, want in zip(updates, expected):
+        np.testing.assert_array_equal(got, want)
 
 
 def test_the_pull_is_the_gradient_of_l2_times_the_squared_distance(small):
@@ -223,16 +242,17 @@ def test_the_pull_is_the_gradient_of_l2_times_the_squared_distance(small):
     for got, want in zip(with_pull(grads, params, start, 0.7), expected):
         np.testing.assert_allclose(got, want, rtol=1e-6)
     with pytest.raises(JaxsegError, match="l2 must be a finite number >= 0"):
-        learn_parameters(small[0], steps=1, l2=-1.0)
+        LearnConfig(steps=1, l2=-1.0)
     with pytest.raises(JaxsegError, match="learning_rate must be a number, got '0.1'"):
-        learn_parameters(small[0], steps=1, learning_rate="0.1")
+        LearnConfig(steps=1, learning_rate="0.1")
     with pytest.raises(JaxsegError, match="steps must be at most 1000000000, got 1000"):
-        learn_parameters(small[0], steps=10**30)  # a whole number, but no run ends
+        LearnConfig(steps=10**30)  # a whole number, but no run ends
 
 
 def test_training_stops_when_the_loss_is_no_longer_finite(small):
     train, _, _ = small
-    learned = learn_parameters(train, steps=6, learning_rate=1e6, batch_size=4, eval_every=10)
+    config = LearnConfig(steps=6, learning_rate=1e6, batch_size=4, eval_every=10)
+    learned = learn_parameters(train, config)
     assert learned.stopped.endswith(
         "the loss is not finite (the learning rate may be too large, or the temperature too small)"
     )
@@ -254,13 +274,13 @@ def interrupt_at(step: int):
 
 def test_ctrl_c_ends_training_with_the_best_parameters_only_when_asked(small):
     train, _, _ = small
-    settings = dict(steps=10, learning_rate=0.1, batch_size=4, eval_every=2)
-    learned = learn_parameters(train, progress=interrupt_at(3), keep_on_interrupt=True, **settings)
+    config = LearnConfig(steps=10, learning_rate=0.1, batch_size=4, eval_every=2)
+    learned = learn_parameters(train, config, progress=interrupt_at(3), keep_on_interrupt=True)
     assert learned.interrupted and "at step 3: interrupted (Ctrl-C)" in learned.stopped
     assert [step.step for step in learned.history] == [0, 1, 2, 3]
     assert learned.best_step in (0, 2)  # a step that was validated
     with pytest.raises(KeyboardInterrupt):
-        learn_parameters(train, progress=interrupt_at(3), **settings)
+        learn_parameters(train, config, progress=interrupt_at(3))
 
 
 def test_importing_jaxseg_does_not_start_jax():

@@ -19,7 +19,8 @@ from jaxseg import (
     save_model,
 )
 from jaxseg.cli import print_objects
-from jaxseg.model import VERSION, Model, known_features, model_from_json, model_to_json
+from jaxseg.model import Model, known_features
+from jaxseg.model_file import VERSION, model_from_json, model_to_json
 from jaxseg.params import make_params
 
 
@@ -70,10 +71,17 @@ def test_a_model_built_in_python_is_checked_as_a_loaded_one(synthetic_model):
 
     counts = synthetic_model.counts.copy()
     counts[0, 0, 0] = np.nan
-    with pytest.raises(ModelFileError, match="counts must lie from 0 to 1e"):
+    with pytest.raises(ModelFileError, match="'counts': the color histogram of 'shelf' is not fin"):
         build(counts=counts)
-    with pytest.raises(ModelFileError, match="sizes name 'zebra'"):
+    counts[0, 0, 0] = -1
+    with pytest.raises(ModelFileError, match="the color histogram of 'shelf' must be 183 counts"):
+        build(counts=counts)
+    with pytest.raises(ModelFileError, match="field 'sizes': has sizes for 'zebra', which"):
         build(sizes={"zebra": [10]})
+    with pytest.raises(ModelFileError, match="field 'objects': has no 'shelf' entry"):
+        build(objects=("a", *synthetic_model.objects[1:]))
+    with pytest.raises(ModelFileError, match="field 'objects': a model lists each object once"):
+        build(objects=(*synthetic_model.objects[:-1], synthetic_model.objects[1].upper()))
     with pytest.raises(ModelFileError, match="whole pixel counts from 1 to 1e.15, got -5"):
         build(sizes={synthetic_model.objects[1]: [-5]})
     sized = build(sizes={synthetic_model.objects[1]: [np.int64(40)]})  # NumPy counts save too

@@ -28,7 +28,7 @@ from ..pipeline import Segmenter
 from ..wording import counted
 from . import gradient
 from .batches import leave_one_out_models, make_batches
-from .config import LearnConfig, check_frames
+from .config import TEMPERATURE, LearnConfig, check_frames
 
 
 class Step(NamedTuple):
@@ -90,7 +90,7 @@ def optimiser(config: LearnConfig) -> optax.GradientTransformation:
     return optax.chain(optax.adam(config.learning_rate), freeze)
 
 
-def loss_function(model: Model, temperature: float) -> Callable:
+def loss_function(model: Model, temperature: float = TEMPERATURE) -> Callable:
     """``(params, step data) -> (loss, gradient)`` for ``model``'s shelf row and features
     (``gradient.loss_and_grad``) at ``temperature``."""
     return functools.partial(

@@ -248,7 +248,7 @@ def parse_image_size(text: str) -> tuple[int, int]:
 def generic_writer() -> Callable:
     """``jaxseg.io.generic.write_generic_dataset``, or JaxsegError where this jaxseg lacks it."""
     try:
-        from .io.generic import write_generic_dataset
+        from ..io.generic import write_generic_dataset
     except ImportError:
         raise JaxsegError(
             "writing the benchmark needs the generic format writer jaxseg.io.generic, "
