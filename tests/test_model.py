@@ -19,6 +19,7 @@ from jaxseg import (
     save_model,
 )
 from jaxseg.cli import print_objects
+from jaxseg.errors import SettingError
 from jaxseg.model import Model, known_features
 from jaxseg.model_file import VERSION, model_from_json, model_to_json
 from jaxseg.params import make_params
@@ -53,7 +54,7 @@ def test_the_committed_models_load():
 def test_parameters_are_checked_where_they_are_made(synthetic_model):
     with pytest.raises(ValueError, match="p_uni has no 'colour'; its names are color, edge"):
         make_params(p_uni={"colour": 0.9})
-    with pytest.raises(ValueError, match="posterior_sigma comes to 0.0 in float32"):
+    with pytest.raises(SettingError, match="posterior_sigma comes to 0.0 in float32"):
         make_params(posterior_sigma=1e-50)
     make_params(p_uni={"color": 1 - 1e-9})  # 1.0 in float32: colour ignored, still usable
     zero = synthetic_model.params._replace(log_posterior_sigma=np.float32(-200))
@@ -61,7 +62,7 @@ def test_parameters_are_checked_where_they_are_made(synthetic_model):
         synthetic_model.with_params(zero)  # nothing unloadable is ever saved
     with pytest.raises(JaxsegError, match="unknown feature 'colour'"):
         known_features(["color", "colour"])
-    with pytest.raises(TypeError, match="posterior_sigma must be a number, got '3'"):
+    with pytest.raises(SettingError, match="posterior_sigma must be a number, got '3'"):
         make_params(posterior_sigma="3")
 
 
