@@ -28,10 +28,11 @@ import numpy as np
 from tqdm import tqdm
 
 import jaxseg
+from jaxseg.checks import check_png_name
 from jaxseg.cli import MAX_SEED, check_new_file, whole_number
 from jaxseg.errors import JaxsegError
 from jaxseg.features import BLACK, WHITE
-from jaxseg.files import check_png_name, write_png
+from jaxseg.files import write_png
 from jaxseg.overlay import overlay_image
 from jaxseg.synthetic import benchmark
 

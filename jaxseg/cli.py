@@ -25,11 +25,12 @@ import jax
 from tqdm import tqdm
 
 from . import __version__
+from .checks import OVERLAY, SAFE_NAME, check_png_name, counted
 from .errors import JaxsegError
 from .evaluation import Evaluation, evaluate, prepare, score_results, scored, segment_timed
 from .extras import add_extra_candidates
 from .features import FEATURES
-from .files import check_png_name, write_png
+from .files import write_png
 from .forest import MIN_SAMPLES_LEAF, N_TREES, Forests, ForestSegmenter
 from .frame import SHELF, frame_warnings
 from .io import describe_dataset, resolve_data_path, select_frames, write_generic_dataset
@@ -46,7 +47,6 @@ from .learn import (
 )
 from .model import fit_model, known_features
 from .model_file import load_model, save_model
-from .names import OVERLAY, SAFE_NAME
 from .overlay import overlay_image
 from .params import paper_params
 from .pipeline import Segmenter
@@ -54,7 +54,6 @@ from .segment import LABELLINGS, SELECTIONS, SegmentConfig
 from .shelf import open_dataset
 from .show import frame_figure, tables_figure
 from .synthetic import DEMO_CATALOGUE, benchmark, generate_frames
-from .wording import counted
 
 OUTPUT_MARKER = ".jaxseg-output"
 MAX_SEED = 2**32 - 1  # scikit-learn's and NumPy's limit

@@ -9,6 +9,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from .checks import check_png_name
 from .errors import DataError, JaxsegError
 
 JPEG_START = b"\xff\xd8\xff"
@@ -61,12 +62,6 @@ def read_mask(path: Path) -> np.ndarray:
     the RBO 2016 files despite the name, 8-bit P5."""
     image = read_image(path, cv2.IMREAD_GRAYSCALE)
     return image > 0
-
-
-def check_png_name(path: str | Path) -> None:
-    """Refuse a name for a PNG file that does not end in .png (callers check before work)."""
-    if Path(path).suffix.lower() != ".png":
-        raise JaxsegError(f"{path} would hold a PNG: give a name ending in .png")
 
 
 def write_png(path: str | Path, image: np.ndarray) -> None:

@@ -7,9 +7,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .checks import check_bin_box, check_name, check_pose, clash
 from .errors import DataError
-from .geometry import BinBox, check_bin_box, check_pose
-from .names import check_name, clash
+from .geometry import BinBox
 
 SHELF = "shelf"
 PRECOMPUTED_KEYS = ("dist2shelf", "height3d", "height2d")

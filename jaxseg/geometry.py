@@ -12,8 +12,6 @@ from typing import NamedTuple
 
 import numpy as np
 
-from .errors import DataError
-
 
 class BinBox(NamedTuple):
     """A shelf bin modelled as a box in the bin frame (metres); its front face (x = 0) is open.
@@ -36,44 +34,6 @@ class BinBox(NamedTuple):
     @property
     def width(self) -> float:
         return self.left - self.right
-
-
-def check_bin_box(box: BinBox, where: str) -> BinBox:
-    """``box`` if it is a box: finite numbers, the back wall behind the open front (depth >
-    0), right < left and floor < ceiling; else DataError, ``where`` first."""
-    if not isinstance(box, BinBox):
-        raise DataError(f"{where}: bin_box must be a BinBox, not {type(box).__name__}")
-    for field, number in box._asdict().items():
-        if not np.isfinite(number):
-            raise DataError(f"{where}: bin_box {field} is {number}, not a finite number")
-    if box.depth <= 0:
-        raise DataError(
-            f"{where}: bin_box depth is {box.depth}: the back wall's x must be > 0 (the open "
-            "front is x = 0)"
-        )
-    for low, high, axis in (
-        ("right", "left", "y points to the left"),
-        ("floor", "ceiling", "z points up"),
-    ):
-        if not getattr(box, low) < getattr(box, high):
-            raise DataError(
-                f"{where}: bin_box {low} ({getattr(box, low)}) must be less than {high} "
-                f"({getattr(box, high)}): in the bin frame {axis}"
-            )
-    return box
-
-
-def check_pose(pose: np.ndarray, name: str) -> np.ndarray:
-    """Return ``pose`` as float64 after checking it is a finite rigid 4x4 transform."""
-    pose = np.asarray(pose, dtype=np.float64)
-    if pose.shape != (4, 4) or not np.all(np.isfinite(pose)):
-        raise DataError(f"{name} must be a finite 4x4 matrix, got shape {pose.shape}")
-    rotation = pose[:3, :3]
-    if not np.allclose(rotation @ rotation.T, np.eye(3), atol=1e-3) or not np.allclose(
-        pose[3], [0, 0, 0, 1]
-    ):
-        raise DataError(f"{name} is not a rigid transform (rotation not orthonormal)")
-    return pose
 
 
 def transform_points(pose: np.ndarray, points: np.ndarray) -> np.ndarray:

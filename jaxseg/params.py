@@ -7,16 +7,15 @@
 
 from __future__ import annotations
 
-from numbers import Real
 from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 
+from .checks import is_finite_number, is_number, shown
 from .errors import SettingError
 from .features import FEATURES
-from .wording import shown
 
 # Histogram smoothing sigmas, in bins: hue (circular), white/gray/black (edge-clamped),
 # dist2shelf (the shelf's half-Gaussian, 1 bin = 1 mm), height3d, height2d (1 bin = 2 mm).
@@ -137,31 +136,6 @@ def make_params(
     if problem:
         raise SettingError(problem)
     return params
-
-
-def is_number(value) -> bool:
-    """Whether ``value`` is one real number (Python, NumPy or JAX; not text, not a bool).
-
-    >>> is_number(0.5), is_number(np.float32(2)), is_number(10**30), is_number("3"), is_number(True)
-    (True, True, True, False, False)
-    """
-    if isinstance(value, bool):
-        return False
-    if isinstance(value, Real):  # Python numbers of any size, NumPy scalars
-        return True
-    return np.ndim(value) == 0 and np.asarray(value).dtype.kind in "iuf"  # 0-d arrays
-
-
-def is_finite_number(value) -> bool:
-    """``is_number`` and finite as a float64.
-
-    >>> is_finite_number(1e300), is_finite_number(10**400), is_finite_number(float("nan"))
-    (True, False, False)
-    """
-    try:
-        return is_number(value) and bool(np.isfinite(float(value)))
-    except OverflowError:
-        return False
 
 
 def out_of_range(params: Params) -> str | None:

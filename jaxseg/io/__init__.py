@@ -9,9 +9,9 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Protocol
 
+from ..checks import counted
 from ..errors import DataError
 from ..frame import Frame
-from ..wording import counted
 from .generic import DATASET_FILE, GenericDataset, is_generic_dataset
 from .generic import write_generic_dataset as write_generic_dataset
 from .mit import MitScene as MitScene

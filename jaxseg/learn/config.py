@@ -8,8 +8,8 @@ from __future__ import annotations
 from collections.abc import Sequence
 from dataclasses import dataclass
 
+from ..checks import shown
 from ..errors import JaxsegError
-from ..wording import shown
 
 BATCH_SIZE = 8
 TEMPERATURE = 0.05
@@ -57,7 +57,7 @@ class LearnConfig:
         self._check_numbers()
 
     def _check_numbers(self) -> None:
-        from ..params import is_finite_number, is_number  # here: JAX only once it is needed
+        from ..checks import is_finite_number, is_number  # here: JAX only once it is needed
 
         positive = {"learning_rate": self.learning_rate, "temperature": self.temperature}
         counts = {

@@ -18,6 +18,7 @@ import jax.numpy as jnp
 import numpy as np
 import optax
 
+from ..checks import counted
 from ..errors import JaxsegError
 from ..evaluation import Prepared, evaluate, score_results
 from ..features import FEATURES
@@ -25,7 +26,6 @@ from ..metrics import summarize
 from ..model import Model, fit_model
 from ..params import SLOTS, Params
 from ..pipeline import Segmenter
-from ..wording import counted
 from . import gradient
 from .batches import leave_one_out_models, make_batches
 from .config import TEMPERATURE, LearnConfig, check_frames

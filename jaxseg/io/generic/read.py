@@ -12,11 +12,11 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from ...checks import check_bin_box, check_name, clash
 from ...errors import DataError
 from ...files import read_image, read_mask
 from ...frame import PRECOMPUTED_KEYS, Frame
-from ...geometry import BinBox, check_bin_box
-from ...names import check_name, clash
+from ...geometry import BinBox
 
 FORMAT = "jaxseg-generic"
 VERSION = 1

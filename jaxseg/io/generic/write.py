@@ -13,10 +13,10 @@ from pathlib import Path
 
 import numpy as np
 
+from ...checks import check_name
 from ...errors import DataError
 from ...files import umask_mode, write_png
 from ...frame import Frame
-from ...names import check_name
 from ..mit import is_mit_scene
 from ..rbo import rbo_format
 from .read import DATASET_FILE, FORMAT, FRAME_FILE, FRAMES_DIR, VERSION, is_generic_dataset

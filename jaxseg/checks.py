@@ -1,0 +1,145 @@
+"""Every input check and message helper, one convention: ``check_*`` returns the value it
+checked (cleaned) or raises a ``JaxsegError`` subclass whose one line names where and what;
+``is_*`` answers yes or no. Messages show values through ``shown`` and count through ``counted``."""
+
+from __future__ import annotations
+
+import re
+from numbers import Real
+from pathlib import Path
+
+import numpy as np
+
+from .errors import DataError, JaxsegError
+from .geometry import BinBox
+
+SAFE_NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.+-]*")  # the whole name: fullmatch
+OVERLAY = "overlay"  # segment writes <frame>/overlay.png beside each <frame>/<object>.png
+MAX_NAME = 200  # characters: with ".png", or a ".partial-" prefix, within 255-byte file names
+
+
+def check_name(name: str, what: str) -> str:
+    """``name`` if it is safe as a file name (letters, digits, ``_.+-``; at most ``MAX_NAME``),
+    else DataError; an object may not be called ``overlay`` in any case (its mask would be the
+    overlay's file).
+
+    >>> check_name("frame-000001", "frame")
+    'frame-000001'
+    """
+    if not isinstance(name, str) or not SAFE_NAME.fullmatch(name):
+        raise DataError(f"{what} name {name!r} is not usable as a file name (use [A-Za-z0-9_.+-])")
+    if len(name) > MAX_NAME:
+        raise DataError(
+            f"{what} name {name[:20]}... has {len(name)} characters; file names allow "
+            f"{MAX_NAME} here"
+        )
+    if what == "object" and name.lower() == OVERLAY:  # Overlay.png is overlay.png on macOS
+        raise DataError(
+            f"object name {name!r} is taken: segment writes {OVERLAY}.png beside the masks"
+        )
+    return name
+
+
+def clash(names) -> tuple[str, str] | None:
+    """The first two of ``names`` that are one file name on a disk that ignores case (macOS,
+    Windows: ``Book.png`` is ``book.png``), equal names included; None if there are none.
+
+    >>> clash(["book", "cup", "Book"])
+    ('book', 'Book')
+    """
+    seen = {}
+    for name in names:
+        if name.lower() in seen:
+            return seen[name.lower()], name
+        seen[name.lower()] = name
+    return None
+
+
+def counted(count: int, noun: str) -> str:
+    """``count`` and ``noun``, plural unless it is one.
+
+    >>> counted(1, "frame"), counted(3, "frame")
+    ('1 frame', '3 frames')
+    """
+    return f"{count} {noun}{'s' * (count != 1)}"
+
+
+def shown(value, most: int = 24) -> str:
+    """``value`` as text for a message, cut to ``most`` characters (a 400-digit number).
+
+    >>> shown(0.5), shown(10**30, 12)
+    ('0.5', '100000000...')
+    """
+    text = str(value)
+    return text if len(text) <= most else text[: most - 3] + "..."
+
+
+def is_number(value) -> bool:
+    """Whether ``value`` is one real number (Python, NumPy or JAX; not text, not a bool).
+
+    >>> is_number(0.5), is_number(np.float32(2)), is_number(10**30), is_number("3"), is_number(True)
+    (True, True, True, False, False)
+    """
+    if isinstance(value, bool):
+        return False
+    if isinstance(value, Real):  # Python numbers of any size, NumPy scalars
+        return True
+    return np.ndim(value) == 0 and np.asarray(value).dtype.kind in "iuf"  # 0-d arrays
+
+
+def is_finite_number(value) -> bool:
+    """``is_number`` and finite as a float64.
+
+    >>> is_finite_number(1e300), is_finite_number(10**400), is_finite_number(float("nan"))
+    (True, False, False)
+    """
+    try:
+        return is_number(value) and bool(np.isfinite(float(value)))
+    except OverflowError:
+        return False
+
+
+def check_pose(pose: np.ndarray, name: str) -> np.ndarray:
+    """Return ``pose`` as float64 after checking it is a finite rigid 4x4 transform."""
+    pose = np.asarray(pose, dtype=np.float64)
+    if pose.shape != (4, 4) or not np.all(np.isfinite(pose)):
+        raise DataError(f"{name} must be a finite 4x4 matrix, got shape {pose.shape}")
+    rotation = pose[:3, :3]
+    if not np.allclose(rotation @ rotation.T, np.eye(3), atol=1e-3) or not np.allclose(
+        pose[3], [0, 0, 0, 1]
+    ):
+        raise DataError(f"{name} is not a rigid transform (rotation not orthonormal)")
+    if np.linalg.det(rotation) < 0:
+        raise DataError(f"{name} is not a rigid transform (a reflection: its determinant is -1)")
+    return pose
+
+
+def check_bin_box(box: BinBox, where: str) -> BinBox:
+    """``box`` if it is a box: finite numbers, the back wall behind the open front (depth >
+    0), right < left and floor < ceiling; else DataError, ``where`` first."""
+    if not isinstance(box, BinBox):
+        raise DataError(f"{where}: bin_box must be a BinBox, not {type(box).__name__}")
+    for field, number in box._asdict().items():
+        if not np.isfinite(number):
+            raise DataError(f"{where}: bin_box {field} is {number}, not a finite number")
+    if box.depth <= 0:
+        raise DataError(
+            f"{where}: bin_box depth is {box.depth}: the back wall's x must be > 0 (the open "
+            "front is x = 0)"
+        )
+    for low, high, axis in (
+        ("right", "left", "y points to the left"),
+        ("floor", "ceiling", "z points up"),
+    ):
+        if not getattr(box, low) < getattr(box, high):
+            raise DataError(
+                f"{where}: bin_box {low} ({getattr(box, low)}) must be less than {high} "
+                f"({getattr(box, high)}): in the bin frame {axis}"
+            )
+    return box
+
+
+def check_png_name(path: str | Path) -> None:
+    """Refuse a name for a PNG file that does not end in .png (callers check before work)."""
+    if Path(path).suffix.lower() != ".png":
+        raise JaxsegError(f"{path} would hold a PNG: give a name ending in .png")
