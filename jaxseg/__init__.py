@@ -11,48 +11,115 @@ Picking Challenge" (IROS 2016), with the dense stages in JAX.
 True
 """
 
-__version__ = "0.1.0"  # before the imports: jaxseg.model records it in model files
+import importlib
+import importlib.util
 
-from .benchmark import generate_benchmark as generate_benchmark
-from .errors import DataError as DataError
-from .errors import JaxsegError as JaxsegError
-from .errors import ModelFileError as ModelFileError
-from .errors import UnknownObjectError as UnknownObjectError
-from .evaluation import Evaluation as Evaluation
-from .evaluation import Prepared as Prepared
-from .evaluation import evaluate as evaluate
-from .evaluation import prepare as prepare
-from .features import FEATURES as FEATURES
-from .features import FeatureImages as FeatureImages
-from .features import compute_features as compute_features
-from .frame import SHELF as SHELF
-from .frame import Frame as Frame
-from .geometry import BinBox as BinBox
-from .geometry import fit_bin_box as fit_bin_box
-from .icp import reference_from_box as reference_from_box
-from .icp import reference_from_model as reference_from_model
-from .icp import refine_bin_pose as refine_bin_pose
-from .icp import refine_frames as refine_frames
-from .io import data_root as data_root
-from .io import open_dataset as open_dataset
-from .io import parse_frame_selection as parse_frame_selection
-from .io import select_frames as select_frames
-from .io import write_generic_dataset as write_generic_dataset
-from .learn import Learned as Learned
-from .learn import learn_parameters as learn_parameters
-from .learn import parameter_table as parameter_table
-from .metrics import f_beta as f_beta
-from .metrics import score_pair as score_pair
-from .metrics import summarize as summarize
-from .model import Model as Model
-from .model import fit_model as fit_model
-from .model import load_model as load_model
-from .model import save_model as save_model
-from .overlay import overlay_image as overlay_image
-from .params import Params as Params
-from .params import constrain as constrain
-from .params import make_params as make_params
-from .params import paper_params as paper_params
-from .pipeline import Segmenter as Segmenter
-from .segment import SegmentConfig as SegmentConfig
-from .synthetic import generate_frames as generate_frames
+from .version import __version__ as __version__
+
+_HOMES = {  # public name -> the module that defines it, imported on first use (no JAX at start)
+    "generate_benchmark": "benchmark",
+    "DataError": "errors",
+    "JaxsegError": "errors",
+    "ModelFileError": "errors",
+    "UnknownObjectError": "errors",
+    "Evaluation": "runs",
+    "Prepared": "runs",
+    "evaluate": "runs",
+    "prepare": "runs",
+    "FEATURES": "features",
+    "FeatureImages": "features",
+    "compute_features": "features",
+    "SHELF": "frame",
+    "Frame": "frame",
+    "BinBox": "geometry",
+    "fit_bin_box": "geometry",
+    "reference_from_box": "icp",
+    "reference_from_model": "icp",
+    "refine_bin_pose": "icp",
+    "refine_frames": "icp",
+    "data_root": "io",
+    "open_dataset": "io",
+    "parse_frame_selection": "io",
+    "select_frames": "io",
+    "write_generic_dataset": "io",
+    "Learned": "learn",
+    "learn_parameters": "learn",
+    "parameter_table": "learn",
+    "f_beta": "metrics",
+    "score_pair": "metrics",
+    "summarize": "metrics",
+    "Model": "model",
+    "fit_model": "model",
+    "load_model": "model",
+    "save_model": "model",
+    "overlay_image": "overlay",
+    "Params": "params",
+    "constrain": "params",
+    "make_params": "params",
+    "paper_params": "params",
+    "Segmenter": "pipeline",
+    "SegmentConfig": "segment",
+    "generate_frames": "synthetic",
+}
+
+__all__ = [
+    "__version__",
+    "BinBox",
+    "compute_features",
+    "constrain",
+    "data_root",
+    "DataError",
+    "evaluate",
+    "Evaluation",
+    "f_beta",
+    "FeatureImages",
+    "FEATURES",
+    "fit_bin_box",
+    "fit_model",
+    "Frame",
+    "generate_benchmark",
+    "generate_frames",
+    "JaxsegError",
+    "learn_parameters",
+    "Learned",
+    "load_model",
+    "make_params",
+    "Model",
+    "ModelFileError",
+    "open_dataset",
+    "overlay_image",
+    "paper_params",
+    "parameter_table",
+    "Params",
+    "parse_frame_selection",
+    "prepare",
+    "Prepared",
+    "reference_from_box",
+    "reference_from_model",
+    "refine_bin_pose",
+    "refine_frames",
+    "save_model",
+    "score_pair",
+    "SegmentConfig",
+    "Segmenter",
+    "select_frames",
+    "SHELF",
+    "summarize",
+    "UnknownObjectError",
+    "write_generic_dataset",
+]
+
+
+def __getattr__(name: str):
+    home = _HOMES.get(name)
+    if home is None:  # a submodule, as ``jaxseg.learn`` was once the root imported it
+        if name.startswith("_") or importlib.util.find_spec(f"{__name__}.{name}") is None:
+            raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+        return importlib.import_module(f".{name}", __name__)
+    value = getattr(importlib.import_module(f".{home}", __name__), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted({*globals(), *__all__})

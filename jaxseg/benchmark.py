@@ -65,6 +65,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .constants import DEFAULT_FRAMES, SPLITS
 from .errors import JaxsegError
 from .frame import Frame
 from .geometry import BinBox
@@ -259,14 +260,7 @@ LIGHTING = {
         washout=0.8,
     ),
 }
-# split -> (lighting, orders): the test splits fill their bins with the same objects
-SPLITS = {
-    "lab-train": ("lab", "train"),
-    "lab-test": ("lab", "test"),
-    "venue-test": ("venue", "test"),
-}
 ORDERS = ("train", "test")
-DEFAULT_FRAMES = {"lab-train": 100, "lab-test": 50, "venue-test": 50}
 IMAGE_SHAPE = (480, 640)
 OBJECTS_PER_BIN = (1, 4)
 PLACE_TRIES = 200

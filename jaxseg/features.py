@@ -12,11 +12,11 @@ from typing import NamedTuple
 import cv2
 import numpy as np
 
+from .constants import FEATURES
 from .errors import DataError
 from .frame import Frame
 from .geometry import backproject_where, distance_to_shelf, front_plane_hits, transform_points
 
-FEATURES = ("color", "edge", "miss3d", "dist2shelf", "height3d", "height2d")
 N_BINS = {"color": 183, "edge": 2, "miss3d": 2, "dist2shelf": 101, "height3d": 256, "height2d": 256}
 NO_VALUE = -1
 

@@ -24,6 +24,7 @@ from collections.abc import Iterator, Sequence
 import cv2
 import numpy as np
 
+from .constants import MIN_SAMPLES_LEAF, N_TREES
 from .errors import DataError, JaxsegError, UnknownObjectError
 from .features import FEATURES, FeatureImages
 from .frame import SHELF, Frame
@@ -36,8 +37,6 @@ KINDS = {
     "raw": ("red", "green", "blue", "depth"),
 }
 SAMPLES_PER_OBJECT = 5000
-N_TREES = 30
-MIN_SAMPLES_LEAF = 1
 
 
 def input_columns(kind: str, use_features: Sequence[str] = FEATURES) -> list[int]:

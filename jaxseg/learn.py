@@ -25,19 +25,20 @@ import optax
 
 from . import gradient
 from .blur import RADIUS, gaussian_kernel
+from .constants import LEARN_BATCH_SIZE as BATCH_SIZE
+from .constants import TEMPERATURE
 from .errors import JaxsegError
-from .evaluation import Prepared, evaluate, score_results
 from .features import FEATURES, FeatureImages
 from .frame import Frame
 from .metrics import summarize
 from .model import Model, fit_model, training_masks
 from .params import SLOTS, Params, describe, is_finite_number, is_number, paper_params
 from .pipeline import Segmenter, build_canvas, canvas_shape
-from .soft import TEMPERATURE, LearnBatch
+from .runs.evaluation import Prepared, evaluate, score_results
+from .soft import LearnBatch
 from .tables import count_histograms, gaussian
 from .wording import counted, shown
 
-BATCH_SIZE = 8
 MAX_COUNT_SETTING = 10**9  # the most steps, frames per batch, ... a run is given
 
 

@@ -28,11 +28,9 @@ from typing import NamedTuple
 import cv2
 import numpy as np
 
+from .constants import GRAPH_CUTS, LABELLINGS, SELECTIONS
 from .errors import JaxsegError
 
-GRAPH_CUTS = ("graph_cut", "graph_cut_depth")
-LABELLINGS = ("max", "max_smooth", *GRAPH_CUTS)
-SELECTIONS = ("all", "largest", "max_smooth")
 SHRINK_STEP = 0.05
 MAX_SHRINK_STEPS = math.ceil(1.0 / SHRINK_STEP) + 1
 SHRINK_LIMIT = 1.2  # x the largest training size

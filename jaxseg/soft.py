@@ -25,8 +25,6 @@ from .params import Params, constrain
 from .posterior import Canvas, plane_sum, posteriors_from_tables
 from .tables import likelihood_tables
 
-TEMPERATURE = 0.05
-
 
 class LearnBatch(NamedTuple):
     """Training frames on one canvas, with what the soft loss needs.

@@ -1,5 +1,4 @@
-"""Workflows over data sets: extract features, fit, segment and score (the CLI and experiments use
-these; timings follow the CLI's definitions)."""
+"""Features, timed segmentation and scores of prepared frames: what ``evaluate`` reports."""
 
 from __future__ import annotations
 
@@ -7,12 +6,12 @@ import time
 from collections.abc import Callable, Sequence
 from typing import NamedTuple
 
-from .features import FeatureImages, compute_features
-from .frame import SHELF, Frame
-from .metrics import PairScore, Summary, score_pair, summarize, summarize_by
-from .model import Model
-from .pipeline import Segmented, Segmenter
-from .segment import SegmentConfig
+from ..features import FeatureImages, compute_features
+from ..frame import SHELF, Frame
+from ..metrics import PairScore, Summary, score_pair, summarize, summarize_by
+from ..model import Model
+from ..pipeline import Segmented, Segmenter
+from ..segment import SegmentConfig
 
 Progress = Callable[[int], None]
 
@@ -38,7 +37,8 @@ def prepare(frames: Sequence[Frame], progress: Progress | None = None) -> Prepar
 
 
 class Evaluation(NamedTuple):
-    """Scores of a model on labelled frames (SPEC section 5)."""
+    """Scores of a model on labelled frames: precision, recall and F0.5, over all pairs, per object
+    and per frame, and the seconds per frame."""
 
     summary: Summary
     pairs: list[PairScore]

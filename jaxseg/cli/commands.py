@@ -1,0 +1,268 @@
+"""One function per command: read the options, call the library, print what was done. Each
+imports its heavy modules when it runs."""
+
+from __future__ import annotations
+
+import functools
+import json
+import sys
+import time
+from pathlib import Path
+
+from ..errors import JaxsegError
+from ..wording import counted
+from .learning import command_learn, print_parameters
+from .output import (
+    check_apart,
+    check_dataset_folder,
+    check_new_file,
+    frames_to_skip,
+    output_folder,
+    with_data_found,
+)
+from .runtime import progress_bar
+from .variants import load_selected, parse_features, segment_selected, variant_model
+
+IGNORED = {"verb", "quiet", "force", "resume", "output", "model", "data"}  # not in settings.json
+
+
+def command_fit(args) -> None:
+    from .. import runs
+    from ..frame import SHELF
+    from ..model import fit_model, save_model
+
+    output = Path(args.output)
+    check_new_file(output, args.force)
+    features = parse_features(args.features)  # before any frame is read
+    prepared = load_selected(args, args.frames, args.quiet)
+    model = fit_model(
+        prepared.frames,
+        prepared.features,
+        use_features=features,
+        info=runs.training_info(args.data, args.frames),
+    )
+    save_model(model, output)
+    objects = [name for name in model.objects if name != SHELF]
+    fitted = f"{counted(len(objects), 'object')} on {counted(len(prepared.frames), 'frame')}"
+    print(f"fitted {fitted} -> {output}")
+    print_objects(model)
+
+
+def print_objects(model) -> None:
+    """One line per object: how many training masks it had and their mean size."""
+    from ..frame import SHELF
+
+    for name in model.objects:
+        if name == SHELF:
+            continue
+        sizes = model.sizes.get(name, [])  # none for an object never visible
+        note = (
+            f"{len(sizes)} masks, mean {sum(sizes) / len(sizes):.0f} px"
+            if sizes
+            else "never visible"
+        )
+        print(f"  {name}: {note}")
+
+
+def command_info(args) -> None:
+    from ..model import load_model
+    from ..overlay import check_png_name, write_png
+    from ..params import paper_params
+    from ..show import tables_figure
+
+    if args.tables:
+        check_png_name(args.tables)
+        check_new_file(Path(args.tables), args.force)
+    model = load_model(args.model)
+    against = load_model(args.against) if args.against else None
+    objects = counted(len(model.objects) - 1, "object")
+    print(f"{args.model}: {objects}, features {','.join(model.features)}")
+    print_objects(model)
+    print("made with:" if model.info else "made with: (not recorded)")
+    for key, value in model.info.items():
+        print(f"  {key}: {value}")
+    reference = against.params if against else paper_params()
+    names = (Path(args.against).stem if against else "paper", "model")
+    print_parameters(model.params, reference, names)
+    if args.tables:
+        title = f"{args.model}: likelihood tables p(bin | object), {names[0]} dashed"
+        write_png(Path(args.tables), tables_figure(model, reference, names=names, title=title))
+        print(f"likelihood tables -> {args.tables}")
+
+
+def command_segment(args) -> None:
+    """Masks and overlays, written chunk by chunk: the frames done are on disk if a run stops."""
+    from .. import runs
+    from ..model import load_model
+
+    model = variant_model(args, load_model(args.model))
+    output = Path(args.output)
+    args = with_data_found(args)
+    check_apart(Path(args.data), output, "-o")
+    options = {key: value for key, value in vars(args).items() if key not in IGNORED}
+    settings = runs.segment_settings(args.model, args.data, options)
+    written = []
+
+    def write(prepared, results) -> None:
+        for frame, result in zip(prepared.frames, results, strict=True):
+            runs.write_segments(output, [frame], [result], settings)
+            written.append(frame.name)
+
+    try:
+        with output_folder(output, args.force, resuming=args.resume):
+            skip = frames_to_skip(output, settings, args.resume, args.force)
+            work = functools.partial(runs.segment_in_chunks, handle=write)
+            timing = segment_selected(args, model, work, skip)
+    except KeyboardInterrupt:
+        if written:
+            print(
+                f"note: {counted(len(written), 'frame')} of this run are in {output}; the same "
+                "command with --resume segments the others",
+                file=sys.stderr,
+            )
+        raise
+    per_frame = f" ({timing.segmentation * 1000:.1f} ms per frame)" if timing.frames else ""
+    print(f"segmented {counted(timing.frames, 'frame')}{per_frame} -> {output}")
+
+
+def print_evaluation(evaluation) -> None:
+    print(f"{'object':<36} {'P':>6} {'R':>6} {'F0.5':>6} {'pairs':>5}")
+    for name, row in sorted(evaluation.per_object.items()):
+        print(f"{name:<36} {row.precision:6.3f} {row.recall:6.3f} {row.f05:6.3f} {row.n_pairs:5d}")
+    total = evaluation.summary
+    print(
+        f"{'ALL (F0.5 of mean P, mean R)':<36} {total.precision:6.3f} {total.recall:6.3f} "
+        f"{total.f05:6.3f} {total.n_pairs:5d}"
+    )
+    print(
+        f"segmentation {evaluation.seconds_per_frame * 1000:.1f} ms per frame (all targets, after "
+        f"compilation); features {evaluation.feature_seconds_per_frame * 1000:.1f} ms per frame"
+    )
+
+
+def command_evaluate(args) -> None:
+    from .. import runs
+    from ..model import load_model
+
+    model = variant_model(args, load_model(args.model))
+    if args.json:
+        check_new_file(Path(args.json), args.force)
+    evaluation, unlabelled = segment_selected(args, model, runs.evaluate_in_chunks)
+    if unlabelled:
+        shown = ", ".join(unlabelled[:3]) + (", ..." if len(unlabelled) > 3 else "")
+        print(
+            f"note: {counted(len(unlabelled), 'selected frame')} without labels not scored "
+            f"({shown})",
+            file=sys.stderr,
+        )
+    print_evaluation(evaluation)
+    if args.json:
+        Path(args.json).write_text(json.dumps(evaluation.to_json(), indent=1))
+
+
+def command_demo(args) -> None:
+    from .. import runs
+    from ..model import fit_model, save_model
+    from ..synthetic import DEMO_CATALOGUE, generate_frames
+
+    start = time.perf_counter()
+    least = 2 * len(DEMO_CATALOGUE)
+    if args.frames < least:
+        raise JaxsegError(f"--frames must be at least {least}, so that training shows every object")
+    output = Path(args.output)
+    with output_folder(output, args.force):
+        frames = generate_frames(args.frames, seed=args.seed)
+        half = args.frames // 2
+        prepared = runs.prepare(frames)
+        model = fit_model(frames[:half], prepared.features[:half], info={"data": "synthetic demo"})
+        save_model(model, output / "model.json")
+        test = prepared._replace(frames=frames[half:], features=prepared.features[half:])
+        evaluation = runs.evaluate(model, test)
+        print(
+            f"synthetic demo: {len(frames)} frames (seed {args.seed}), fit on {half}, tested on "
+            f"{len(frames) - half}"
+        )
+        print_evaluation(evaluation)
+        runs.write_segments(output, test.frames, evaluation.results)
+        (output / "evaluation.json").write_text(json.dumps(evaluation.to_json(), indent=1))
+        print(
+            f"overlays, masks, model.json and evaluation.json in {output}/ "
+            f"({time.perf_counter() - start:.1f} s in all)"
+        )
+
+
+def command_convert(args) -> None:
+    from ..io import describe_dataset, resolve_data_path, select_frames, write_generic_dataset
+    from .variants import open_with_notes
+
+    dest = Path(args.dest)
+    check_apart(resolve_data_path(args.data), dest, "DEST")
+    check_dataset_folder(dest, args.force)
+    dataset = open_with_notes(args)
+    indices = select_frames(dataset, args.frames)
+    with progress_bar(len(indices), f"converting {dataset.name}", args.quiet) as step:
+        path = write_generic_dataset(
+            (dataset[index] for index in indices),
+            dest,
+            name=dataset.name,
+            notes=dataset.notes,
+            overwrite=args.force,
+            progress=step,
+        )
+    converted = f"{counted(len(indices), 'frame')} of {describe_dataset(dataset)}"
+    print(f"converted {converted} -> {path} (generic)")
+
+
+def command_show(args) -> None:
+    from ..overlay import write_png
+    from ..show import frame_figure
+
+    output = Path(args.output)
+    typed, args = args.data, with_data_found(args)
+    check_apart(Path(args.data), output, "-o")
+    with output_folder(output, args.force):
+        prepared = load_selected(args, args.frames, args.quiet)
+        with progress_bar(len(prepared.frames), "drawing", args.quiet) as step:
+            for frame, features in zip(prepared.frames, prepared.features):
+                picture = frame_figure(frame, features, title=f"{typed}: {frame.name}")
+                write_png(output / f"{frame.name}.png", picture)
+                step(1)
+        print(f"drew {counted(len(prepared.frames), 'frame')} -> {output}/<frame>.png")
+
+
+def command_benchmark(args) -> None:
+    from .. import benchmark
+
+    start = time.perf_counter()
+    sizes = benchmark.parse_split_sizes(args.frames_per_split)
+    benchmark.check_split_sizes(sizes)
+    height, width = benchmark.parse_image_size(args.size)
+    check_dataset_folder(Path(args.output), args.force)
+    benchmark.generic_writer()  # fails before minutes of rendering where it is missing
+    with progress_bar(sum(sizes.values()), "rendering", args.quiet) as step:
+        output = benchmark.write_benchmark(
+            args.output,
+            seed=args.seed,
+            frames_per_split=sizes,
+            shape=(height, width),
+            overwrite=args.force,
+            progress=step,
+        )
+    counts = ", ".join(f"{split} {count}" for split, count in sizes.items())
+    print(
+        f"benchmark (seed {args.seed}, {width}x{height}): {counts} frames -> {output} "
+        f"({time.perf_counter() - start:.0f} s)"
+    )
+
+
+COMMANDS = {
+    "fit": command_fit,
+    "segment": command_segment,
+    "evaluate": command_evaluate,
+    "demo": command_demo,
+    "learn": command_learn,
+    "convert": command_convert,
+    "show": command_show,
+    "info": command_info,
+    "benchmark": command_benchmark,
+}

@@ -1,0 +1,142 @@
+"""Where the commands write: outputs never replace a user's files without ``--force`` (a folder
+jaxseg wrote before, marked by ``OUTPUT_MARKER``, may be written again), never go where the
+source data set is, and a failed run leaves no empty folder behind."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Callable
+from contextlib import contextmanager
+from pathlib import Path
+
+from ..console import check_new_file as check_new_file
+from ..console import check_parent
+from ..errors import JaxsegError
+from ..wording import counted
+
+OUTPUT_MARKER = ".jaxseg-output"
+
+
+def prepare_output_dir(path: Path, force: bool, resuming: bool = False) -> None:
+    """Create ``path``, or reuse it if empty, written by jaxseg before, or ``force``
+    (``resuming``: the caller says what stays)."""
+    if path.exists() and not path.is_dir():
+        raise JaxsegError(f"{path} exists and is not a folder")
+    check_parent(path)
+    earlier = (
+        [entry for entry in path.iterdir() if entry.name != OUTPUT_MARKER] if path.is_dir() else []
+    )
+    if earlier and not (path / OUTPUT_MARKER).exists() and not force:
+        raise JaxsegError(f"{path} is not empty; pass --force to write into it, or pick another -o")
+    if earlier and not resuming:
+        held = "earlier output" if (path / OUTPUT_MARKER).exists() else "files jaxseg did not write"
+        print(
+            f"note: {path} holds {held} ({len(earlier)} "
+            f"entr{'y' if len(earlier) == 1 else 'ies'}); files this run writes replace "
+            "those of the same names (a frame segmented again also drops the masks its "
+            "earlier run wrote), the others stay",
+            file=sys.stderr,
+        )
+    path.mkdir(exist_ok=True)
+    (path / OUTPUT_MARKER).write_text("written by jaxseg; it may overwrite files here\n")
+
+
+@contextmanager
+def output_folder(path: Path, force: bool, resuming: bool = False):
+    """``prepare_output_dir``; if the run then stops, for whatever reason, before writing
+    anything, what it added (the folder, its marker) is taken away: a failed run leaves no
+    litter."""
+    made, marked = not path.exists(), (path / OUTPUT_MARKER).exists()
+    prepare_output_dir(path, force, resuming)
+    try:
+        yield path
+    except BaseException:
+        if not marked and path.is_dir() and [e.name for e in path.iterdir()] == [OUTPUT_MARKER]:
+            (path / OUTPUT_MARKER).unlink()
+            if made:
+                path.rmdir()
+        raise
+
+
+def check_dataset_folder(path: Path, force: bool) -> None:
+    """Refuse, before any work, a data set folder that ``write_generic_dataset`` would replace
+    without ``--force`` (its own message names the Python option)."""
+    from ..io.generic import check_destination, leftovers
+
+    check_destination(path, force, "--force")
+    check_parent(path)
+    left = leftovers(path)
+    if left:
+        print(
+            f"note: {left[0]}{' and others' if len(left) > 1 else ''} beside {path.name}: "
+            "left by an earlier write that was killed; delete it",
+            file=sys.stderr,
+        )
+
+
+def with_data_found(args) -> argparse.Namespace:
+    """``args`` with the data set's folder as found now (a name under $JAXSEG_DATA made a
+    path), so that creating the output folder cannot change which folder the name means."""
+    from ..io import resolve_data_path
+
+    return argparse.Namespace(**{**vars(args), "data": str(resolve_data_path(args.data))})
+
+
+def check_apart(source: Path, output: Path, option: str) -> None:
+    """Refuse an output folder that is the source data set's folder, inside it, or holds it
+    (writing there could replace the source's files), whatever ``--force`` says; ``option``
+    names the argument to change."""
+    source, output = source.resolve(), output.resolve()
+    if output == source or output.is_relative_to(source) or source.is_relative_to(output):
+        inside = output.is_relative_to(source)
+        where = "is" if output == source else "is inside" if inside else "holds"
+        raise JaxsegError(
+            f"{output} {where} the source data set {source}: writing there could replace the "
+            f"source's files; pick another {option}"
+        )
+
+
+def frames_to_skip(
+    output: Path, settings: dict, resume: bool, force: bool
+) -> Callable[[list[str]], set[str]]:
+    """``jaxseg.runs.frames_to_segment``'s ``skip`` for ``segment``: refuses, before any frame
+    is read, a file where a frame's folder of masks goes, and (without ``force``) a frame
+    folder that holds a frame of another data set of the same name; with ``resume``, the
+    frames written already (``jaxseg.runs.frames_written``)."""
+    from .. import runs
+
+    def skip(names: list[str]) -> set[str]:
+        blocked = [name for name in names if (output / name).exists()]
+        blocked = [name for name in blocked if not (output / name).is_dir()]
+        if blocked:
+            raise JaxsegError(
+                f"{output / blocked[0]} is a file, where the masks of frame {blocked[0]} go: "
+                "move it away"
+            )
+        records = runs.frame_records(output, names)
+        others = [
+            (name, made.get("data", "not recorded"))
+            for name, made in records.items()
+            if made is not None and made.get("data") != settings["data"]
+        ]
+        if others and not force:
+            name, data = others[0]
+            raise JaxsegError(
+                f"{output / name} holds frame {name} of another data set ({data}); "
+                f"{counted(len(others), 'frame')} of this run would replace another data set's: "
+                "pick another -o, or pass --force to replace them"
+            )
+        if not resume:
+            return set()
+        done = runs.frames_written(output, records, settings)
+        other = sum(name not in done and made is not None for name, made in records.items())
+        again = f"; {other} made with other settings or missing files are segmented again"
+        print(
+            f"resuming: {len(done)} of {len(records)} frames are in {output} already"
+            f"{again if other else ''}",
+            file=sys.stderr,
+        )
+        return done
+
+    return skip

@@ -1,0 +1,283 @@
+"""The command line's arguments: the parser and its option types. Imports no JAX, no NumPy: help
+and argument errors come at once."""
+
+from __future__ import annotations
+
+import argparse
+
+from ..console import whole_number
+from ..constants import (
+    DEFAULT_FRAMES,
+    FEATURES,
+    LABELLINGS,
+    LEARN_BATCH_SIZE,
+    MAX_SEED,
+    MIN_SAMPLES_LEAF,
+    N_TREES,
+    POSTERIORS,
+    SELECTIONS,
+    SPLITS,
+    TEMPERATURE,
+)
+from ..version import __version__
+
+DESCRIPTION = (
+    "The jaxseg command: fit, learn, segment, evaluate, demo, convert, show, info, benchmark."
+)
+
+
+def parse_names(text: str | None) -> tuple[str, ...]:
+    """Names from a comma-separated option (None: none).
+
+    >>> parse_names("a, b,,c")
+    ('a', 'b', 'c')
+    """
+    return tuple(name.strip() for name in (text or "").split(",") if name.strip())
+
+
+def add_data_arguments(parser, frames_help: str) -> None:
+    parser.add_argument(
+        "data",
+        help="a data set folder (its format is detected), or a folder "
+        "name under $JAXSEG_DATA (default ../shared/data)",
+    )
+    parser.add_argument(
+        "--frames", help=frames_help + "; or a split, e.g. lab-train or lab-test:0-24"
+    )
+    parser.add_argument(
+        "--shelf-models",
+        metavar="DIR",
+        help="folder of bin models (default: apc2016-mit-bins next to DATA)",
+    )
+    parser.add_argument(
+        "--refine-shelf",
+        action=argparse.BooleanOptionalAction,
+        help="refine the bin pose by ICP against the bin model (default: only where the data "
+        "set marks the pose as an estimate or it evidently is one)",
+    )
+
+
+def add_seed(parser, seeded: str) -> None:
+    """``--seed`` (0 to ``MAX_SEED``, default 0) of what is ``seeded``."""
+    parser.add_argument(
+        "--seed",
+        type=whole_number(0, MAX_SEED),
+        default=0,
+        help=f"seed of {seeded} (default %(default)s)",
+    )
+
+
+def add_variant_arguments(parser) -> None:
+    group = parser.add_argument_group("variant (defaults: the paper's configuration)")
+    group.add_argument(
+        "--labelling",
+        choices=LABELLINGS,
+        default="max_smooth",
+        help="each pixel to the object of highest posterior (max) or smoothed posterior "
+        "(max_smooth, the paper's), or a graph cut with uniform or depth-edge weights",
+    )
+    group.add_argument(
+        "--selection",
+        choices=SELECTIONS,
+        default="max_smooth",
+        help="per object keep all its pixels, its largest region, or the region holding its "
+        "highest smoothed posterior (max_smooth, the paper's)",
+    )
+    group.add_argument("--no-convex", action="store_true", help="skip the convex hull")
+    group.add_argument("--no-shrink", action="store_true", help="skip shrinking oversized segments")
+    group.add_argument("--no-greedy", action="store_true", help="skip greedy relabelling")
+    group.add_argument(
+        "--features", help=f"use only these of the model's features ({','.join(FEATURES)})"
+    )
+    group.add_argument(
+        "--extra-candidates",
+        type=int,
+        default=0,
+        metavar="N",
+        help="add N random known objects that are not in the frame to its candidates",
+    )
+    group.add_argument(
+        "--posterior",
+        choices=POSTERIORS,
+        default="likelihoods",
+        help="per-pixel posteriors: the model's likelihoods and Bayes (default), a random "
+        "forest per bin on HSV + the other features, or on raw RGB-D (the CRF baseline's)",
+    )
+    group.add_argument(
+        "--forest-train",
+        metavar="DATA[:FRAMES]",
+        help="the forest's labelled training frames (default: those the model was fitted on)",
+    )
+    group.add_argument(
+        "--forest-trees",
+        type=whole_number(1),
+        default=N_TREES,
+        metavar="N",
+        help="trees per forest (default %(default)s)",
+    )
+    group.add_argument(
+        "--forest-leaf",
+        type=whole_number(1),
+        default=MIN_SAMPLES_LEAF,
+        metavar="N",
+        help="the forest's min_samples_leaf (default %(default)s)",
+    )
+    add_seed(group, "extra candidates and random forests")
+
+
+def add_learning_arguments(learning) -> None:
+    add_data_arguments(learning, "training frames, e.g. 0-7 (default: all)")
+    learning.add_argument("--val-frames", help="validation frames for early stopping, e.g. 6-7")
+    learning.add_argument(
+        "--init",
+        metavar="MODEL",
+        help="start from this model's parameters (and its features, unless --features)",
+    )
+    learning.add_argument("--features", help=f"comma-separated subset of {','.join(FEATURES)}")
+    learning.add_argument(
+        "--steps", type=int, default=150, help="at most this many steps (default %(default)s)"
+    )
+    learning.add_argument(
+        "--batch-size",
+        type=int,
+        default=LEARN_BATCH_SIZE,
+        help="frames per step (default %(default)s)",
+    )
+    learning.add_argument(
+        "--learning-rate", type=float, default=0.05, help="Adam's step size (default %(default)s)"
+    )
+    learning.add_argument(
+        "--temperature",
+        type=float,
+        default=TEMPERATURE,
+        help="softness of the labelling softmax (default %(default)s)",
+    )
+    learning.add_argument(
+        "--l2",
+        type=float,
+        default=0.0,
+        metavar="WEIGHT",
+        help="pull the parameters towards their starting values: WEIGHT times their squared "
+        "distance (unconstrained) is added to the loss (default 0)",
+    )
+    learning.add_argument(
+        "--trust", action="store_true", help="also learn a trust exponent per feature"
+    )
+    learning.add_argument(
+        "--freeze",
+        metavar="NAMES",
+        help="comma-separated parameters that keep their starting values, e.g. "
+        "sigma_hue,sigma_achromatic (names as the printed table gives them)",
+    )
+    learning.add_argument("-o", "--output", required=True, metavar="MODEL")
+    learning.add_argument("--force", action="store_true", help="overwrite MODEL and its curve")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The ``jaxseg`` parser; ``verb`` names the command to run."""
+    parser = argparse.ArgumentParser(prog="jaxseg", description=DESCRIPTION)
+    parser.add_argument("-q", "--quiet", action="store_true", help="no progress bars")
+    parser.add_argument("--version", action="version", version=f"jaxseg {__version__}")
+    quiet = argparse.ArgumentParser(add_help=False)  # -q after the verb too
+    quiet.add_argument(
+        "-q", "--quiet", action="store_true", default=argparse.SUPPRESS, help="no progress bars"
+    )
+    verbs = parser.add_subparsers(dest="verb", required=True)
+
+    fit = verbs.add_parser("fit", parents=[quiet], help="learn likelihoods from labelled frames")
+    add_data_arguments(fit, "training frames, e.g. 0-7 (default: all)")
+    fit.add_argument("--features", help=f"comma-separated subset of {','.join(FEATURES)}")
+    fit.add_argument("-o", "--output", required=True, metavar="MODEL")
+    fit.add_argument("--force", action="store_true", help="overwrite MODEL")
+
+    segment = verbs.add_parser("segment", parents=[quiet], help="write masks and overlays")
+    segment.add_argument("model", help="a model file written by fit or learn")
+    add_data_arguments(segment, "frames to segment, e.g. 8-14 (default: all)")
+    segment.add_argument("-o", "--output", required=True, metavar="OUTDIR")
+    segment.add_argument("--force", action="store_true", help="write into a non-empty OUTDIR")
+    segment.add_argument(
+        "--resume",
+        action="store_true",
+        help="go on with a stopped run: skip the frames OUTDIR holds complete and made with "
+        "the same jaxseg version, model, data and options (the --frames selection counts only "
+        "with --extra-candidates)",
+    )
+    add_variant_arguments(segment)
+
+    evaluation = verbs.add_parser(
+        "evaluate", parents=[quiet], help="score against ground truth (precision, recall, F0.5)"
+    )
+    evaluation.add_argument("model", help="a model file written by fit or learn")
+    add_data_arguments(evaluation, "test frames, e.g. 8-14 (default: all)")
+    evaluation.add_argument("--json", metavar="FILE", help="also write the scores as JSON")
+    evaluation.add_argument("--force", action="store_true", help="overwrite the JSON file")
+    add_variant_arguments(evaluation)
+
+    demo = verbs.add_parser(
+        "demo", parents=[quiet], help="generate synthetic frames, fit, segment, evaluate"
+    )
+    demo.add_argument(
+        "-o",
+        "--output",
+        default="jaxseg-demo",
+        metavar="OUTDIR",
+        help="where to write (default %(default)s)",
+    )
+    demo.add_argument(
+        "--frames",
+        type=int,
+        default=24,
+        help="frames to generate, half to train on (default %(default)s)",
+    )
+    add_seed(demo, "the synthetic frames")
+    demo.add_argument("--force", action="store_true", help="write into a non-empty OUTDIR")
+
+    learning = verbs.add_parser(
+        "learn", parents=[quiet], help="learn the parameters by gradient descent on F0.5"
+    )
+    add_learning_arguments(learning)
+
+    convert = verbs.add_parser(
+        "convert", parents=[quiet], help="write a data set in the generic format"
+    )
+    add_data_arguments(convert, "frames to convert, e.g. 0-1 (default: all)")
+    convert.add_argument("dest", metavar="DEST", help="the generic data set folder to write")
+    convert.add_argument("--force", action="store_true", help="replace DEST's data set")
+
+    show = verbs.add_parser(
+        "show", parents=[quiet], help="draw each frame's inputs and six feature images"
+    )
+    add_data_arguments(show, "frames to draw, e.g. 0 (default: all)")
+    show.add_argument("-o", "--output", required=True, metavar="OUTDIR")
+    show.add_argument("--force", action="store_true", help="write into a non-empty OUTDIR")
+
+    info = verbs.add_parser(
+        "info", help="what a model file holds: objects, features, how it was made, parameters"
+    )
+    info.add_argument("model", help="a model file written by fit or learn")
+    info.add_argument(
+        "--tables", metavar="PNG", help="also draw each object's likelihood tables, both ways"
+    )
+    info.add_argument("--force", action="store_true", help="overwrite PNG")
+    info.add_argument(
+        "--against",
+        metavar="MODEL",
+        help="compare the parameters with this model's (default: the paper's)",
+    )
+
+    bench = verbs.add_parser(
+        "benchmark",
+        parents=[quiet],
+        help="write the synthetic warehouse benchmark (lab / venue lighting)",
+    )
+    bench.add_argument("-o", "--output", required=True, metavar="OUTDIR")
+    add_seed(bench, "the synthetic frames")
+    bench.add_argument(
+        "--frames-per-split",
+        default=",".join(str(count) for count in DEFAULT_FRAMES.values()),
+        metavar="N|TRAIN,TEST,VENUE",
+        help=f"frames of {', '.join(SPLITS)} (default %(default)s)",
+    )
+    bench.add_argument("--size", default="640x480", help="WIDTHxHEIGHT (default %(default)s)")
+    bench.add_argument("--force", action="store_true", help="replace a data set in OUTDIR")
+    return parser

@@ -1,0 +1,148 @@
+"""What command-line front ends share (the ``jaxseg`` command, the experiment scripts): one-line
+errors and exit statuses, stop signals, the compilation cache, whole-number options and new
+output files. Imports nothing heavy: a front end installs this before importing JAX."""
+
+from __future__ import annotations
+
+import argparse
+import os
+import signal
+import sys
+from collections.abc import Callable, Mapping
+from pathlib import Path
+
+from .errors import JaxsegError
+
+BAD_INPUT = 2  # the exit status after bad arguments or bad data, as argparse's
+INTERRUPTED = 130  # the exit status after Ctrl-C, as a shell reports SIGINT
+TERMINATED = 143  # and after SIGTERM (a batch system's time limit, ``kill``)
+BROKEN_PIPE = 141  # the exit status when stdout's reader has gone, as a shell reports SIGPIPE
+STOP_SIGNALS: list[int] = []  # the signals that asked the running command to stop
+CACHE_ENV = "JAXSEG_CACHE"
+CACHE_MAX_BYTES = 512 * 2**20  # least recently used programs go first beyond this
+
+
+def handle_stop_signals() -> None:
+    """``stop_on_signal`` for SIGINT and SIGTERM, but where the command was started to ignore
+    one (a shell's background job ignores Ctrl-C)."""
+    for signum in (signal.SIGINT, signal.SIGTERM):
+        if signal.getsignal(signum) is not signal.SIG_IGN:
+            signal.signal(signum, stop_on_signal)
+
+
+def stop_on_signal(signum: int, frame) -> None:
+    """The SIGINT and SIGTERM handler: stop as Ctrl-C does, and note the signal. Where the
+    KeyboardInterrupt is swallowed (raised inside a garbage collector callback of JAX's), the
+    next progress step raises it again (``check_stop``)."""
+    STOP_SIGNALS.append(signum)
+    raise KeyboardInterrupt
+
+
+def check_stop() -> None:
+    """Raise KeyboardInterrupt where a stop signal came (a progress step calls this)."""
+    if STOP_SIGNALS:
+        raise KeyboardInterrupt
+
+
+def reported(program: str, function: Callable[[], object]) -> int:
+    """Run ``function`` and return the exit status: bad input ends with one line on stderr
+    (status 2), Ctrl-C or SIGTERM with one line (130, 143), a closed stdout quietly (141)."""
+    try:
+        function()
+    except JaxsegError as error:
+        print(f"{program}: error: {error}", file=sys.stderr)
+        return BAD_INPUT
+    except KeyboardInterrupt:
+        terminated = signal.SIGTERM in STOP_SIGNALS
+        print(f"{program}: {'terminated' if terminated else 'interrupted'}", file=sys.stderr)
+        return TERMINATED if terminated else INTERRUPTED
+    except BrokenPipeError:  # stdout's reader went away (``jaxseg info MODEL | head``)
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())  # for the exit's flush
+        return BROKEN_PIPE
+    return 0
+
+
+def exit_with(status: int) -> None:
+    """End the process with ``status``; after a stop signal at once (``os._exit``, once the
+    clean-ups have run): XLA's compiler threads may still be busy, and the interpreter's
+    shutdown then crashed (a segmentation fault in 2 of 8 interrupts during a compile)."""
+    if status in (INTERRUPTED, TERMINATED):
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(status)
+    sys.exit(status)
+
+
+def compilation_cache_dir(environ: Mapping[str, str]) -> Path | None:
+    """Where a command keeps compiled XLA programs between runs: ``$JAXSEG_CACHE`` ("off":
+    nowhere), else ``$XDG_CACHE_HOME/jaxseg/xla`` (default ``~/.cache/jaxseg/xla``).
+
+    >>> compilation_cache_dir({"JAXSEG_CACHE": "off"}) is None
+    True
+    >>> compilation_cache_dir({"XDG_CACHE_HOME": "/c"}).as_posix()
+    '/c/jaxseg/xla'
+    """
+    chosen = environ.get(CACHE_ENV)
+    if chosen == "off":
+        return None
+    if chosen:
+        return Path(chosen)
+    return Path(environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "jaxseg" / "xla"
+
+
+def use_compilation_cache(folder: Path | None) -> None:
+    """Let JAX keep compiled programs in ``folder``: the next run of a command skips most of
+    its compiles. A folder that cannot be made is warned about, and the run goes on without a
+    cache. Imports JAX."""
+    if folder is None:
+        return
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except OSError as error:
+        print(
+            f"jaxseg: warning: no compilation cache ({error}; set {CACHE_ENV} to a folder or off)",
+            file=sys.stderr,
+        )
+        return
+    import jax
+
+    jax.config.update("jax_compilation_cache_dir", str(folder))
+    jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.2)
+    jax.config.update("jax_compilation_cache_max_size", CACHE_MAX_BYTES)
+
+
+def whole_number(least: int, most: int | None = None) -> Callable[[str], int]:
+    """An argparse type: a whole number >= ``least`` (and <= ``most`` where given).
+
+    >>> whole_number(0)("3")
+    3
+    """
+    wanted = f">= {least}" if most is None else f"from {least} to {most}"
+
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(
+                f"must be a whole number {wanted}, got {text!r}"
+            ) from None
+        if value < least or (most is not None and value > most):
+            raise argparse.ArgumentTypeError(f"must be a whole number {wanted}, got {value}")
+        return value
+
+    return parse
+
+
+def check_parent(path: Path) -> None:
+    """Outputs go into existing folders only (a mistyped path must not grow a tree)."""
+    if not path.absolute().parent.is_dir():
+        raise JaxsegError(f"folder {path.parent} does not exist")
+
+
+def check_new_file(path: Path, force: bool) -> None:
+    """Refuse a file name that is a folder, or an existing file without ``force``."""
+    if path.is_dir():
+        raise JaxsegError(f"{path} is a folder; give a file name")
+    if path.exists() and not force:
+        raise JaxsegError(f"{path} exists; pass --force to overwrite it")
+    check_parent(path)

@@ -1,0 +1,45 @@
+"""Data-set workflows that the command line, the experiments and any other front end call:
+open a data set, read and prepare its frames, build the segmenter a run asks for, segment a
+frame or a chunk of frames into an output folder with its record, resume, evaluate.
+
+>>> from jaxseg import runs
+>>> # dataset = runs.open_data("apc2016-mit-binB")
+>>> # segmenter = runs.variant_segmenter(load_model("model.json"))
+>>> # runs.segment_into(output, [dataset[8]], segmenter, settings=...)
+"""
+
+from .data import FrameWarnings as FrameWarnings
+from .data import load_frames as load_frames
+from .data import load_selected as load_selected
+from .data import open_data as open_data
+from .data import recorded_data as recorded_data
+from .data import shelf_report as shelf_report
+from .data import training_info as training_info
+from .evaluation import Evaluation as Evaluation
+from .evaluation import Prepared as Prepared
+from .evaluation import evaluate as evaluate
+from .evaluation import prepare as prepare
+from .evaluation import score_results as score_results
+from .evaluation import scored as scored
+from .evaluation import segment_timed as segment_timed
+from .records import FRAME_SETTINGS as FRAME_SETTINGS
+from .records import code_sha256 as code_sha256
+from .records import complete as complete
+from .records import frame_records as frame_records
+from .records import frames_written as frames_written
+from .records import recorded_files as recorded_files
+from .records import recorded_settings as recorded_settings
+from .records import same_settings as same_settings
+from .records import segment_settings as segment_settings
+from .records import write_segments as write_segments
+from .segmenting import Timing as Timing
+from .segmenting import evaluate_in_chunks as evaluate_in_chunks
+from .segmenting import frames_to_segment as frames_to_segment
+from .segmenting import segment_chunk as segment_chunk
+from .segmenting import segment_in_chunks as segment_in_chunks
+from .segmenting import segment_into as segment_into
+from .variants import forest_source as forest_source
+from .variants import forest_training as forest_training
+from .variants import variant_model as variant_model
+from .variants import variant_segmenter as variant_segmenter
+from .variants import with_extra_candidates as with_extra_candidates

@@ -1,0 +1,146 @@
+"""A segmented frame's folder: its masks, overlay and ``settings.json`` record of what made them,
+and which frames a folder already holds complete (what a resumed run skips)."""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+
+from ..errors import JaxsegError
+from ..frame import Frame
+from ..io import resolve_data_path
+from ..names import OVERLAY, SAFE_NAME
+from ..overlay import overlay_image, write_png
+from ..pipeline import Segmented
+from ..version import __version__
+
+FRAME_SETTINGS = "settings.json"  # in a frame's output folder, written last: what made it
+RECORDED_FILES = "files"  # the key of FRAME_SETTINGS that lists the files written
+
+
+def write_segments(
+    output: Path,
+    frames: Sequence[Frame],
+    results: Sequence[Segmented],
+    settings: dict | None = None,
+) -> None:
+    """Per frame, a mask PNG per object and shelf and an overlay, in ``output/<frame>/``; last,
+    where given, the ``settings`` that made them and the files written (``FRAME_SETTINGS``:
+    the frame is complete). The files an earlier record lists and this frame does not write
+    again (masks of other candidates) are removed: a frame's folder holds one run's output."""
+    for frame, result in zip(frames, results, strict=True):
+        folder = Path(output) / frame.name
+        masks = result.full_masks()
+        files = [f"{name}.png" for name in masks] + [f"{OVERLAY}.png"]
+        earlier = recorded_files(recorded_settings(folder))
+        try:
+            folder.mkdir(exist_ok=True)
+            (folder / FRAME_SETTINGS).unlink(missing_ok=True)
+            for name in set(earlier) - set(files):
+                (folder / name).unlink(missing_ok=True)
+        except OSError as error:
+            raise JaxsegError(f"cannot write {error.filename}: {error.strerror}") from None
+        for name, mask in masks.items():
+            write_png(folder / f"{name}.png", mask.astype("uint8") * 255)
+        write_png(folder / f"{OVERLAY}.png", overlay_image(frame.color, masks, frame.masks))
+        if settings is not None:
+            record = {**settings, RECORDED_FILES: files}
+            (folder / FRAME_SETTINGS).write_text(json.dumps(record, indent=1))
+
+
+def code_sha256() -> str:
+    """SHA-256 of jaxseg's own source files (an edited or updated install makes other masks).
+
+    >>> len(code_sha256())
+    64
+    """
+    digest = hashlib.sha256()
+    package = Path(__file__).parents[1]
+    for path in sorted(package.rglob("*.py")):
+        digest.update(path.relative_to(package).as_posix().encode() + b"\0" + path.read_bytes())
+    return digest.hexdigest()
+
+
+def segment_settings(model_path: str | Path, data: str | Path, options: Mapping) -> dict:
+    """What decides a segment run's files: jaxseg's version and code, the contents of the model
+    file ``model_path``, the data folder and the run's ``options`` (by name, each option that
+    changes the masks: labelling, seed, frames, ...)."""
+    options = dict(options)
+    if options.get("shelf_models"):
+        options["shelf_models"] = str(Path(options["shelf_models"]).resolve())
+    return {
+        "jaxseg": __version__,
+        "code_sha256": code_sha256(),
+        "model_sha256": hashlib.sha256(Path(model_path).read_bytes()).hexdigest(),
+        "data": str(resolve_data_path(data).resolve()),
+        **dict(sorted(options.items())),
+    }
+
+
+def recorded_settings(folder: Path) -> dict | None:
+    """What a frame's output folder records (settings and files written); None if it has no
+    record (the frame is not complete) or the record cannot be read."""
+    try:
+        record = json.loads((Path(folder) / FRAME_SETTINGS).read_text())
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError):
+        return None
+    return record if isinstance(record, dict) else None
+
+
+def recorded_files(record: dict | None) -> list[str]:
+    """The mask and overlay files a frame's record lists as written: none unless the record is
+    jaxseg's (it names the code and the model that made the frame), and only names of the
+    form ``<object>.png`` (never another file, never a path).
+
+    >>> recorded_files({"code_sha256": "c", "model_sha256": "m", "files": ["a.png", "../b.png"]})
+    ['a.png']
+    """
+    record = record or {}
+    files = record.get(RECORDED_FILES)
+    if not isinstance(files, list) or not {"code_sha256", "model_sha256"} <= set(record):
+        return []
+    return [
+        name
+        for name in files
+        if isinstance(name, str) and name.endswith(".png") and SAFE_NAME.match(name[:-4])
+    ]
+
+
+def same_settings(made: dict | None, settings: dict) -> bool:
+    """Whether a frame ``made`` with these settings is what ``settings`` would make: the frame
+    selection only matters where extra candidates are drawn (by place in the selection), so
+    a wider selection resumes the frames of a narrower one.
+
+    >>> same_settings({"frames": "0-3", "seed": 0}, {"frames": "0-9", "seed": 0})
+    True
+    """
+    if made is None:
+        return False
+    made = {key: value for key, value in made.items() if key != RECORDED_FILES}
+    if settings.get("extra_candidates"):
+        return made == settings
+    return {**made, "frames": None} == {**settings, "frames": None}
+
+
+def complete(folder: Path, record: dict | None, settings: dict) -> bool:
+    """Whether ``folder``, recording ``record``, holds a frame made with ``settings``, every
+    file it lists still there."""
+    files = recorded_files(record)
+    return (
+        same_settings(record, settings)
+        and bool(files)
+        and all((Path(folder) / name).is_file() for name in files)
+    )
+
+
+def frame_records(output: Path, names: Sequence[str]) -> dict[str, dict | None]:
+    """The ``recorded_settings`` of the frames ``names`` in ``output`` (None: no record)."""
+    return {name: recorded_settings(Path(output) / name) for name in names}
+
+
+def frames_written(output: Path, records: Mapping[str, dict | None], settings: dict) -> set[str]:
+    """The frames (names -> their ``recorded_settings``) that ``output`` holds complete and
+    made with ``settings``: those a resumed run skips."""
+    return {name for name, made in records.items() if complete(Path(output) / name, made, settings)}

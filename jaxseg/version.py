@@ -1,0 +1,3 @@
+"""The jaxseg version."""
+
+__version__ = "0.1.0"
