@@ -29,7 +29,8 @@ from tqdm import tqdm
 
 import jaxseg
 from jaxseg import benchmark
-from jaxseg.cli import MAX_SEED, check_new_file, whole_number
+from jaxseg.console import check_new_file, whole_number
+from jaxseg.constants import MAX_SEED
 from jaxseg.errors import JaxsegError
 from jaxseg.features import BLACK, WHITE
 from jaxseg.overlay import check_png_name, overlay_image, write_png

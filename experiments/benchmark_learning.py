@@ -22,7 +22,7 @@ import jax.numpy as jnp
 
 import jaxseg
 from jaxseg import gradient, learn, soft
-from jaxseg.cli import whole_number
+from jaxseg.console import whole_number
 
 
 def seconds(function, repeats: int) -> tuple[float, float]:

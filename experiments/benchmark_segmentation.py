@@ -18,7 +18,7 @@ import harness
 import numpy as np
 
 import jaxseg
-from jaxseg.cli import whole_number
+from jaxseg.console import whole_number
 from jaxseg.pipeline import build_canvas, canvas_shape
 from jaxseg.segment import segment_frame
 

@@ -17,7 +17,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 from jaxseg import FEATURES
-from jaxseg.cli import whole_number
+from jaxseg.console import whole_number
 from jaxseg.forest import N_TREES, Forests, ForestSegmenter
 
 FEATURE_SETS = {"all six": FEATURES, "colour+edge": ("color", "edge")}

@@ -19,7 +19,7 @@ import harness
 import matplotlib.pyplot as plt
 import numpy as np
 
-from jaxseg.cli import whole_number
+from jaxseg.console import whole_number
 from jaxseg.extras import add_extra_candidates, with_objects
 
 

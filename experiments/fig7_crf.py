@@ -16,7 +16,7 @@ import harness
 import matplotlib.pyplot as plt
 
 from jaxseg import SegmentConfig
-from jaxseg.cli import whole_number
+from jaxseg.console import whole_number
 from jaxseg.forest import N_TREES, Forests, ForestSegmenter
 
 CRF = SegmentConfig("graph_cut", "all", convex=False, shrink=False, greedy=False)

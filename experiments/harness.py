@@ -32,13 +32,10 @@ import numpy as np  # noqa: E402
 from tqdm import tqdm  # noqa: E402
 
 import jaxseg  # noqa: E402
-from jaxseg.cli import (  # noqa: E402
-    MAX_SEED,
-    compilation_cache_dir,
-    use_compilation_cache,
-    whole_number,
-)
-from jaxseg.evaluation import Evaluation, Prepared  # noqa: E402
+from jaxseg import console  # noqa: E402
+from jaxseg.console import whole_number  # noqa: E402
+from jaxseg.constants import MAX_SEED  # noqa: E402
+from jaxseg.runs import Evaluation, Prepared  # noqa: E402
 from jaxseg.synthetic import SyntheticObject, generate_frames  # noqa: E402
 
 RESULTS = Path(__file__).resolve().parent / "results"
@@ -57,19 +54,18 @@ OUTPUT_SUFFIXES = (".png", ".md", ".json")  # the three files of a figure
 
 
 def run(main: Callable[[], object], *, cache: bool = True) -> None:
-    """Run a script's ``main``; bad input ends it with one line (exit status 2), no traceback;
-    Ctrl-C with one line and status 130. Compiled programs are cached between runs, as the
-    ``jaxseg`` command's, unless ``cache`` is False (a script that times compiling)."""
-    if cache:
-        use_compilation_cache(compilation_cache_dir(os.environ))
-    try:
+    """Run a script's ``main`` as the ``jaxseg`` command runs its commands
+    (``jaxseg.console``): bad input ends it with one line (exit status 2), Ctrl-C or SIGTERM
+    with one line (130, 143). Compiled programs are cached between runs, as the command's,
+    unless ``cache`` is False (a script that times compiling)."""
+    console.handle_stop_signals()
+
+    def work() -> None:
+        if cache:
+            console.use_compilation_cache(console.compilation_cache_dir(os.environ))
         main()
-    except jaxseg.JaxsegError as error:
-        print(f"{Path(sys.argv[0]).name}: error: {error}", file=sys.stderr)
-        sys.exit(2)
-    except KeyboardInterrupt:
-        print(f"{Path(sys.argv[0]).name}: interrupted", file=sys.stderr)
-        sys.exit(130)
+
+    console.exit_with(console.reported(Path(sys.argv[0]).name, work))
 
 
 def parser(doc: str, figure: str) -> argparse.ArgumentParser:

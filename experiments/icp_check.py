@@ -27,7 +27,7 @@ import harness
 import numpy as np
 
 import jaxseg
-from jaxseg.cli import whole_number
+from jaxseg.console import whole_number
 from jaxseg.features import geometry_images
 from jaxseg.geometry import backproject, distance_to_shelf, fit_bin_box, transform_points
 from jaxseg.icp import depth_points, reference_from_model, refine_bin_pose

@@ -23,8 +23,8 @@ import numpy as np
 import optax
 
 from jaxseg import JaxsegError, gradient, learn
-from jaxseg.cli import whole_number
-from jaxseg.evaluation import evaluate
+from jaxseg.console import whole_number
+from jaxseg.runs import evaluate
 
 
 def curve_on_test(model, test, *, learning_rate: float, steps: int, every: int, bar):

@@ -17,7 +17,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 from jaxseg import JaxsegError, learn
-from jaxseg.cli import whole_number
+from jaxseg.console import whole_number
 
 
 def nudged(params, scale: float, seed: int):
