@@ -1,0 +1,104 @@
+"""``jaxseg learn`` end to end (jaxseg.cli.learning): a model and its curve, the settings and
+frames refused before any reading, a line per validation."""
+
+import cv2
+
+from jaxseg.cli import main
+
+
+def test_learn_writes_a_model_and_its_curve(tmp_path, capsys, synthetic_frames):
+    from jaxseg import load_model
+    from jaxseg.io import write_generic_dataset
+    from jaxseg.params import describe
+
+    data = write_generic_dataset(synthetic_frames[:6], tmp_path / "six")
+    model = tmp_path / "learned.json"
+    arguments = [
+        "-q",
+        "learn",
+        str(data),
+        "--frames",
+        "0-3",
+        "--val-frames",
+        "4-5",
+        "--steps",
+        "3",
+        "--batch-size",
+        "4",
+        "-o",
+        str(model),
+    ]
+    assert main(arguments) == 0
+    printed = capsys.readouterr().out
+    assert (
+        "sigma_hue" in printed and "posterior_sigma" in printed and "validation frames" in printed
+    )
+    assert "stopped after 3 steps" in printed
+    info = load_model(model).info
+    assert info["learned"] is True and info["stopped"] == "after 3 steps"
+    assert (info["steps"], info["batch_size"], info["f05_on"]) == (3, 4, "validation frames")
+    assert info["kept_step"] in (0, 3) and 0 <= info["kept_f05"] <= 1
+    assert cv2.imread(str(tmp_path / "learned.curve.png")) is not None
+    assert main(arguments) == 2  # the model exists now: no overwrite without --force
+    assert "exists" in capsys.readouterr().err
+    subset = tmp_path / "subset.json"
+    restart = [*arguments[:-1], str(subset), "--init", str(model), "--steps", "1"]
+    assert main([*restart, "--features", "color,edge"]) == 0
+    assert load_model(subset).features == ("color", "edge")
+    capsys.readouterr()
+    assert main(["info", str(subset), "--against", str(model)]) == 0
+    described = capsys.readouterr().out
+    assert "features color,edge" in described and f"init: {model}" in described
+    assert "stopped: after 1 step\n" in described and "steps: 1\n" in described
+    sigmas = [describe(load_model(path).params)["posterior_sigma"] for path in (model, subset)]
+    assert f"{'parameter':<22} {'learned':>9} {'model':>9}" in described  # the --against stem
+    assert f"{'posterior_sigma':<22} {sigmas[0]:9.4f} {sigmas[1]:9.4f}" in described
+    other = [*arguments[:-1], str(tmp_path / "other.json")]
+    assert main([*other, "--freeze", "sigma_color"]) == 2  # before any frame is read
+    assert "cannot freeze 'sigma_color'" in capsys.readouterr().err
+    for setting, message in [
+        (["--l2", "-0.5"], "l2 must be a finite number >= 0, got -0.5"),
+        (["--learning-rate", "nan"], "learning_rate must be a finite number > 0, got nan"),
+        (["--temperature", "0"], "temperature must be a finite number > 0, got 0.0"),
+        (["--batch-size", "0"], "batch_size must be a whole number >= 1, got 0"),
+        (["--steps", "0"], "steps must be a whole number >= 1, got 0"),
+    ]:
+        assert main([*other, *setting]) == 2  # before any frame is read
+        assert message in capsys.readouterr().err
+    assert not (tmp_path / "other.json").exists()
+    assert main([*other, "--frames", "lab-train"]) == 2
+    assert "bad frame selection 'lab-train'" in capsys.readouterr().err
+
+
+def test_learn_reports_each_validation_above_its_progress_bar(capsys):
+    import argparse
+
+    from jaxseg.cli.learning import validation_reporter
+    from jaxseg.learn import Step
+
+    validation_reporter(argparse.Namespace(val_frames=None))(Step(10, 0.5, 0.6104), True)
+    validation_reporter(argparse.Namespace(val_frames="6-7"))(Step(20, 0.5, 0.59), False)
+    assert capsys.readouterr().err.splitlines() == [
+        "step 10: F0.5 0.610 on training frames, cross-validated (best so far)",
+        "step 20: F0.5 0.590 on validation frames",
+    ]
+
+
+def test_learn_refuses_frames_that_cannot_validate(tmp_path, capsys, synthetic_frames):
+    from jaxseg.io import write_generic_dataset
+
+    data = write_generic_dataset(synthetic_frames[:3], tmp_path / "three")
+    model = tmp_path / "learned.json"
+    for frames, message in [
+        (["--frames", "0"], "cross-validation needs at least 2 training frames, got 1"),
+        (
+            ["--frames", "0-1", "--val-frames", "1-2"],
+            f"the validation frames include 1 training frame ({synthetic_frames[1].name}): "
+            "validation on training frames makes early stopping meaningless",
+        ),
+        (["--val-frames", "2"], "the validation frames include 1 training frame"),  # all frames
+    ]:
+        assert main(["-q", "learn", str(data), *frames, "--steps", "1", "-o", str(model)]) == 2
+        error = capsys.readouterr().err
+        assert error.startswith("jaxseg: error:") and message in error and error.count("\n") == 1
+    assert not model.exists() and not model.with_suffix(".curve.png").exists()

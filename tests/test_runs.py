@@ -1,0 +1,143 @@
+"""The library's data-set workflows (jaxseg.runs) called directly, as a script or an engine
+calls them: one frame segmented into a folder with its record, chunks, resume, variants."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from jaxseg import runs, save_model
+from jaxseg.errors import JaxsegError
+from jaxseg.io import write_generic_dataset
+from jaxseg.segment import SegmentConfig
+
+
+def _files(folder):
+    return sorted(str(path.relative_to(folder)) for path in folder.rglob("*"))
+
+
+def test_one_frame_is_segmented_into_a_folder_with_its_record(
+    tmp_path, synthetic_frames, synthetic_model
+):
+    data = write_generic_dataset(synthetic_frames[:3], tmp_path / "three")
+    model = tmp_path / "model.json"
+    save_model(synthetic_model, model)
+    dataset = runs.open_data(data)
+    settings = runs.segment_settings(model, data, {"frames": None, "seed": 0})
+    assert settings["data"] == str(data.resolve()) and len(settings["code_sha256"]) == 64
+    output = tmp_path / "out"
+    output.mkdir()
+    segmenter = runs.variant_segmenter(synthetic_model)
+    name = dataset.frame_names[1]
+    assert runs.segment_into(output, [dataset[1]], segmenter, settings=settings) == [name]
+    record = runs.recorded_settings(output / name)
+    assert record["seed"] == 0 and "overlay.png" in record["files"]
+    assert sorted(runs.recorded_files(record)) == sorted(
+        path.name for path in (output / name).iterdir() if path.suffix == ".png"
+    )
+    records = runs.frame_records(output, dataset.frame_names)
+    assert runs.frames_written(output, records, settings) == {name}
+    assert runs.frames_written(output, records, {**settings, "seed": 1}) == set()
+    (output / name / "overlay.png").unlink()  # a listed file missing: not complete
+    assert runs.frames_written(output, records, settings) == set()
+
+
+def test_segment_and_evaluate_in_chunks_give_what_a_whole_run_gives(
+    tmp_path, synthetic_frames, synthetic_model
+):
+    data = write_generic_dataset(synthetic_frames[:5], tmp_path / "five")
+    dataset = runs.open_data(data)
+    segmenter = runs.variant_segmenter(synthetic_model)
+    outputs, scores = {}, {}
+    for chunk in (2, 32):  # 2, 2 and 1 frames; then all five at once
+        outputs[chunk] = tmp_path / f"chunks-of-{chunk}"
+        outputs[chunk].mkdir()
+
+        def write(prepared, results, output=outputs[chunk]):
+            runs.write_segments(output, prepared.frames, results)
+
+        options = {"extra_candidates": 1, "seed": 0, "chunk": chunk}
+        timing = runs.segment_in_chunks(dataset, range(5), segmenter, write, **options)
+        assert timing.frames == 5
+        scores[chunk], unlabelled = runs.evaluate_in_chunks(dataset, range(5), segmenter, **options)
+        assert unlabelled == []
+    written = _files(outputs[2])
+    assert written == _files(outputs[32]) and len(written) > 5 * 3
+    for name in written:
+        if name.endswith(".png"):
+            assert (outputs[2] / name).read_bytes() == (outputs[32] / name).read_bytes(), name
+    chunked, whole = (scores[chunk].to_json() for chunk in (2, 32))
+    assert chunked["pairs"] == whole["pairs"] and len(whole["pairs"]) >= 5
+    assert chunked["f05"] == whole["f05"] and chunked["objects"] == whole["objects"]
+
+
+def test_frames_to_segment_skips_and_refuses_unknown_objects_before_reading(
+    tmp_path, synthetic_frames, synthetic_model
+):
+    frames = list(synthetic_frames[:3])
+    frames[2] = dataclasses.replace(frames[2], name="odd", candidates=("zebra",), masks=None)
+    dataset = runs.open_data(write_generic_dataset(frames, tmp_path / "data"))
+    first = dataset.frame_names[0]
+    assert runs.frames_to_segment(dataset, synthetic_model, "0-1", lambda names: {first}) == (
+        [1],
+        [1],
+    )
+    with pytest.raises(JaxsegError, match="zebra"):
+        runs.frames_to_segment(dataset, synthetic_model)
+
+
+def test_frame_warnings_name_the_frames_lacking_depth(synthetic_frames):
+    first, second = synthetic_frames[:2]
+    blind = dataclasses.replace(first, depth=np.full(first.shape, np.nan, np.float32))
+    warnings = runs.FrameWarnings()
+    warnings.add([blind, second])
+    assert warnings.lines() == [
+        f"1 of 2 frames ({first.name}) has no valid depth (no pixel has a depth value): the "
+        "3D features are missing there"
+    ]
+
+
+def test_variant_segmenter_and_its_forest_source(synthetic_model, synthetic_prepared):
+    model = runs.variant_model(synthetic_model, ("color", "height3d"))
+    config = SegmentConfig(labelling="max", selection="largest")
+    segmenter = runs.variant_segmenter(model, config)
+    assert segmenter.config == config and segmenter.model.features == ("color", "height3d")
+    with pytest.raises(JaxsegError, match="the forest posteriors need training frames"):
+        runs.variant_segmenter(model, posterior="forest")
+    with pytest.raises(JaxsegError, match="does not say what it was fitted on"):
+        runs.forest_source(synthetic_model)
+    recorded = dataclasses.replace(synthetic_model, info={"data": "elsewhere", "frames": "0-7"})
+    assert runs.forest_source(recorded) == ("elsewhere", "0-7")
+    assert runs.forest_source(recorded, "mine:3") == ("mine", "3")
+    with pytest.raises(JaxsegError, match="names no frames after the colon"):
+        runs.forest_source(recorded, "mine:")
+    prepared = synthetic_prepared._replace(
+        frames=synthetic_prepared.frames[6:8], features=synthetic_prepared.features[6:8]
+    )
+    extended = runs.with_extra_candidates(prepared, model.objects, 1, seed=4)
+    for before, after in zip(prepared.frames, extended.frames):
+        assert len(after.candidates) == len(before.candidates) + 1
+    assert runs.with_extra_candidates(prepared, model.objects, 0) is prepared
+
+
+def test_a_forest_is_trained_on_the_frames_a_loader_reads(synthetic_prepared, synthetic_model):
+    pytest.importorskip("sklearn")
+    recorded = dataclasses.replace(synthetic_model, info={"data": "synthetic", "frames": "0-1"})
+    asked = []
+
+    def load(data, selection):
+        asked.append((data, selection))
+        return synthetic_prepared._replace(
+            frames=synthetic_prepared.frames[:2], features=synthetic_prepared.features[:2]
+        )
+
+    train, shared = runs.forest_training(recorded, load=load)
+    assert asked == [("synthetic", "0-1")] and len(train.frames) == 2 and shared == []
+    segmenter = runs.variant_segmenter(recorded, posterior="raw_forest", train=train, n_trees=2)
+    assert segmenter.forests.kind == "raw"
+
+    def fail(data, selection):
+        raise JaxsegError("no data set folder synthetic")
+
+    with pytest.raises(JaxsegError, match=r"fitted on 'synthetic'; pass --forest-train"):
+        runs.forest_training(recorded, load=fail)
