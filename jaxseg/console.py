@@ -4,11 +4,11 @@ output files. Imports nothing heavy: a front end installs this before importing 
 
 from __future__ import annotations
 
-import argparse
 import os
 import signal
 import sys
 from collections.abc import Callable, Mapping
+from contextlib import contextmanager
 from pathlib import Path
 
 from .errors import JaxsegError
@@ -18,6 +18,7 @@ INTERRUPTED = 130  # the exit status after Ctrl-C, as a shell reports SIGINT
 TERMINATED = 143  # and after SIGTERM (a batch system's time limit, ``kill``)
 BROKEN_PIPE = 141  # the exit status when stdout's reader has gone, as a shell reports SIGPIPE
 STOP_SIGNALS: list[int] = []  # the signals that asked the running command to stop
+_DEFERRING: list[bool] = []  # non-empty inside ``deferred_stop``
 CACHE_ENV = "JAXSEG_CACHE"
 CACHE_MAX_BYTES = 512 * 2**20  # least recently used programs go first beyond this
 
@@ -28,6 +29,15 @@ def handle_stop_signals() -> None:
     for signum in (signal.SIGINT, signal.SIGTERM):
         if signal.getsignal(signum) is not signal.SIG_IGN:
             signal.signal(signum, stop_on_signal)
+    sys.unraisablehook = quiet_interrupts
+
+
+def quiet_interrupts(unraisable) -> None:
+    """``sys.unraisablehook``: a stop signal's KeyboardInterrupt raised where Python cannot
+    pass it on (a garbage collector callback of JAX's) is not printed; ``check_stop`` raises it
+    again at the next progress step, or when the command ends (``reported``)."""
+    if not isinstance(unraisable.exc_value, KeyboardInterrupt):
+        sys.__unraisablehook__(unraisable)
 
 
 def stop_on_signal(signum: int, frame) -> None:
@@ -35,7 +45,20 @@ def stop_on_signal(signum: int, frame) -> None:
     KeyboardInterrupt is swallowed (raised inside a garbage collector callback of JAX's), the
     next progress step raises it again (``check_stop``)."""
     STOP_SIGNALS.append(signum)
-    raise KeyboardInterrupt
+    if not _DEFERRING:
+        raise KeyboardInterrupt
+
+
+@contextmanager
+def deferred_stop():
+    """A block that a stop signal does not interrupt (importing JAX: an interrupt inside its
+    extensions' start-up crashed the interpreter); the signal stops the command at its end."""
+    _DEFERRING.append(True)
+    try:
+        yield
+    finally:
+        _DEFERRING.pop()
+    check_stop()
 
 
 def check_stop() -> None:
@@ -49,6 +72,7 @@ def reported(program: str, function: Callable[[], object]) -> int:
     (status 2), Ctrl-C or SIGTERM with one line (130, 143), a closed stdout quietly (141)."""
     try:
         function()
+        check_stop()  # a stop signal whose interrupt was swallowed: the run still stopped
     except JaxsegError as error:
         print(f"{program}: error: {error}", file=sys.stderr)
         return BAD_INPUT
@@ -120,6 +144,8 @@ def whole_number(least: int, most: int | None = None) -> Callable[[str], int]:
     wanted = f">= {least}" if most is None else f"from {least} to {most}"
 
     def parse(text: str) -> int:
+        import argparse
+
         try:
             value = int(text)
         except ValueError:

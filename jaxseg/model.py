@@ -18,7 +18,6 @@ from pathlib import Path
 import jax.numpy as jnp
 import numpy as np
 
-from . import __version__
 from .errors import DataError, JaxsegError, ModelFileError, UnknownObjectError
 from .features import FEATURES, N_BINS, FeatureImages
 from .files import umask_mode
@@ -27,6 +26,7 @@ from .names import check_name, clash
 from .params import Params, describe, out_of_range, paper_params
 from .segment import SizeStats
 from .tables import MAX_BINS, count_histograms
+from .version import __version__
 from .wording import shown
 
 FORMAT = "jaxseg-model"

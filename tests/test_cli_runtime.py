@@ -2,6 +2,7 @@
 the best parameters kept when learning is interrupted."""
 
 import signal
+import sys
 
 import cv2
 import pytest
@@ -15,6 +16,7 @@ from jaxseg.errors import JaxsegError
 def test_the_command_ends_at_once_after_an_interrupt(monkeypatch, status, hard_exit):
     ended = []
     before = {signum: signal.getsignal(signum) for signum in (signal.SIGINT, signal.SIGTERM)}
+    monkeypatch.setattr(sys, "unraisablehook", sys.unraisablehook)  # run() installs its own
     monkeypatch.setattr(runtime, "main", lambda cache=None: status)
     monkeypatch.setattr(console.os, "_exit", ended.append)
     try:
@@ -27,6 +29,7 @@ def test_the_command_ends_at_once_after_an_interrupt(monkeypatch, status, hard_e
 
 
 def test_stop_signals_stop_at_the_next_step_and_ignored_ones_stay_ignored(monkeypatch):
+    monkeypatch.setattr(sys, "unraisablehook", sys.unraisablehook)
     before = {signum: signal.getsignal(signum) for signum in (signal.SIGINT, signal.SIGTERM)}
     try:
         signal.signal(signal.SIGINT, signal.SIG_IGN)  # as a shell starts a background job
@@ -45,6 +48,15 @@ def test_stop_signals_stop_at_the_next_step_and_ignored_ones_stay_ignored(monkey
             step(1)
 
 
+def test_a_stop_signal_in_a_deferred_block_stops_at_its_end(monkeypatch):
+    monkeypatch.setattr(console, "STOP_SIGNALS", [])
+    done = []
+    with pytest.raises(KeyboardInterrupt), console.deferred_stop():
+        console.stop_on_signal(signal.SIGINT, None)  # as when importing JAX
+        done.append("the block went on")
+    assert done == ["the block went on"]
+
+
 def test_errors_and_interrupts_end_with_one_line(monkeypatch, capsys):
     def refuse():
         raise JaxsegError("no such thing")
@@ -58,7 +70,8 @@ def test_errors_and_interrupts_end_with_one_line(monkeypatch, capsys):
     assert console.reported("tool", stop) == console.INTERRUPTED
     monkeypatch.setattr(console, "STOP_SIGNALS", [signal.SIGTERM])
     assert console.reported("tool", stop) == console.TERMINATED
-    assert capsys.readouterr().err == "tool: interrupted\ntool: terminated\n"
+    assert console.reported("tool", lambda: None) == console.TERMINATED  # swallowed, still asked
+    assert capsys.readouterr().err == "tool: interrupted\ntool: terminated\ntool: terminated\n"
 
 
 def test_ctrl_c_during_learning_saves_the_best_parameters_so_far(

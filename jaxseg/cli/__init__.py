@@ -4,13 +4,14 @@ Bad arguments and bad data end with one line on stderr and exit status 2; output
 a user's files without ``--force``. Importing this package imports no JAX.
 """
 
-from .parser import build_parser as build_parser
 from .runtime import main as main
 from .runtime import run as run
 
 __all__ = ["build_parser", "main", "run"]
 
-_MOVED = {  # names tests import from the old single-module CLI -> where they live now
+_MOVED = {  # imported on first use (the parser after the stop signals' handlers); and names
+    # tests import from the old single-module CLI -> where they live now
+    "build_parser": "jaxseg.cli.parser",
     "print_objects": "jaxseg.cli.commands",
     "variant_segmenter": "jaxseg.cli.variants",
     "with_extra_candidates": "jaxseg.cli.variants",

@@ -12,12 +12,12 @@ from pathlib import Path
 from ..console import (
     check_stop,
     compilation_cache_dir,
+    deferred_stop,
     exit_with,
     handle_stop_signals,
     reported,
     use_compilation_cache,
 )
-from .parser import build_parser
 
 
 @contextmanager
@@ -47,9 +47,14 @@ def main(argv: list[str] | None = None, *, cache: Path | None = None) -> int:
     command, compiled programs cached in ``cache`` where given; returns the exit status."""
 
     def command() -> None:
+        from .parser import build_parser
+
         args = build_parser().parse_args(argv)
-        use_compilation_cache(cache)
-        from .commands import COMMANDS  # JAX from here on
+        with deferred_stop():  # every command needs JAX
+            import jax  # noqa: F401
+
+            use_compilation_cache(cache)
+        from .commands import COMMANDS
 
         COMMANDS[args.verb](args)
 

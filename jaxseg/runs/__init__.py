@@ -2,10 +2,12 @@
 open a data set, read and prepare its frames, build the segmenter a run asks for, segment a
 frame or a chunk of frames into an output folder with its record, resume, evaluate.
 
->>> from jaxseg import runs
->>> # dataset = runs.open_data("apc2016-mit-binB")
->>> # segmenter = runs.variant_segmenter(load_model("model.json"))
->>> # runs.segment_into(output, [dataset[8]], segmenter, settings=...)
+Segment one frame into a folder with its record, as a script or a worker does::
+
+    dataset = runs.open_data("apc2016-mit-binB")
+    segmenter = runs.variant_segmenter(load_model("model.json"))
+    settings = runs.segment_settings("model.json", "apc2016-mit-binB", {"frames": "8"})
+    runs.segment_into(output, [dataset[8]], segmenter, settings=settings)
 """
 
 from .data import FrameWarnings as FrameWarnings
