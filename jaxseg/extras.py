@@ -1,4 +1,4 @@
-"""More candidates than present (SPEC section 4): frames whose candidate lists also name known
+"""More candidates than present: frames whose candidate lists also name known
 objects that are not in the bin, and models that know more objects than a data set shows.
 
 The extra names of a frame are a seeded random permutation of the known objects it does not

@@ -108,20 +108,17 @@ def add_variant_arguments(parser) -> None:
         metavar="DATA[:FRAMES]",
         help="the forest's labelled training frames (default: those the model was fitted on)",
     )
-    group.add_argument(
-        "--forest-trees",
-        type=whole_number(1),
-        default=N_TREES,
-        metavar="N",
-        help="trees per forest (default %(default)s)",
-    )
-    group.add_argument(
-        "--forest-leaf",
-        type=whole_number(1),
-        default=MIN_SAMPLES_LEAF,
-        metavar="N",
-        help="the forest's min_samples_leaf (default %(default)s)",
-    )
+    for option, default, what in (
+        ("--forest-trees", N_TREES, "trees per forest"),
+        ("--forest-leaf", MIN_SAMPLES_LEAF, "the forest's min_samples_leaf"),
+    ):
+        group.add_argument(
+            option,
+            type=whole_number(1),
+            default=default,
+            metavar="N",
+            help=f"{what} (default %(default)s)",
+        )
     add_seed(group, "extra candidates and random forests")
 
 

@@ -145,38 +145,18 @@ def segment_into(
 
 
 def evaluate_in_chunks(
-    dataset: Dataset,
-    indices: Sequence[int],
-    segmenter: Segmenter,
-    *,
-    positions: Sequence[int] | None = None,
-    extra_candidates: int = 0,
-    seed: int = 0,
-    chunk: int | None = None,
-    progress: Progress | None = None,
-    warnings: FrameWarnings | None = None,
+    dataset: Dataset, indices: Sequence[int], segmenter: Segmenter, **options
 ) -> tuple[Evaluation, list[str]]:
-    """Segment and score the frames ``indices`` as ``segment_in_chunks`` does; returns the
-    evaluation (without the segments) and the names of the frames without labels, not scored.
-    Refuses frames that have no labelled objects at all."""
+    """Segment and score the frames ``indices`` as ``segment_in_chunks`` does (``options``:
+    its keyword arguments); returns the evaluation (without the segments) and the names of the
+    frames without labels, not scored. Refuses frames that have no labelled objects at all."""
     pairs, unlabelled = [], []
 
     def score(prepared: Prepared, results: list[Segmented]) -> None:
         pairs.extend(score_results(prepared.frames, results))
         unlabelled.extend(frame.name for frame in prepared.frames if frame.masks is None)
 
-    timing = segment_in_chunks(
-        dataset,
-        indices,
-        segmenter,
-        score,
-        positions=positions,
-        extra_candidates=extra_candidates,
-        seed=seed,
-        chunk=chunk,
-        progress=progress,
-        warnings=warnings,
-    )
+    timing = segment_in_chunks(dataset, indices, segmenter, score, **options)
     if not pairs:
         raise JaxsegError("the selected frames have no labelled objects to score")
     return scored(pairs, timing.segmentation, timing.features), unlabelled
