@@ -34,7 +34,7 @@ def test_demo_writes_overlays_and_scores_well(tmp_path, capsys):
 
 
 def test_real_split_fit_evaluate_segment(tmp_path, capsys):
-    """SPEC section 5 on apc2016-mit-binB 0-7 -> 8-14. The authors' code scores F0.5 0.530 with
+    """The evaluation split apc2016-mit-binB 0-7 -> 8-14. The authors' code scores F0.5 0.530 with
     all features and 0.649 with colour and edge; this reimplementation measured 0.564 / 0.646."""
     data = str(shared_path(BIN_B))
     model = tmp_path / "model.json"
