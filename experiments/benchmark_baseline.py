@@ -3,7 +3,7 @@
     python experiments/benchmark_baseline.py [--seed 0] [--frames-per-split 100,50,50]
         [--size 640x480] [--relit] [--data DIR] [--json FILE] [--grid FILE] [--force]
 
-Renders the benchmark in memory (``jaxseg.benchmark.generate_benchmark``, the frames that
+Renders the benchmark in memory (``jaxseg.synthetic.generate_benchmark``, the frames that
 ``jaxseg benchmark`` writes), or reads one written to DIR (``--data``, the generic format). Fits
 the paper's configuration with all six features and with colour and edge only on lab-train and
 prints, for lab-test and venue-test: mean P, mean R and F0.5 of the means (SPEC section 5), the
@@ -29,7 +29,8 @@ from tqdm import tqdm
 
 import jaxseg
 from jaxseg.checks import check_png_name
-from jaxseg.cli import MAX_SEED, check_new_file, whole_number
+from jaxseg.console import check_new_file, whole_number
+from jaxseg.constants import MAX_SEED
 from jaxseg.errors import JaxsegError
 from jaxseg.features import BLACK, WHITE
 from jaxseg.files import write_png

@@ -22,7 +22,7 @@ import jax.numpy as jnp
 
 import jaxseg
 from jaxseg import learn
-from jaxseg.cli import whole_number
+from jaxseg.console import whole_number
 from jaxseg.learn import gradient, soft
 
 

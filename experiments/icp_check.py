@@ -27,7 +27,7 @@ import harness
 import numpy as np
 
 import jaxseg
-from jaxseg.cli import whole_number
+from jaxseg.console import whole_number
 from jaxseg.features import geometry_images
 from jaxseg.geometry import backproject, distance_to_shelf, transform_points
 from jaxseg.io.ply import read_ply_points

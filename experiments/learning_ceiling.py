@@ -23,10 +23,10 @@ import numpy as np
 import optax
 
 from jaxseg import JaxsegError, learn
-from jaxseg.cli import whole_number
-from jaxseg.evaluation import evaluate
+from jaxseg.console import whole_number
 from jaxseg.learn import gradient
 from jaxseg.learn.loop import loss_function
+from jaxseg.runs import evaluate
 
 
 def curve_on_test(model, test, *, learning_rate: float, steps: int, every: int, bar):

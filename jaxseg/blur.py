@@ -5,7 +5,7 @@ with the REFLECT_101 continuation of the image), so the blur itself is a "valid"
 of static slices: exactly ``cv2.GaussianBlur(image, (2r+1, 2r+1), sigma)`` on the unpadded image,
 and on CPU far faster than ``lax.conv`` (../shared/STYLE.md). Its transpose, for the learning's
 backward pass, is the same correlation with the flipped kernel over the zero-padded cotangent
-(``jaxseg.gradient``).
+(``jaxseg.learn.gradient``).
 """
 
 from __future__ import annotations
@@ -58,7 +58,7 @@ def blur_valid(padded: jax.Array, taps: jax.Array) -> jax.Array:
 @functools.partial(jax.jit, static_argnames="radius")
 def gaussian_blur(padded: jax.Array, sigma: jax.Array, radius: int = RADIUS) -> jax.Array:
     """``blur_valid`` with a Gaussian of standard deviation ``sigma`` (traced: one compile serves
-    every sigma). The learning's gradient of it is written by hand in ``jaxseg.gradient``."""
+    every sigma). The learning's gradient of it is written by hand in ``jaxseg.learn.gradient``."""
     sigma = jnp.asarray(sigma, jnp.result_type(padded.dtype, jnp.float32))
     return blur_valid(padded, gaussian_kernel(sigma, radius))
 

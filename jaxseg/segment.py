@@ -28,12 +28,10 @@ from typing import NamedTuple
 import cv2
 import numpy as np
 
+from .constants import GRAPH_CUTS, LABELLINGS, SELECTIONS
 from .errors import JaxsegError
 from .sizes import SizeStats
 
-GRAPH_CUTS = ("graph_cut", "graph_cut_depth")
-LABELLINGS = ("max", "max_smooth", *GRAPH_CUTS)
-SELECTIONS = ("all", "largest", "max_smooth")
 SHRINK_STEP = 0.05
 MAX_SHRINK_STEPS = math.ceil(1.0 / SHRINK_STEP) + 1
 GREEDY_FACTOR = 0.2

@@ -10,11 +10,11 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from ..evaluation import Prepared
 from ..features import FeatureImages
 from ..frame import Frame
 from ..model import Model, training_masks
 from ..pipeline import CanvasBatch, canvas_batches
+from ..runs.evaluation import Prepared
 from ..tables import count_histograms
 from .config import BATCH_SIZE
 from .soft import LearnBatch

@@ -9,10 +9,10 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 from ..checks import shown
+from ..constants import LEARN_BATCH_SIZE as BATCH_SIZE
+from ..constants import TEMPERATURE
 from ..errors import JaxsegError
 
-BATCH_SIZE = 8
-TEMPERATURE = 0.05
 STEPS = 150
 LEARNING_RATE = 0.05
 MAX_COUNT_SETTING = 10**9  # the most steps, frames per batch, ... a run is given

@@ -20,12 +20,12 @@ import optax
 
 from ..checks import counted
 from ..errors import JaxsegError
-from ..evaluation import Prepared, evaluate, score_results
 from ..features import FEATURES
 from ..metrics import summarize
 from ..model import Model, fit_model
 from ..params import SLOTS, Params
 from ..pipeline import Segmenter
+from ..runs.evaluation import Prepared, evaluate, score_results
 from . import gradient
 from .batches import leave_one_out_models, make_batches
 from .config import TEMPERATURE, LearnConfig, check_frames
