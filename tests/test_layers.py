@@ -83,3 +83,38 @@ def test_readers_and_the_core_sit_below_the_stages():
             if any(name == bad or name.startswith(bad + ".") for bad in rules.get(top, ())):
                 offenders.append(f"{path.relative_to(ROOT)}: {name}")
     assert offenders == []
+
+
+def test_every_import_inside_the_package_names_something_that_exists():
+    """Imports inside functions (the CLI's, to start without JAX) run only when a command
+    does: check them all here, so a moved name is found without running every command."""
+    import importlib
+
+    missing = []
+    for path in modules():
+        tree = ast.parse(path.read_text())
+        for node in ast.walk(tree):
+            if not isinstance(node, ast.ImportFrom):
+                continue
+            names = imported_from(path, node)
+            if names is None:
+                continue
+            module_name, wanted = names
+            module = importlib.import_module(module_name)
+            for name in wanted:
+                if (
+                    not hasattr(module, name)
+                    and importlib.util.find_spec(f"{module_name}.{name}") is None
+                ):
+                    missing.append(f"{path.relative_to(ROOT)}: {module_name}.{name}")
+    assert missing == []
+
+
+def imported_from(path: Path, node: ast.ImportFrom) -> tuple[str, list[str]] | None:
+    """(module, names) of a ``from ... import`` of jaxseg's own, else None."""
+    parts = list(path.relative_to(ROOT).with_suffix("").parts)[:-1]
+    base = parts[: len(parts) - node.level + 1] if node.level else []
+    module = ".".join([*base, *([node.module] if node.module else [])])
+    if not (module == "jaxseg" or module.startswith("jaxseg.")):
+        return None
+    return module, [alias.name for alias in node.names]

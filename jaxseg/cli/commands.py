@@ -29,7 +29,8 @@ IGNORED = {"verb", "quiet", "force", "resume", "output", "model", "data"}  # not
 def command_fit(args) -> None:
     from .. import runs
     from ..frame import SHELF
-    from ..model import fit_model, save_model
+    from ..model import fit_model
+    from ..model_file import save_model
 
     output = Path(args.output)
     check_new_file(output, args.force)
@@ -163,7 +164,8 @@ def command_evaluate(args) -> None:
 
 def command_demo(args) -> None:
     from .. import runs
-    from ..model import fit_model, save_model
+    from ..model import fit_model
+    from ..model_file import save_model
     from ..synthetic import DEMO_CATALOGUE, generate_frames
 
     start = time.perf_counter()
