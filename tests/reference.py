@@ -1,11 +1,13 @@
-"""Direct NumPy transcriptions of the SPEC formulas, written for clarity, not speed: the JAX
-pipeline is checked against these."""
+"""Direct NumPy / OpenCV transcriptions of the method's formulas, written for clarity, not
+speed, in float64: the JAX stages are checked against these (tests/test_core.py and others)."""
 
 from __future__ import annotations
 
 import numpy as np
 
 from jaxseg.features import FEATURES, N_BINS
+
+MAX_BINS = max(N_BINS.values())
 
 HUE = 180
 
@@ -17,27 +19,26 @@ def gaussian_weights(sigma: float, radius: int) -> np.ndarray:
 
 
 def smooth_circular(histogram, sigma):
+    """out[i] = sum_k w_k h[(i + k) mod n] over offsets k = -n..n, renormalised."""
     n = len(histogram)
-    weights = gaussian_weights(sigma, n)  # offsets -n..n, each wrapped onto the circle
-    out = np.zeros(n)
-    for i in range(n):
-        for k, w in zip(range(-n, n + 1), weights):
-            out[i] += w * histogram[(i + k) % n]
+    weights = gaussian_weights(sigma, n)
+    index = np.arange(n)
+    out = sum(w * histogram[(index + k) % n] for k, w in zip(range(-n, n + 1), weights))
     return out / weights.sum()
 
 
 def smooth_clamped(histogram, sigma):
+    """out[i] = sum_k w_k h[clip(i + k, 0, n - 1)] over offsets k = -n..n (edges replicate)."""
     n = len(histogram)
     weights = gaussian_weights(sigma, n)
-    out = np.zeros(n)
-    for i in range(n):
-        for k, w in zip(range(-n, n + 1), weights):
-            out[i] += w * histogram[min(max(i + k, 0), n - 1)]
-    return out
+    index = np.arange(n)
+    return sum(
+        w * histogram[np.clip(index + k, 0, n - 1)] for k, w in zip(range(-n, n + 1), weights)
+    )
 
 
 def likelihood(counts, feature, sigma, p_uni, is_shelf):
-    """One object's likelihood table for one feature (SPEC section 2), float64."""
+    """One object's likelihood table for one feature, float64."""
     n = N_BINS[feature]
     histogram = np.asarray(counts[:n], np.float64)
     if feature == "color":
@@ -52,9 +53,34 @@ def likelihood(counts, feature, sigma, p_uni, is_shelf):
         histogram = np.exp(-(d**2) / (2 * sigma["dist2shelf"] ** 2)) if is_shelf else np.ones(n)
     elif feature in ("height3d", "height2d"):
         histogram = smooth_clamped(histogram, sigma[feature])
+    return uniform_mixture(histogram, p_uni[feature])
+
+
+def uniform_mixture(histogram, p_uni):
+    """The histogram as a distribution (uniform if it is empty), mixed with the uniform."""
+    n = len(histogram)
     total = histogram.sum()
     distribution = histogram / total if total > 0 else np.full(n, 1.0 / n)
-    return p_uni[feature] / n + (1 - p_uni[feature]) * distribution
+    return p_uni / n + (1 - p_uni) * distribution
+
+
+def likelihood_tables(counts, is_shelf, sigma, p_uni):
+    """Log-likelihood tables (O, 6, MAX_BINS) as ``jaxseg.tables`` lays them out: each
+    feature's bins first, 0 beyond its range."""
+    tables = np.zeros((len(counts), len(FEATURES), MAX_BINS))
+    for o in range(len(counts)):
+        for f, name in enumerate(FEATURES):
+            table = likelihood(counts[o, f], name, sigma, p_uni, is_shelf[o])
+            tables[o, f, : N_BINS[name]] = np.log(table)
+    return tables
+
+
+def log_prior(shelf_prior, valid):
+    """Log prior over candidate slots: the shelf's in slot 0, 1 for objects, 0 for padding."""
+    prior = np.ones(len(valid))
+    prior[0] = shelf_prior
+    with np.errstate(divide="ignore"):
+        return np.log(np.where(valid, prior, 0.0))
 
 
 def posterior(codes, bin_mask, tables, prior, weights):
@@ -79,14 +105,15 @@ def posterior(codes, bin_mask, tables, prior, weights):
     return out
 
 
-def blur(image, sigma):
+def blur(image, sigma, radius=15):
     import cv2
 
-    return cv2.GaussianBlur(image, (31, 31), sigma, borderType=cv2.BORDER_REFLECT_101)
+    size = 2 * radius + 1
+    return cv2.GaussianBlur(image, (size, size), sigma, borderType=cv2.BORDER_REFLECT_101)
 
 
 def segment_frame(posterior, bin_mask, sizes, sigma, label_image=None):
-    """SPEC section 3, steps 2-7 (paper configuration), the slow way: every change re-smooths
+    """Segmentation steps 2-7 (paper configuration), the slow way: every change re-smooths
     all posteriors; labels by np.argmax of the smoothed posteriors (or by
     ``label_image(posterior)``, e.g. a graph cut run afresh after every change); regions by
     connected components; holes filled by a flood fill of the background from outside."""
