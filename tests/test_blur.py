@@ -1,19 +1,21 @@
-"""The shift-add blur equals OpenCV's GaussianBlur, under jit and vmap too."""
+"""The Gaussian blur at the pipeline's radius equals OpenCV's GaussianBlur, borders included.
+
+Against the transcription at a short radius, under jit and under vmap: tests/test_core.py."""
 
 import cv2
-import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from jaxseg.blur import RADIUS, blur_valid, gaussian_blur, gaussian_kernel, reflect_pad
+from jaxseg.blur import RADIUS, gaussian_blur, reflect_pad
 
 
 @pytest.mark.parametrize(
     "shape, sigma", [((37, 53), 4.0), ((9, 200), 2.5), ((64, 12), 6.0), ((5, 5), 4.0)]
 )
 def test_blur_equals_opencv_within_1e5(shape, sigma):
-    """Tolerance 1e-5 absolute on values in [0, 1], float32, REFLECT_101 borders."""
+    """Tolerance 1e-5 absolute on values in [0, 1], float32, REFLECT_101 borders; crops
+    narrower than the radius reflect more than once."""
     rng = np.random.default_rng(0)
     image = rng.random((2, *shape)).astype(np.float32)
     expected = np.stack([cv2.GaussianBlur(channel, (31, 31), sigma) for channel in image])
@@ -27,17 +29,3 @@ def test_reflect_pad_grows_to_a_canvas_as_opencv_reflects():
     assert padded.shape == (9, 11)
     expected = cv2.copyMakeBorder(image, 2, 4, 2, 5, cv2.BORDER_REFLECT_101)
     np.testing.assert_array_equal(padded, expected)
-
-
-def test_blur_under_jit_and_vmap():
-    rng = np.random.default_rng(2)
-    batch = jnp.asarray(rng.random((3, 2, 40, 50)), jnp.float32)
-    taps = gaussian_kernel(jnp.float32(4.0))
-    with jax.disable_jit():
-        eager = blur_valid(batch[:1], taps)
-    jitted = jax.jit(blur_valid)
-    np.testing.assert_allclose(jitted(batch[:1], taps), eager, atol=1e-6)
-    mapped = jax.jit(jax.vmap(blur_valid, in_axes=(0, None)))(batch, taps)
-    looped = jnp.stack([jitted(frame, taps) for frame in batch])
-    np.testing.assert_allclose(mapped, looped, atol=1e-6)
-    np.testing.assert_allclose(mapped[:1], eager, atol=1e-6)

@@ -1,19 +1,22 @@
-"""Backprojection + Bayes + smoothing against the NumPy transcription; batching and compiles."""
+"""Posteriors end to end (counts to smoothed posteriors) on canvases: extreme likelihoods,
+batches of mixed crops, the smoothing of the crop, and compiles per canvas shape.
+
+Each stage alone, against its transcription and under jit and vmap: tests/test_core.py."""
 
 import logging
 
 import jax
 import jax.numpy as jnp
 import numpy as np
-import pytest
 
 from jaxseg import FeatureImages, SegmentConfig, Segmenter, constrain, make_params
 from jaxseg.blur import RADIUS
 from jaxseg.features import FEATURES, N_BINS, NO_VALUE
 from jaxseg.model import Model
+from jaxseg.params import SMOOTHED
 from jaxseg.pipeline import build_canvas
 from jaxseg.posterior import canvas_posteriors, smoothed_posteriors
-from jaxseg.tables import MAX_BINS, likelihood_tables
+from jaxseg.tables import MAX_BINS
 
 from . import reference
 
@@ -39,17 +42,13 @@ def random_model(rng, objects=("shelf", "a", "b", "c"), params=None, features=FE
 
 
 def reference_posterior(model, features, candidates):
+    """The NumPy transcription of tables and Bayes for one frame, float64."""
     rows = model.rows(candidates)
     is_shelf = np.arange(len(model.objects)) == model.shelf_row
-    tables = np.exp(
-        np.asarray(
-            likelihood_tables(
-                model.params, jnp.asarray(model.counts, jnp.float32), jnp.asarray(is_shelf)
-            ),
-            np.float64,
-        )
-    )
     natural = constrain(model.params)
+    sigma = {name: float(v) for name, v in zip(SMOOTHED, natural.table_sigma)}
+    p_uni = {name: float(v) for name, v in zip(FEATURES, natural.p_uni)}
+    tables = np.exp(reference.likelihood_tables(model.counts, is_shelf, sigma, p_uni))
     prior = [float(natural.shelf_prior)] + [1.0] * len(candidates)
     weights = model.feature_weights * np.asarray(natural.trust)
     return reference.posterior(
@@ -57,34 +56,15 @@ def reference_posterior(model, features, candidates):
     )
 
 
+CANVAS = (24, 24)  # small canvases, and few shapes: each (frames, slots) compiles once
+jitted_posteriors = jax.jit(canvas_posteriors, static_argnums=2)
+
+
 def run(model, features, candidates):
-    canvas = build_canvas(features, [model.rows(c) for c in candidates], (160, 160))
+    canvas = build_canvas(features, [model.rows(c) for c in candidates], CANVAS)
     counts = jnp.asarray(model.counts, jnp.float32)
-    return canvas_posteriors(
-        model.params, counts, model.shelf_row, jnp.asarray(model.feature_weights), canvas
-    )
-
-
-@pytest.mark.parametrize(
-    "params, features",
-    [
-        (make_params(), FEATURES),
-        (make_params(trust={"color": 0.5, "height3d": 2.0}, shelf_prior=1.5), FEATURES),
-        (make_params(), ("color", "edge")),
-    ],
-)
-def test_posterior_matches_the_bayes_transcription(params, features):
-    """float32 JAX vs float64 NumPy, absolute 1e-5 on posteriors."""
-    rng = np.random.default_rng(0)
-    model = random_model(rng, params=params, features=features)
-    frame = random_features(rng, (9, 14))
-    got = np.asarray(run(model, [frame], [("a", "c")]))[
-        0, :, RADIUS : RADIUS + 9, RADIUS : RADIUS + 14
-    ]
-    expected = reference_posterior(model, frame, ("a", "c"))
-    np.testing.assert_allclose(got, expected, atol=1e-5)
-    np.testing.assert_allclose(got.sum(axis=0), 1.0, atol=1e-6)
-    assert np.all(got[:, ~frame.bin_mask] == np.array([1.0, 0.0, 0.0])[:, None])
+    weights = jnp.asarray(model.feature_weights)
+    return jitted_posteriors(model.params, counts, model.shelf_row, weights, canvas)
 
 
 def test_extreme_likelihoods_neither_underflow_nor_nan():
@@ -99,15 +79,16 @@ def test_extreme_likelihoods_neither_underflow_nor_nan():
         ),
     )
     frame = random_features(rng, (8, 8))
-    got = np.asarray(run(model, [frame], [("a", "b", "c")]))[
+    got = np.asarray(run(model, [frame], [("a", "c")]))[
         0, :, RADIUS : RADIUS + 8, RADIUS : RADIUS + 8
     ]
     assert np.all(np.isfinite(got))
     np.testing.assert_allclose(got.sum(axis=0), 1.0, atol=1e-6)
-    np.testing.assert_allclose(got, reference_posterior(model, frame, ("a", "b", "c")), atol=1e-5)
+    np.testing.assert_allclose(got, reference_posterior(model, frame, ("a", "c")), atol=1e-5)
 
 
-def test_batch_equals_frame_by_frame_and_jit_equals_eager():
+def test_a_batch_of_mixed_crops_equals_frame_by_frame():
+    """Two crops of different sizes and candidates on one canvas give what each gives alone."""
     rng = np.random.default_rng(2)
     model = random_model(rng)
     frames = [random_features(rng, (11, 13)), random_features(rng, (7, 20))]
@@ -116,9 +97,7 @@ def test_batch_equals_frame_by_frame_and_jit_equals_eager():
     for index in range(2):
         alone = np.asarray(run(model, frames[index : index + 1], candidates[index : index + 1]))
         np.testing.assert_allclose(batch[index], alone[0], atol=1e-7)
-    with jax.disable_jit():
-        eager = np.asarray(run(model, frames[:1], candidates[:1]))
-    np.testing.assert_allclose(batch[:1], eager, atol=1e-6)
+    assert not np.allclose(batch[0], batch[1])
 
 
 def test_smoothed_output_is_the_blur_of_the_crop():
@@ -127,7 +106,7 @@ def test_smoothed_output_is_the_blur_of_the_crop():
     rng = np.random.default_rng(3)
     model = random_model(rng, params=make_params(posterior_sigma=3.0))
     frame = random_features(rng, (40, 52))
-    canvas = build_canvas([frame], [model.rows(("b",))], (160, 160))
+    canvas = build_canvas([frame], [model.rows(("b",))], (48, 64))
     posterior, smoothed = smoothed_posteriors(
         model.params,
         jnp.asarray(model.counts, jnp.float32),
