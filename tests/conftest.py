@@ -1,5 +1,10 @@
-"""Shared fixtures. JAX compiles are slow: frames, features and models are built once per session
-and the tests reuse a few canvas shapes only."""
+"""Shared fixtures and markers.
+
+JAX compiles are slow: frames, features and models are built once per session and the tests
+reuse a few canvas shapes only. Tests of the real data sets are marked ``real_data`` (those
+using the ``bin_b`` fixtures automatically) and skip with the reason when the data is absent;
+tests of the optional extras skip without them (``pymaxflow``, ``sklearn`` fixtures).
+"""
 
 from __future__ import annotations
 
@@ -13,14 +18,35 @@ jax.config.update("jax_numpy_rank_promotion", "raise")
 
 BIN_B = "apc2016-mit-binB"
 PENCILCUP = "apc2016-mit-pencilcup"
+REAL_DATA_FIXTURES = {"bin_b", "bin_b_prepared"}
+
+
+def pytest_collection_modifyitems(items):
+    """Mark the tests that use a real-data fixture ``real_data``."""
+    for item in items:
+        if REAL_DATA_FIXTURES & set(getattr(item, "fixturenames", ())):
+            item.add_marker(pytest.mark.real_data)
 
 
 def shared_path(name: str):
-    """The folder of a shared real data set, or skip the test with the reason."""
+    """The folder of a shared real data set, or skip the test with the reason. Tests calling it
+    directly carry ``@pytest.mark.real_data``."""
     path = data_root() / name
     if not path.is_dir():
         pytest.skip(f"real data {path} is absent (set JAXSEG_DATA to the shared data folder)")
     return path
+
+
+@pytest.fixture(scope="session")
+def pymaxflow():
+    """PyMaxflow (graph cuts, the ``variants`` extra), or skip."""
+    return pytest.importorskip("maxflow", reason="graph cuts need PyMaxflow (jaxseg[variants])")
+
+
+@pytest.fixture(scope="session")
+def sklearn():
+    """scikit-learn (random forests, the ``variants`` extra), or skip."""
+    return pytest.importorskip("sklearn", reason="forests need scikit-learn (jaxseg[variants])")
 
 
 @pytest.fixture(scope="session")

@@ -1,5 +1,5 @@
 """Random-forest posteriors: inputs, sampling, shapes, normalisation, seeding, and the
-smoothing the rest of the pipeline sees."""
+smoothing the rest of the pipeline sees. Tests that train a forest skip without scikit-learn."""
 
 import dataclasses
 
@@ -11,6 +11,8 @@ from jaxseg.blur import RADIUS, gaussian_blur, reflect_pad
 from jaxseg.errors import DataError, UnknownObjectError
 from jaxseg.forest import KINDS, Forests, ForestSegmenter, input_columns, pixel_inputs
 from jaxseg.model import training_masks
+
+trains = pytest.mark.usefixtures("sklearn")  # skip without scikit-learn
 
 
 @pytest.fixture(scope="module")
@@ -43,6 +45,7 @@ def test_samples_per_object_are_capped_and_pooled(forests, synthetic_prepared):
     assert len(forests.samples["shelf"]) == 400
 
 
+@trains
 def test_an_object_never_visible_in_training_gets_posterior_zero(synthetic_prepared):
     frames, features = synthetic_prepared.frames[:6], synthetic_prepared.features[:6]
     hidden = frames[0].candidates[0]
@@ -57,6 +60,7 @@ def test_an_object_never_visible_in_training_gets_posterior_zero(synthetic_prepa
     np.testing.assert_allclose(posterior.sum(axis=0), 1.0, atol=1e-5)
 
 
+@trains
 def test_posteriors_are_normalised_shelf_outside_and_seeded(forests, synthetic_prepared):
     frame, features = synthetic_prepared.frames[7], synthetic_prepared.features[7]
     posterior = forests.posterior(frame, features, frame.candidates)
@@ -74,6 +78,7 @@ def test_posteriors_are_normalised_shelf_outside_and_seeded(forests, synthetic_p
         forests.posterior(frame, features, ("purple_unicorn",))
 
 
+@trains
 def test_forest_segmenter_smooths_like_the_jax_blur_and_segments(
     forests, synthetic_prepared, synthetic_model
 ):

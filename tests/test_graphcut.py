@@ -1,9 +1,9 @@
 """Graph-cut labellings: expansion moves against brute force, alpha-expansion against
-PyMaxflow's own, the depth-edge weights, and the cut labellings inside segmentation."""
+PyMaxflow's own, the depth-edge weights, and the cut labellings inside segmentation. Tests that
+cut take the ``pymaxflow`` fixture: they skip without the ``variants`` extra."""
 
 import itertools
 
-import maxflow.fastmin
 import numpy as np
 import pytest
 
@@ -23,6 +23,8 @@ from jaxseg.segment import SizeStats, segment_frame
 
 from . import reference
 
+cuts = pytest.mark.usefixtures("pymaxflow")  # skip without PyMaxflow
+
 
 def _random_problem(rng, shape=(3, 3), labels=3):
     unary = rng.random((labels, *shape)) * 3
@@ -39,6 +41,7 @@ def _brute_force_move(unary, labels, alpha, grid, active):
     return best
 
 
+@cuts
 def test_expansion_move_is_the_best_move_by_brute_force():
     rng = np.random.default_rng(0)
     for trial in range(40):
@@ -54,6 +57,7 @@ def test_expansion_move_is_the_best_move_by_brute_force():
         assert energy(unary, moved, grid) == pytest.approx(best, abs=1e-9)
 
 
+@cuts
 def test_two_labels_reach_the_global_optimum():
     rng = np.random.default_rng(1)
     for _ in range(10):
@@ -66,6 +70,7 @@ def test_two_labels_reach_the_global_optimum():
         assert energy(unary, labels, grid) == pytest.approx(best, abs=1e-9)
 
 
+@cuts
 def test_three_labels_stay_within_the_expansion_bound():
     """Alpha-expansion's guarantee for Potts: at most twice the optimum's pairwise energy."""
     rng = np.random.default_rng(2)
@@ -79,7 +84,7 @@ def test_three_labels_stay_within_the_expansion_bound():
         assert min(energies) - 1e-9 <= energy(unary, labels, grid) <= 2 * min(energies)
 
 
-def test_uniform_weights_equal_pymaxflow_alpha_expansion():
+def test_uniform_weights_equal_pymaxflow_alpha_expansion(pymaxflow):
     rng = np.random.default_rng(3)
     truth = np.zeros((30, 40), int)
     truth[5:20, 5:18], truth[10:28, 22:36], truth[2:9, 25:39] = 1, 2, 3
@@ -88,7 +93,7 @@ def test_uniform_weights_equal_pymaxflow_alpha_expansion():
     unary = unary_costs(posterior)
     ours = alpha_expansion(unary, uniform_grid((30, 40)))
     binary = potts_weight(0.99) * (1 - np.eye(4))
-    theirs = maxflow.fastmin.aexpansion_grid(np.moveaxis(unary, 0, -1).copy(), binary)
+    theirs = pymaxflow.fastmin.aexpansion_grid(np.moveaxis(unary, 0, -1).copy(), binary)
     assert len(np.unique(ours)) == 4 and np.mean(ours != np.argmin(unary, axis=0)) > 0.1
     np.testing.assert_array_equal(ours, theirs)
 
@@ -112,6 +117,7 @@ def test_bad_inputs_raise():
         alpha_expansion(np.full((2, 3, 3), np.nan), uniform_grid((3, 3)))
 
 
+@cuts
 def test_plain_cut_segments_are_the_cut_labels(synthetic_prepared, synthetic_model):
     """Without selection or post-processing, each segment is exactly the alpha-expansion's
     pixels of that object."""
@@ -128,6 +134,7 @@ def test_plain_cut_segments_are_the_cut_labels(synthetic_prepared, synthetic_mod
         np.testing.assert_array_equal(result.segments["shelf"], ~mask | (labels == 0))
 
 
+@cuts
 def test_cut_with_post_processing_is_close_to_re_cutting_after_every_change(
     synthetic_prepared, synthetic_model
 ):
@@ -156,6 +163,7 @@ def test_cut_with_post_processing_is_close_to_re_cutting_after_every_change(
             assert np.sum(a != b) <= 0.01 * max(a.sum(), b.sum(), 100)
 
 
+@cuts
 def test_cut_shrinking_terminates_and_cuts_need_their_grid():
     posterior = np.full((3, 40, 50), 0.05, np.float32)
     posterior[0] = 0.9

@@ -119,6 +119,7 @@ def test_smoothed_output_is_the_blur_of_the_crop():
     np.testing.assert_allclose(np.asarray(smoothed)[0, :, :40, :52], expected, atol=1e-5)
 
 
+@pytest.mark.slow  # two compiles of the whole pipeline, batches of 2
 def test_no_recompilation_for_a_second_batch_with_other_crop_sizes(caplog, synthetic_model):
     rng = np.random.default_rng(4)
     segmenter = Segmenter(synthetic_model, SegmentConfig(), batch_size=2)

@@ -100,7 +100,12 @@ def test_variant_options_reach_the_segmenter(synthetic_prepared, synthetic_model
         variant_segmenter(args, moved)
 
 
+@pytest.mark.real_data
+@pytest.mark.slow
+@pytest.mark.usefixtures("pymaxflow", "sklearn")
 def test_forest_and_depth_cut_from_the_command_line(tmp_path, capsys, monkeypatch):
+    """A forest trained on the model's recorded data and a depth-edge cut, end to end; the
+    cut's post-processing (shrinking, greedy relabelling) is tested in test_graphcut.py."""
     data = str(shared_path(BIN_B).resolve())
     model = tmp_path / "model.json"
     typed = os.path.relpath(data)  # the forest finds it again from another folder
@@ -112,6 +117,7 @@ def test_forest_and_depth_cut_from_the_command_line(tmp_path, capsys, monkeypatc
     report = tmp_path / "scores.json"
     argv = ["-q", "evaluate", str(model), data, "--frames", "8", "--json", str(report)]
     variant = ["--posterior", "forest", "--forest-trees", "5", "--labelling", "graph_cut_depth"]
+    variant += ["--no-shrink", "--no-greedy"]  # each shrinking step re-cuts a 640 x 480 frame
     assert main(argv + variant) == 0
     scores = json.loads(report.read_text())
     assert scores["n_pairs"] == 4 and 0 < scores["recall"] <= 1
@@ -121,6 +127,7 @@ def test_forest_and_depth_cut_from_the_command_line(tmp_path, capsys, monkeypatc
     assert "unknown feature 'colour'" in capsys.readouterr().err
 
 
+@pytest.mark.real_data
 def test_forest_segmenter_is_built_for_forest_posteriors(tmp_path, capsys):
     data = str(shared_path(BIN_B))
     args = build_parser().parse_args(
