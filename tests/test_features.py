@@ -1,4 +1,4 @@
-"""Features and geometry against direct transcriptions of SPEC section 1."""
+"""Features and geometry against direct transcriptions of the feature definitions."""
 
 import cv2
 import numpy as np

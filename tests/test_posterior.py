@@ -8,6 +8,7 @@ import logging
 import jax
 import jax.numpy as jnp
 import numpy as np
+import pytest
 
 from jaxseg import FeatureImages, SegmentConfig, Segmenter, constrain, make_params
 from jaxseg.blur import RADIUS

@@ -1,4 +1,4 @@
-"""Steps 3-7 of SPEC section 3: units, termination, and agreement with the slow transcription."""
+"""Segmentation steps 3-7: units, termination, and agreement with the slow transcription."""
 
 import cv2
 import numpy as np
