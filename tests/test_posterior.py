@@ -16,7 +16,7 @@ from jaxseg.features import FEATURES, N_BINS, NO_VALUE
 from jaxseg.model import Model
 from jaxseg.params import SMOOTHED
 from jaxseg.pipeline import build_canvas
-from jaxseg.posterior import canvas_posteriors, smoothed_posteriors
+from jaxseg.posterior import smoothed_posteriors
 from jaxseg.tables import MAX_BINS
 
 from . import reference
@@ -58,14 +58,18 @@ def reference_posterior(model, features, candidates):
 
 
 CANVAS = (24, 24)  # small canvases, and few shapes: each (frames, slots) compiles once
-jitted_posteriors = jax.jit(canvas_posteriors, static_argnums=2)
 
 
-def run(model, features, candidates):
+def smoothed(model, features, candidates):
+    """The posteriors (B, O, Ph, Pw) of frames on one canvas and their smoothing."""
     canvas = build_canvas(features, [model.rows(c) for c in candidates], CANVAS)
     counts = jnp.asarray(model.counts, jnp.float32)
     weights = jnp.asarray(model.feature_weights)
-    return jitted_posteriors(model.params, counts, model.shelf_row, weights, canvas)
+    return smoothed_posteriors(model.params, counts, model.shelf_row, weights, canvas)
+
+
+def run(model, features, candidates):
+    return smoothed(model, features, candidates)[0]
 
 
 def test_extreme_likelihoods_neither_underflow_nor_nan():
@@ -102,22 +106,16 @@ def test_a_batch_of_mixed_crops_equals_frame_by_frame():
 
 
 def test_smoothed_output_is_the_blur_of_the_crop():
+    """The blur of the canvas equals OpenCV's of the crop alone: the margin is its reflection."""
     import cv2
 
     rng = np.random.default_rng(3)
     model = random_model(rng, params=make_params(posterior_sigma=3.0))
-    frame = random_features(rng, (40, 52))
-    canvas = build_canvas([frame], [model.rows(("b",))], (48, 64))
-    posterior, smoothed = smoothed_posteriors(
-        model.params,
-        jnp.asarray(model.counts, jnp.float32),
-        model.shelf_row,
-        jnp.asarray(model.feature_weights),
-        canvas,
-    )
-    crop = np.asarray(posterior)[0, :, RADIUS : RADIUS + 40, RADIUS : RADIUS + 52]
+    frame = random_features(rng, (20, 23))
+    posterior, blurred = smoothed(model, [frame], [("b", "c")])
+    crop = np.asarray(posterior)[0, :, RADIUS : RADIUS + 20, RADIUS : RADIUS + 23]
     expected = np.stack([cv2.GaussianBlur(channel, (31, 31), 3.0) for channel in crop])
-    np.testing.assert_allclose(np.asarray(smoothed)[0, :, :40, :52], expected, atol=1e-5)
+    np.testing.assert_allclose(np.asarray(blurred)[0, :, :20, :23], expected, atol=1e-5)
 
 
 @pytest.mark.slow  # two compiles of the whole pipeline, batches of 2
