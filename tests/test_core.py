@@ -231,10 +231,13 @@ class StageChecks:
 
 
 def eager(stage: Stage, args) -> np.ndarray:
+    """The stage run op by op (it holds no jit of its own)."""
     return np.asarray(stage.function(*args))
 
 
 class TestAgainstReference(StageChecks):
+    """Eager (no jit), each example against its transcription, with the stage's tolerance."""
+
     def check(self, stage):
         for args, expected in zip(stage.examples, stage.expected(), strict=True):
             got = eager(stage, args)
@@ -243,6 +246,8 @@ class TestAgainstReference(StageChecks):
 
 
 class TestJitEqualsEager(StageChecks):
+    """Under ``jax.jit``, each example equal to its eager run."""
+
     def check(self, stage):
         jitted = jax.jit(stage.function)
         for args in stage.examples:
@@ -255,6 +260,8 @@ class TestJitEqualsEager(StageChecks):
 
 
 class TestVmapEqualsLoop(StageChecks):
+    """Under ``jax.jit(jax.vmap(...))`` over all examples, equal to eager runs one by one."""
+
     def check(self, stage):
         mapped = jax.jit(jax.vmap(stage.function, in_axes=stage.in_axes))
         got = np.asarray(mapped(*stacked(stage.examples, stage.in_axes)))
