@@ -1,11 +1,8 @@
 """Separable Gaussian blur for CPU: shifted slices multiplied and added.
 
-The input comes already padded by ``radius`` pixels on every side (the caller fills the margin
-with the REFLECT_101 continuation of the image), so the blur itself is a "valid" correlation made
-of static slices: exactly ``cv2.GaussianBlur(image, (2r+1, 2r+1), sigma)`` on the unpadded image,
-and on CPU far faster than ``lax.conv`` (../shared/STYLE.md). Its transpose, for the learning's
-backward pass, is the same correlation with the flipped kernel over the zero-padded cotangent
-(``jaxseg.learn.gradient``).
+The input comes padded by ``radius`` pixels (the caller fills the margin with the REFLECT_101
+continuation), so the blur is a "valid" correlation of static slices, equal to
+``cv2.GaussianBlur(image, (2r+1, 2r+1), sigma)`` and far faster on CPU than ``lax.conv``.
 """
 
 from __future__ import annotations
@@ -46,10 +43,11 @@ def blur_valid(padded: jax.Array, taps: jax.Array) -> jax.Array:
     """Blur (..., H + 2r, W + 2r) -> (..., H, W) with the separable kernel ``taps`` (2r + 1,).
 
     >>> image = np.random.default_rng(0).random((20, 30)).astype(np.float32)
-    >>> padded = np.pad(image, RADIUS, mode="reflect")  # numpy "reflect" is REFLECT_101
+    >>> padded = np.pad(image, 3, mode="reflect")  # numpy "reflect" is REFLECT_101
     >>> import cv2
-    >>> reference = cv2.GaussianBlur(image, (31, 31), 4.0)
-    >>> bool(np.abs(blur_valid(padded, gaussian_kernel(4.0)) - reference).max() < 1e-5)
+    >>> reference = cv2.GaussianBlur(image, (7, 7), 1.0)
+    >>> blurred = jax.jit(blur_valid)(padded, gaussian_kernel(1.0, radius=3))
+    >>> bool(np.abs(blurred - reference).max() < 1e-5)
     True
     """
     return correlate(correlate(padded, taps, -1), taps, -2)

@@ -1,9 +1,6 @@
-"""More candidates than present: frames whose candidate lists also name known
-objects that are not in the bin, and models that know more objects than a data set shows.
-
-The extra names of a frame are a seeded random permutation of the known objects it does not
-list, cut to the count asked for; so for a given seed the extras of count k are the first k of
-those of count k + 1, and a curve over k changes one name at a time.
+"""More candidates than present: frames whose candidate lists also name known objects that are not
+in the bin (a seeded draw: the extras of count k are the first k of those of count k + 1), and
+models that know more objects than a data set shows.
 """
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""The six per-pixel features of the paper (SPEC section 1), computed on the host.
+"""The six per-pixel features of the paper, computed on the host.
 
 Every feature is an integer code per pixel of the frame's crop (the bounding box of its bin mask);
 ``NO_VALUE`` marks pixels where a feature does not apply (3D features without depth, height2D with

@@ -1,19 +1,7 @@
-"""Random-forest posteriors (SPEC section 4), with scikit-learn.
-
-Instead of backprojection and Bayes, a random forest trained per bin on its candidates (the
-shelf included) gives each pixel's posterior; everything after that (smoothing, labelling,
-selection, post-processing) is unchanged. Two kinds of per-pixel inputs:
-
-- ``"features"`` (the paper's variant): hue, saturation and value (OpenCV HSV) instead of the
-  colour code, then edge, miss3D, dist2shelf, height3D and height2D codes (-1 where a feature has
-  no value).
-- ``"raw"`` (the CRF baseline's unaries): red, green, blue (0-255) and depth in metres (0 where
-  the sensor returned none). The authors' code called HSV "rgb"; these are RGB.
-
-Training samples ``samples_per_object`` pixels of each object (all of them when it has fewer)
-from the labelled training frames, pooled, with a seeded generator; forests are seeded too, so
-results repeat exactly. A candidate that is known but never visible in training cannot be a
-class: its posterior is 0 (documented fallback); an unknown candidate is an error.
+"""Random-forest posteriors with scikit-learn: a forest per bin, trained on its candidates (the
+shelf included), gives each pixel's posterior instead of the likelihoods and Bayes; everything
+after it is unchanged. Inputs "features" (HSV and the other five codes) or "raw" (RGB-D); seeded,
+so results repeat (docs/method.md#variants).
 """
 
 from __future__ import annotations

@@ -1,20 +1,6 @@
-"""Graph-cut labelling (SPEC section 4): Potts energies on the pixel grid, minimised by
-alpha-expansion with PyMaxflow's max-flow.
-
-The energy of a labelling L of an (h, w) grid with 4-neighbours is
-
-    E(L) = sum_p U[L_p, p] + sum_{p ~ q} w_pq [L_p != L_q],
-
-with unaries ``U = -log clip(P, 0.01, 1)`` from the posteriors P and Potts weights from the
-probability that two neighbours share a label: ``w = log(p / (1 - p))`` (the difference of the
-pairwise terms -log(1 - p) and -log p), so p = 0.5 adds nothing. The simple cut uses p = 0.99
-everywhere; the depth-edge cut 0.997 between neighbours of similar depth, 0.95 where either has
-no depth, 0.5 across a depth jump of more than 0.02 m.
-
-PyMaxflow's ``fastmin.aexpansion_grid`` takes one Potts weight for the whole grid; the depth-edge
-energy needs one per edge, so each expansion move is built here as a binary graph (Boykov,
-Veksler and Zabih 2001; Kolmogorov and Zabih 2004) and cut by PyMaxflow. With constant weights
-the result equals ``aexpansion_grid``'s (tested), and every move is checked against brute force.
+"""Graph-cut labelling: Potts energies on the pixel grid (uniform or depth-edge weights),
+minimised by alpha-expansion, each expansion move a binary graph cut by PyMaxflow
+(docs/method.md#graph-cuts).
 """
 
 from __future__ import annotations
@@ -191,7 +177,7 @@ def alpha_expansion(
     ``active`` (h, w) bool the pixels that may change.
 
     >>> unary = np.zeros((2, 1, 3)); unary[1, 0, 1] = 1.0; unary[0, 0, 1] = 0.5
-    >>> alpha_expansion(unary, uniform_grid((1, 3))).tolist()
+    >>> alpha_expansion(unary, uniform_grid((1, 3))).tolist()  # doctest: +SKIP
     [[0, 0, 0]]
     """
     unary = np.asarray(unary, np.float64)

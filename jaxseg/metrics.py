@@ -1,8 +1,5 @@
-"""The paper's evaluation protocol (SPEC section 5).
-
-Every labelled non-shelf object of every test frame is a target. Per (frame, target): precision
-= |pred & true| / |pred| (0 for an empty prediction), recall = |pred & true| / |true|. A data set
-scores mean P, mean R, and F0.5 computed from those two means.
+"""The paper's evaluation protocol: precision and recall per (frame, target) pair, and a data
+set's mean P, mean R and F0.5 of those two means (docs/method.md#4-scoring).
 """
 
 from __future__ import annotations

@@ -2,7 +2,7 @@
 
 ``Params`` holds log-sigmas, logit-probabilities and log-weights so that any real value is valid
 (gradient descent needs no projection); ``constrain`` maps them to their ranges in one place.
-``paper_params()`` gives the values of the paper and the authors' code (SPEC section 2-3).
+``paper_params()`` gives the values of the paper and the authors' code.
 """
 
 from __future__ import annotations

@@ -1,17 +1,8 @@
-"""Backprojection, Bayes and smoothing (SPEC section 3, steps 1-2) as jit-compiled pure functions.
+"""Backprojection, Bayes and smoothing as jit-compiled pure functions, batched over frames.
 
-Per frame, the candidates' log-likelihood tables are folded into two joint tables, with the log
-prior and the per-feature weights folded in: appearance (colour x edge x miss3D) and geometry
-(dist2shelf x height3D for pixels with depth, then height2D for pixels without; a pixel has one
-or the other). Each is stabilised by its row maximum over the candidates (log space) and only
-then exponentiated. A pixel's posterior is the product of its two table entries, normalised over
-the candidates: one multiplication and a division instead of six gathers and an exp per pixel.
-Table entries more than ``LOG_RANGE`` below their row's best candidate are clipped there, which
-keeps the product away from float32 underflow (2 x 40 < 87) and changes posteriors by < 1e-17.
-
-Everything is vmapped over candidates and over a batch of frames padded to one canvas
-(``Canvas``): the canvas holds each frame's codes with a REFLECT_101 margin of ``RADIUS`` pixels,
-so the blur's border equals OpenCV's on the unpadded crop.
+Per frame the candidates' log-likelihood tables are folded into two joint tables (appearance and
+geometry), so a pixel's posterior is one product and one division. ``Canvas`` holds a batch of
+frames' codes with a REFLECT_101 margin, so the blur's border is OpenCV's (docs/method.md).
 """
 
 from __future__ import annotations

@@ -1,21 +1,7 @@
-"""From smoothed posteriors to segments (SPEC section 3, steps 3-7), on the host with OpenCV.
+"""From smoothed posteriors to segments, on the host with OpenCV: labelling, selection, convex
+hull, shrinking and greedy relabelling, every loop bounded (docs/method.md).
 
-All arrays are crop-sized. Slot 0 of the candidate axis is the shelf. The shrink and greedy
-steps change one object's posterior at a time and use the linearity of the smoothing: lowering a
-posterior by c lowers its smoothed image by c; scaling it by 0.2 outside a segment gives
-``0.2 * S + 0.8 * blur(P * segment)``, one single-channel blur instead of re-smoothing everything.
-Every loop is bounded: shrinking at most ``MAX_SHRINK_STEPS`` times (after which the object's
-smoothed posterior is below 0, under the never-lowered shelf's, so it labels nothing), the greedy
-pass once over the objects.
-
-Labellings: "max" and "max_smooth" take each pixel's best (smoothed) posterior; while one object
-shrinks, the others' scores do not change, so its labelled pixels are a threshold against a
-fixed bar. The graph cuts ("graph_cut": Potts, "graph_cut_depth": Potts with depth edges, see
-``jaxseg.graphcut``) label the frame by alpha-expansion once; after that, when an object's
-posterior has changed, its labelled pixels are the best expansion move of that object over the
-current labels of the others (its own pixels relabelled among the others), one small max-flow
-per shrink step instead of a new alpha-expansion, and the greedy step commits that object's
-move to the frame's labels.
+All arrays are crop-sized; slot 0 of the candidate axis is the shelf.
 """
 
 from __future__ import annotations

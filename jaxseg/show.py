@@ -1,10 +1,6 @@
 """Pictures: what a loader delivers (colour, bin mask, labels and the six feature images) and
-what a model's likelihood tables say.
-
-``feature_rgb`` colours one feature's codes (``NO_VALUE`` in a grey no colour map uses);
-``frame_figure`` lays out a frame's nine panels with titles and legends; ``tables_figure``
-draws each object's six likelihood tables under two parameter sets (matplotlib, no pyplot and
-no global backend).
+what a model's likelihood tables say (``frame_figure``, ``tables_figure``; matplotlib without
+pyplot or a global backend).
 """
 
 from __future__ import annotations

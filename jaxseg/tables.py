@@ -1,10 +1,8 @@
-"""From labelled pixels to likelihood tables (SPEC section 2).
+"""From labelled pixels to likelihood tables.
 
-``count_histograms`` pools the feature codes of every labelled pixel of every object over the
-training frames (host, NumPy). ``likelihood_tables`` turns those counts into log-likelihood tables
-as a pure JAX function of the parameters: Gaussian smoothing (a smoothing matrix per feature, so
-sigma is differentiable and the border rule exact), normalisation, and the uniform mixture. An
-object with no pixels for a feature gets the uniform distribution for it (never NaN).
+``count_histograms`` pools the feature codes of every object's labelled pixels over the training
+frames (host, NumPy); ``likelihood_tables`` turns the counts into log-likelihood tables as a pure
+JAX function of the parameters: smoothing, normalisation, the uniform mixture (docs/method.md).
 """
 
 from __future__ import annotations
@@ -87,7 +85,7 @@ def likelihood_tables(params: Params, counts: jax.Array, is_shelf: jax.Array) ->
       params: the parameter pytree.
       counts: (O, 6, MAX_BINS) pooled histograms from ``count_histograms``.
       is_shelf: (O,) bool, True for the shelf row (its dist2shelf is a half-Gaussian; every
-        object's is flat, SPEC section 2).
+        object's is flat).
     """
     natural = constrain(params)
     sigma = dict(zip(SMOOTHED, natural.table_sigma))

@@ -234,7 +234,7 @@ def command_show(args) -> None:
 
 
 def command_benchmark(args) -> None:
-    from .. import benchmark
+    from ..synthetic import benchmark
 
     start = time.perf_counter()
     sizes = benchmark.parse_split_sizes(args.frames_per_split)

@@ -1,10 +1,8 @@
 """The MIT-Princeton APC 2016 scene format (cam.info.txt + frame-NNNNNN.{color,depth}.png + segm/).
 
-Depth PNGs hold 16-bit values with their bits rotated: ``d = ((v << 13) | (v >> 3)) & 0xFFFF``,
-metres = d / 10000, 0 = no depth; they are registered to the colour image. Label images hold
-6 x the object's 1-based index in the APC 2016 object list (``apc2016-object-names.txt``, looked up
-in the scene folder and its parent) for the objects of the scene's ``# Objects:`` list, 0 for
-everything else; any other value is refused.
+Depth PNGs hold 16-bit values with their bits rotated; label images hold 6 x the object's 1-based
+index in the APC 2016 object list (``apc2016-object-names.txt``), any other value is refused
+(docs/formats.md).
 """
 
 from __future__ import annotations

@@ -1,11 +1,8 @@
 """The RBO file formats of the 2015 and 2016 Amazon Picking Challenges.
 
-A folder holds frames ``X.jpg`` (colour), ``X.pbm`` (bin mask), ``X_<object>.pbm`` (object masks)
-and ``X.pkl`` (a Python 2 pickle of 3D feature images, read by a restricted unpickler that builds
-numpy arrays only). Names end in ``_bin_<letter>``: upper case for 2015, lower case for 2016.
-Neither format has intrinsics or poses: the 3D features are the pickle's precomputed images. A
-2016 frame has no height2D and no depth (its depth image does not line up with the colour image),
-and its height3D is nearly uninformative (a few integer levels; 0 on most of the bin).
+Frames ``X.jpg``, ``X.pbm`` (bin mask), ``X_<object>.pbm`` and ``X.pkl`` (a Python 2 pickle of 3D
+feature images, read by a restricted unpickler that builds numpy arrays only); no intrinsics or
+poses, so the 3D features are the pickle's precomputed images (docs/formats.md).
 """
 
 from __future__ import annotations

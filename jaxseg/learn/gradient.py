@@ -2,22 +2,8 @@
 
 ``loss_and_grad(params, step_data(batch), ...)`` returns what
 ``jax.value_and_grad(soft_loss)(params, batch, ...)`` returns (tested against it and against
-finite differences, in float64), at a fraction of the cost: the image-sized backward pass is
-written by hand (the blur's transpose is the same blur with the flipped kernel over the
-zero-padded cotangent; sigma's cotangent comes from the kernel's derivative), and it runs as a
-sequence of 18 small jit-compiled stages, each one call for all frames, with every frame and
-every candidate slot a separate (h, w) plane inside.
-
-It runs as small jit-compiled stages because XLA:CPU otherwise fuses a blur's shifted slices,
-pads and gathers into every consumer and recomputes them there; a jit boundary stops it.
-
-With x the object posteriors on the padded canvas, H and V the horizontal and vertical passes of
-the blur and ' the derivative in sigma:
-  forward:  gathers -> Bayes -> x -> u = H x, u' = H' x -> y = V u -> soft labelling -> sums
-  backward: sums -> y's cotangent c, zero-padded -> V^T c, V'^T c -> sigma's cotangent
-            <V'^T c, u> + <V^T c, u'> -> x's cotangent H^T V^T c -> Bayes backwards ->
-            scatter-adds into the joint tables
-The small stage from the parameters to the joint tables is differentiated by ``jax.vjp``.
+finite differences), as a sequence of small jit-compiled stages, one call each for all frames.
+How and why: docs/learning.md and docs/performance.md.
 """
 
 from __future__ import annotations

@@ -1,15 +1,6 @@
-"""The soft pipeline that ``jaxseg learn`` differentiates: segmentation with soft masks.
-
-Likelihood tables -> posteriors -> Gaussian smoothing -> a soft max-smooth labelling
-``softmax(S / temperature)`` over the candidates, inside the bin. Per (frame, target) pair it
-gives a soft precision ``sum(s t) / sum(s)`` and recall ``sum(s t) / |t|`` (``|t|`` counted on
-the full frame, as the protocol does), their means over the pairs of a batch, and F0.5 of the two
-means. ``soft_loss`` is the definition, differentiable by plain autodiff;
-``gradient.loss_and_grad`` computes the same value and gradient faster.
-
-Where this deviates from optax: ``1 - optax.losses.dice_loss(..., alpha=0.8, beta=0.2)`` is a soft
-F0.5 *per pair*, whose mean is the mean of per-pair F, which is not the protocol's score;
-so the loss is written out (and tested to equal dice for a single pair).
+"""The soft pipeline that ``jaxseg learn`` differentiates: tables -> posteriors -> smoothing -> a
+softmax labelling over the candidates, and the soft F0.5 of the pairs' mean precision and mean
+recall (``soft_loss``; docs/learning.md). ``gradient.loss_and_grad`` computes the same faster.
 """
 
 from __future__ import annotations

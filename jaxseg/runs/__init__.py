@@ -1,13 +1,7 @@
 """Data-set workflows that the command line, the experiments and any other front end call:
 open a data set, read and prepare its frames, build the segmenter a run asks for, segment a
-frame or a chunk of frames into an output folder with its record, resume, evaluate.
-
-Segment one frame into a folder with its record, as a script or a worker does::
-
-    dataset = runs.open_data("apc2016-mit-binB")
-    segmenter = runs.variant_segmenter(load_model("model.json"))
-    settings = runs.segment_settings("model.json", "apc2016-mit-binB", {"frames": "8"})
-    runs.segment_into(output, [dataset[8]], segmenter, settings=settings)
+frame or a chunk of frames into an output folder with its record, resume, evaluate
+(docs/python-api.md#workflows-jaxsegruns).
 """
 
 from .data import FrameWarnings as FrameWarnings

@@ -26,7 +26,7 @@ from .scene import (
 
 FLOOR_RGB, WALL_RGB, FRAME_RGB = (150, 150, 155), (150, 110, 72), (60, 60, 64)
 FLOOR_SHINE, WALL_SHINE, FRAME_SHINE = 0.6, 0.0, 0.3
-SPECULAR_EXPONENT = 30
+HIGHLIGHT_EXPONENT = 30
 
 
 def _plane_hits(origin, rays, axis, level, extents):
@@ -257,7 +257,7 @@ def shade(albedo, normals, rays, shine, lit, lighting: Lighting) -> np.ndarray:
         halfway = view + direction
         halfway /= np.maximum(_norm(halfway), 1e-12)[:, None]
         facing = np.clip(_dot(normals, halfway), 0, 1)
-        highlight = lighting.specular * shine * lit * facing**SPECULAR_EXPONENT
+        highlight = lighting.specular * shine * lit * facing**HIGHLIGHT_EXPONENT
         color = color + (255 * lighting.gain * highlight)[:, None]
     return color * np.asarray(lighting.tint)
 

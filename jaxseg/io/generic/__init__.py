@@ -1,5 +1,6 @@
 """The jaxseg generic data set format: a folder a robot team can write from its own cameras, and
-that ``jaxseg convert`` writes from every supported format (data/FORMAT.md)."""
+that ``jaxseg convert`` writes from every supported format (docs/formats.md).
+"""
 
 from .read import DATASET_FILE as DATASET_FILE
 from .read import FORMAT as FORMAT

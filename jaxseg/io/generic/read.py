@@ -1,7 +1,7 @@
 """Reading the jaxseg generic data set format (version 1): ``GenericDataset`` and ``read_frame``.
 
 A folder holds ``dataset.json`` (format, version, name, frames in order, splits, notes) and
-``frames/<name>/frame.json`` with the files it names; data/FORMAT.md describes it.
+``frames/<name>/frame.json`` with the files it names; docs/formats.md describes it.
 """
 
 from __future__ import annotations
