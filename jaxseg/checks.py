@@ -10,6 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .console import printable as printable
 from .errors import DataError, JaxsegError
 from .geometry import BinBox
 
@@ -65,12 +66,13 @@ def counted(count: int, noun: str) -> str:
 
 
 def shown(value, most: int = 24) -> str:
-    """``value`` as text for a message, cut to ``most`` characters (a 400-digit number).
+    r"""``value`` as text for a message, control characters escaped (``printable``: text from a
+    file cannot drive the terminal), cut to ``most`` characters (a 400-digit number).
 
-    >>> shown(0.5), shown(10**30, 12)
-    ('0.5', '100000000...')
+    >>> shown(0.5), shown(10**30, 12), shown("a\x1b[2J")
+    ('0.5', '100000000...', 'a\\x1b[2J')
     """
-    text = str(value)
+    text = printable(str(value))
     return text if len(text) <= most else text[: most - 3] + "..."
 
 

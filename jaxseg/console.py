@@ -5,7 +5,9 @@ output files. Imports nothing heavy: a front end installs this before importing 
 from __future__ import annotations
 
 import os
+import re
 import signal
+import stat
 import sys
 from collections.abc import Callable, Mapping
 from contextlib import contextmanager
@@ -74,7 +76,7 @@ def reported(program: str, function: Callable[[], object]) -> int:
         function()
         check_stop()  # a stop signal whose interrupt was swallowed: the run still stopped
     except JaxsegError as error:
-        print(f"{program}: error: {error}", file=sys.stderr)
+        print(f"{program}: error: {printable(str(error))}", file=sys.stderr)
         return BAD_INPUT
     except KeyboardInterrupt:
         terminated = signal.SIGTERM in STOP_SIGNALS
@@ -161,14 +163,68 @@ def whole_number(least: int, most: int | None = None) -> Callable[[str], int]:
 
 def check_parent(path: Path) -> None:
     """Outputs go into existing folders only (a mistyped path must not grow a tree)."""
-    if not path.absolute().parent.is_dir():
+    try:
+        there = path.absolute().parent.is_dir()
+    except OSError as error:  # a name too long
+        raise JaxsegError(f"cannot write {path}: {error.strerror}") from None
+    if not there:
         raise JaxsegError(f"folder {path.parent} does not exist")
 
 
-def check_new_file(path: Path, force: bool) -> None:
-    """Refuse a file name that is a folder, or an existing file without ``force``."""
-    if path.is_dir():
+def file_kind(mode: int) -> str:
+    """What ``os.stat``'s ``st_mode`` says a path is, for messages.
+
+    >>> file_kind(stat.S_IFIFO), file_kind(stat.S_IFREG)
+    ('a named pipe', 'a regular file')
+    """
+    kinds = [
+        (stat.S_ISREG, "a regular file"),
+        (stat.S_ISDIR, "a folder"),
+        (stat.S_ISLNK, "a symbolic link"),
+        (stat.S_ISFIFO, "a named pipe"),
+        (stat.S_ISCHR, "a character device"),
+        (stat.S_ISBLK, "a block device"),
+        (stat.S_ISSOCK, "a socket"),
+    ]
+    return next((kind for test, kind in kinds if test(mode)), "not a file")
+
+
+def check_output(path: Path) -> None:
+    """The rule for every output file: it goes to a new name or replaces a regular file; a
+    folder, a symbolic link, a device, a named pipe or a socket there is refused, ``--force``
+    or not, and so is a name the file system cannot take."""
+    try:
+        mode = os.lstat(path).st_mode
+    except FileNotFoundError:
+        return
+    except OSError as error:  # a name too long, a file where a folder should be
+        raise JaxsegError(f"cannot write {path}: {error.strerror}") from None
+    if stat.S_ISDIR(mode):
         raise JaxsegError(f"{path} is a folder; give a file name")
-    if path.exists() and not force:
+    if not stat.S_ISREG(mode):
+        raise JaxsegError(
+            f"{path} is {file_kind(mode)}: jaxseg writes only to regular files or new names "
+            "(never through or over a link), --force or not"
+        )
+
+
+def check_new_file(path: Path, force: bool) -> None:
+    """Refuse an output name that ``check_output`` refuses, or an existing file without
+    ``force``."""
+    check_output(path)
+    if os.path.lexists(path) and not force:
         raise JaxsegError(f"{path} exists; pass --force to overwrite it")
     check_parent(path)
+
+
+CONTROLS = re.compile("[\x00-\x1f\x7f-\x9f\u200b-\u200f\u202a-\u202e\u2066-\u2069]")
+
+
+def printable(text: str) -> str:
+    r"""``text`` with control characters (C0, DEL, C1, and the invisible and bidirectional
+    marks) escaped as Python escapes them, so that text from a file cannot drive the terminal.
+
+    >>> printable("red\x1b[31m line\n")
+    'red\\x1b[31m line\\n'
+    """
+    return CONTROLS.sub(lambda match: match[0].encode("unicode_escape").decode("ascii"), text)

@@ -7,8 +7,6 @@ values must satisfy is checked once, by ``Model`` itself.
 from __future__ import annotations
 
 import json
-import os
-import tempfile
 from pathlib import Path
 
 import jax.numpy as jnp
@@ -16,7 +14,7 @@ import numpy as np
 
 from .errors import ModelFileError
 from .features import FEATURES, N_BINS
-from .files import umask_mode
+from .files import MODEL, read_json, write_text
 from .model import MAX_COUNT, FieldError, Model
 from .params import Params, describe, paper_params
 from .tables import MAX_BINS
@@ -186,33 +184,14 @@ def model_from_json(data: dict, source: str = "model") -> Model:
 
 
 def save_model(model: Model, path: str | Path) -> None:
-    """Write ``model`` to ``path`` atomically (overwrites: callers ask first)."""
-    path = Path(path)
+    """Write ``model`` to ``path`` atomically (overwrites a regular file: callers ask first;
+    never a device, a pipe or a link: ``jaxseg.files.write_bytes``)."""
     text = json.dumps(model_to_json(model), separators=(",", ":"))
-    handle, temporary = tempfile.mkstemp(
-        dir=path.parent or ".", prefix=f".{path.name}.", suffix=".tmp"
-    )
-    try:
-        with os.fdopen(handle, "w") as stream:
-            stream.write(text)
-            stream.flush()
-            os.fsync(stream.fileno())
-        os.chmod(temporary, umask_mode(0o666))
-        os.replace(temporary, path)
-    except BaseException:
-        Path(temporary).unlink(missing_ok=True)
-        raise
+    write_text(path, text, durable=True)
 
 
 def load_model(path: str | Path) -> Model:
-    """Read a model file; any damage gives a ModelFileError naming the problem."""
-    path = Path(path)
-    try:
-        text = path.read_bytes()
-    except OSError as error:
-        raise ModelFileError(f"cannot read model {path}: {error.strerror}") from None
-    try:
-        data = json.loads(text)
-    except (json.JSONDecodeError, UnicodeDecodeError):
-        raise ModelFileError(f"{path} is not a jaxseg model file (not valid JSON)") from None
+    """Read a model file (a regular file within ``MAX_BYTES[MODEL]``); any damage gives a
+    ModelFileError naming the problem."""
+    data = read_json(path, MODEL)
     return model_from_json(data, str(path))

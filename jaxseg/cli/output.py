@@ -1,6 +1,7 @@
 """Where the commands write: outputs never replace a user's files without ``--force`` (a folder
-jaxseg wrote before, marked by ``OUTPUT_MARKER``, may be written again), never go where the
-source data set is, and a failed run leaves no empty folder behind."""
+jaxseg wrote before, marked by ``OUTPUT_MARKER``, may be written again), never anything but a
+regular file (``console.check_output``), never through a link, never where the source data set
+is, and a failed run leaves no empty folder behind."""
 
 from __future__ import annotations
 
@@ -38,8 +39,10 @@ def prepare_output_dir(path: Path, force: bool, resuming: bool = False) -> None:
             "earlier run wrote), the others stay",
             file=sys.stderr,
         )
+    from ..files import write_text
+
     path.mkdir(exist_ok=True)
-    (path / OUTPUT_MARKER).write_text("written by jaxseg; it may overwrite files here\n")
+    write_text(path / OUTPUT_MARKER, "written by jaxseg; it may overwrite files here\n")
 
 
 @contextmanager
@@ -107,13 +110,8 @@ def frames_to_skip(
     from .. import runs
 
     def skip(names: list[str]) -> set[str]:
-        blocked = [name for name in names if (output / name).exists()]
-        blocked = [name for name in blocked if not (output / name).is_dir()]
-        if blocked:
-            raise JaxsegError(
-                f"{output / blocked[0]} is a file, where the masks of frame {blocked[0]} go: "
-                "move it away"
-            )
+        for name in names:  # a file or a link where a frame's folder goes
+            runs.check_frame_folder(output / name)
         records = runs.frame_records(output, names)
         others = [
             (name, made.get("data", "not recorded"))

@@ -19,7 +19,7 @@ import cv2
 import numpy as np
 
 from ..errors import DataError
-from ..files import read_image
+from ..files import CAM_INFO, NAMES, read_image, read_text
 from ..frame import Frame
 from ..geometry import BinBox
 from .ply import read_ply_points
@@ -87,7 +87,11 @@ def _matrix(lines: list[str], shape: tuple[int, int]) -> np.ndarray:
 
 
 def read_object_names(path: Path) -> list[str]:
-    names = [line.strip() for line in path.read_text().splitlines() if line.strip()]
+    names = [
+        line.strip()
+        for line in read_text(path, NAMES, within=path.parent).splitlines()
+        if line.strip()
+    ]
     if not names:
         raise DataError(f"{path} lists no object names")
     return names
@@ -116,7 +120,9 @@ class MitScene:
         self.path = Path(path)
         self.name = self.path.name
         info_path = self.path / "cam.info.txt"
-        self.info = parse_cam_info(info_path.read_text(errors="replace"), str(info_path))
+        self.info = parse_cam_info(
+            read_text(info_path, CAM_INFO, within=self.path, errors="replace"), str(info_path)
+        )
         if self.info["environment"] != "shelf":
             raise DataError(
                 f"{self.path}: only shelf scenes are supported, not {self.info['environment']!r}"
@@ -163,7 +169,7 @@ class MitScene:
 
     def _depth(self, name: str) -> np.ndarray:
         path = self.path / f"{name}.depth.png"
-        raw = read_image(path, cv2.IMREAD_UNCHANGED)
+        raw = read_image(path, cv2.IMREAD_UNCHANGED, within=self.path)
         if raw.dtype != np.uint16 or raw.ndim != 2:
             channels = 1 if raw.ndim == 2 else raw.shape[2]
             raise DataError(
@@ -190,7 +196,7 @@ class MitScene:
         path = self.path / "segm" / f"{name}.segm.png"
         if not path.exists():
             return None
-        labels = read_image(path, cv2.IMREAD_UNCHANGED)
+        labels = read_image(path, cv2.IMREAD_UNCHANGED, within=self.path)
         if labels.ndim == 3:
             labels = labels[..., 0]
         values = {}
@@ -223,7 +229,7 @@ class MitScene:
     def read_frame(self, index: int, *, bin_pose: np.ndarray, bin_box: BinBox) -> Frame:
         """Frame ``index`` with the bin pose and box the shelf stage fitted."""
         name = self.frame_names[index]
-        color = read_image(self.path / f"{name}.color.png", cv2.IMREAD_COLOR)
+        color = read_image(self.path / f"{name}.color.png", cv2.IMREAD_COLOR, within=self.path)
         return Frame(
             name=name,
             color=cv2.cvtColor(color, cv2.COLOR_BGR2RGB),

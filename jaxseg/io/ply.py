@@ -7,6 +7,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import DataError
+from ..files import PLY, read_bytes
 
 _PLY_TYPES = {
     "char": "i1",
@@ -35,10 +36,7 @@ def read_ply_points(path: str | Path) -> np.ndarray:
     Only the vertex element is read; it must come first and have x, y, z properties.
     """
     path = Path(path)
-    try:
-        data = path.read_bytes()
-    except OSError as error:
-        raise DataError(f"cannot read point cloud {path}: {error.strerror}") from None
+    data = read_bytes(path, PLY)
     end = data.find(b"end_header")
     if not data.startswith(b"ply") or end < 0:
         raise DataError(f"{path} is not a PLY file")

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import codecs
 import glob
+import io
 import pickle
 import re
 from functools import cached_property
@@ -21,7 +22,7 @@ import cv2
 import numpy as np
 
 from ..errors import DataError
-from ..files import read_image, read_mask
+from ..files import PICKLE, read_bytes, read_image, read_mask
 from ..frame import SHELF, Frame
 
 FRAME_PATTERN = re.compile(r"^(?P<name>.+_bin_(?P<bin>[A-La-l]))\.jpg$")
@@ -62,7 +63,7 @@ class SafeUnpickler(pickle.Unpickler):
 def load_pickle(path: Path) -> object:
     """Unpickle a (Python 2 or 3) data file with ``SafeUnpickler``, ``encoding="latin1"``."""
     try:
-        with path.open("rb") as stream:
+        with io.BytesIO(read_bytes(path, PICKLE, within=path.parent)) as stream:
             return SafeUnpickler(stream, encoding="latin1").load()
     except DataError as error:
         raise DataError(f"{path}: {error}") from None
@@ -209,10 +210,10 @@ class RboFolder:
 
     def __getitem__(self, index: int) -> Frame:
         name = self.frame_names[index]
-        color = read_image(self.path / f"{name}.jpg", cv2.IMREAD_COLOR)
+        color = read_image(self.path / f"{name}.jpg", cv2.IMREAD_COLOR, within=self.path)
         color = cv2.cvtColor(color, cv2.COLOR_BGR2RGB)
         shape = color.shape[:2]
-        bin_mask = read_mask(self.path / f"{name}.pbm")
+        bin_mask = read_mask(self.path / f"{name}.pbm", within=self.path)
         depth, precomputed = None, {}
         labelled = self._labelled(name)
         data = self._pickle_data(name)
@@ -221,10 +222,12 @@ class RboFolder:
             read = features_2015 if self.format == "rbo2015" else features_2016
             depth, precomputed = read(data, shape, self._pickle(name))
         masks = {
-            obj: read_mask(self.path / f"{name}_{obj}.pbm") for obj in candidates if obj in labelled
+            obj: read_mask(self.path / f"{name}_{obj}.pbm", within=self.path)
+            for obj in candidates
+            if obj in labelled
         }
         shelf_file = self.path / f"{name}_{SHELF}.pbm"
-        shelf_mask = read_mask(shelf_file) if shelf_file.is_file() else None
+        shelf_mask = read_mask(shelf_file, within=self.path) if shelf_file.is_file() else None
         return Frame(
             name=name,
             color=color,

@@ -25,6 +25,7 @@ from .evaluation import score_results as score_results
 from .evaluation import scored as scored
 from .evaluation import segment_timed as segment_timed
 from .records import FRAME_SETTINGS as FRAME_SETTINGS
+from .records import check_frame_folder as check_frame_folder
 from .records import code_sha256 as code_sha256
 from .records import complete as complete
 from .records import frame_records as frame_records

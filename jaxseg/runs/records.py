@@ -10,7 +10,7 @@ from pathlib import Path
 
 from ..checks import OVERLAY, SAFE_NAME
 from ..errors import JaxsegError
-from ..files import write_png
+from ..files import JSON, MODEL, read_bytes, read_json, write_png, write_text
 from ..frame import Frame
 from ..io import resolve_data_path
 from ..overlay import overlay_image
@@ -32,13 +32,13 @@ def write_segments(
     the frame is complete). The files an earlier record lists and this frame does not write
     again (masks of other candidates) are removed: a frame's folder holds one run's output."""
     for frame, result in zip(frames, results, strict=True):
-        folder = Path(output) / frame.name
+        folder = check_frame_folder(Path(output) / frame.name)
         masks = result.full_masks()
         files = [f"{name}.png" for name in masks] + [f"{OVERLAY}.png"]
         earlier = recorded_files(recorded_settings(folder))
         try:
             folder.mkdir(exist_ok=True)
-            (folder / FRAME_SETTINGS).unlink(missing_ok=True)
+            (folder / FRAME_SETTINGS).unlink(missing_ok=True)  # a link: the link goes
             for name in set(earlier) - set(files):
                 (folder / name).unlink(missing_ok=True)
         except OSError as error:
@@ -48,7 +48,26 @@ def write_segments(
         write_png(folder / f"{OVERLAY}.png", overlay_image(frame.color, masks, frame.masks))
         if settings is not None:
             record = {**settings, RECORDED_FILES: files}
-            (folder / FRAME_SETTINGS).write_text(json.dumps(record, indent=1))
+            write_text(folder / FRAME_SETTINGS, json.dumps(record, indent=1))
+
+
+def check_frame_folder(folder: Path) -> Path:
+    """``folder``, a frame's folder in an output folder, unless it is a symbolic link or a
+    file: jaxseg neither reads a record through a link nor deletes or writes through one.
+
+    >>> check_frame_folder(Path("/nowhere/frame-1")).name
+    'frame-1'
+    """
+    if folder.is_symlink():
+        raise JaxsegError(
+            f"{folder} is a symbolic link, where the masks of frame {folder.name} go: jaxseg "
+            "does not write through links; remove it"
+        )
+    if folder.exists() and not folder.is_dir():
+        raise JaxsegError(
+            f"{folder} is a file, where the masks of frame {folder.name} go: move it away"
+        )
+    return folder
 
 
 def code_sha256() -> str:
@@ -74,7 +93,7 @@ def segment_settings(model_path: str | Path, data: str | Path, options: Mapping)
     return {
         "jaxseg": __version__,
         "code_sha256": code_sha256(),
-        "model_sha256": hashlib.sha256(Path(model_path).read_bytes()).hexdigest(),
+        "model_sha256": hashlib.sha256(read_bytes(model_path, MODEL)).hexdigest(),
         "data": str(resolve_data_path(data).resolve()),
         **dict(sorted(options.items())),
     }
@@ -82,10 +101,14 @@ def segment_settings(model_path: str | Path, data: str | Path, options: Mapping)
 
 def recorded_settings(folder: Path) -> dict | None:
     """What a frame's output folder records (settings and files written); None if it has no
-    record (the frame is not complete) or the record cannot be read."""
+    record (the frame is not complete) or the record cannot be read (a link, a record that
+    leads out of its folder, a named pipe: none)."""
+    folder = Path(folder)
+    if folder.is_symlink():
+        return None
     try:
-        record = json.loads((Path(folder) / FRAME_SETTINGS).read_text())
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError):
+        record = read_json(folder / FRAME_SETTINGS, JSON, within=folder)
+    except JaxsegError:
         return None
     return record if isinstance(record, dict) else None
 
@@ -132,8 +155,13 @@ def complete(folder: Path, record: dict | None, settings: dict) -> bool:
     return (
         same_settings(record, settings)
         and bool(files)
-        and all((Path(folder) / name).is_file() for name in files)
+        and all(_regular(Path(folder) / name) for name in files)
     )
+
+
+def _regular(path: Path) -> bool:
+    """Whether ``path`` is a regular file, not a link to one."""
+    return path.is_file() and not path.is_symlink()
 
 
 def frame_records(output: Path, names: Sequence[str]) -> dict[str, dict | None]:

@@ -6,7 +6,6 @@ A folder holds ``dataset.json`` (format, version, name, frames in order, splits,
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import cv2
@@ -14,7 +13,7 @@ import numpy as np
 
 from ...checks import check_bin_box, check_name, clash
 from ...errors import DataError
-from ...files import read_image, read_mask
+from ...files import check_inside, read_image, read_json, read_mask, read_npy
 from ...frame import PRECOMPUTED_KEYS, Frame
 from ...geometry import BinBox
 
@@ -28,20 +27,13 @@ FRAMES_DIR = "frames"
 def is_generic_dataset(path: Path) -> bool:
     """Whether ``path`` holds a dataset.json of this format (any version)."""
     try:
-        return json.loads((path / DATASET_FILE).read_text()).get("format") == FORMAT
+        return read_json(path / DATASET_FILE, within=path).get("format") == FORMAT
     except (OSError, ValueError, AttributeError):
         return False
 
 
 def _read_json(path: Path) -> dict:
-    try:
-        data = json.loads(path.read_text())
-    except OSError as error:
-        raise DataError(f"cannot read {path}: {error.strerror}") from None
-    except json.JSONDecodeError as error:
-        raise DataError(f"{path} is not valid JSON ({error.msg}, line {error.lineno})") from None
-    except ValueError:
-        raise DataError(f"{path} is not valid JSON") from None
+    data = read_json(path, within=path.parent)
     if not isinstance(data, dict):
         raise DataError(f"{path} must hold a JSON object")
     return data
@@ -55,7 +47,7 @@ def _file(folder: Path, relative: object, source: Path) -> Path:
         or ".." in Path(relative).parts
     ):
         raise DataError(f"{source}: file {relative!r} must be a relative path inside the frame")
-    return folder / relative
+    return check_inside(folder / relative, folder)
 
 
 def read_depth(path: Path) -> np.ndarray:
@@ -77,15 +69,7 @@ def read_depth(path: Path) -> np.ndarray:
 
 def read_array(path: Path) -> np.ndarray:
     """A numeric .npy array (never pickled objects)."""
-    try:
-        array = np.load(path, allow_pickle=False)
-    except FileNotFoundError:
-        raise DataError(f"missing file {path}") from None
-    except (OSError, ValueError, EOFError) as error:
-        raise DataError(f"cannot read {path}: {error}") from None
-    if array.dtype.kind not in "biuf":
-        raise DataError(f"{path} holds {array.dtype}, not numbers")
-    return array
+    return read_npy(path)
 
 
 def _matrix(value, shape, what: str, source: Path) -> np.ndarray | None:
@@ -224,10 +208,11 @@ class GenericDataset:
         return len(self.frame_names)
 
     def frame_candidates(self, index: int) -> tuple[str, ...]:
-        return read_candidates(self.path / FRAMES_DIR / self.frame_names[index])
+        folder = check_inside(self.path / FRAMES_DIR / self.frame_names[index], self.path)
+        return read_candidates(folder)
 
     def __getitem__(self, index: int) -> Frame:
         """The frame, its bin pose as the files give it (``pose_is_estimate`` says whether it
         is only an estimate; the shelf stage refines it)."""
         name = self.frame_names[index]
-        return read_frame(self.path / FRAMES_DIR / name, name)
+        return read_frame(check_inside(self.path / FRAMES_DIR / name, self.path), name)

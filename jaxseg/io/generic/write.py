@@ -15,7 +15,7 @@ import numpy as np
 
 from ...checks import check_name
 from ...errors import DataError
-from ...files import umask_mode, write_png
+from ...files import umask_mode, write_npy, write_png, write_text
 from ...frame import Frame
 from ..mit import is_mit_scene
 from ..rbo import rbo_format
@@ -48,7 +48,7 @@ def write_frame(frame: Frame, folder: Path) -> None:
     write_png(folder / "color.png", frame.color)
     if frame.depth is not None:
         files["depth"] = "depth.npy"
-        np.save(folder / "depth.npy", frame.depth.astype(np.float32), allow_pickle=False)
+        write_npy(folder / "depth.npy", frame.depth.astype(np.float32))
     for key in ("bin_mask", "shelf_mask"):
         if getattr(frame, key) is not None:
             files[key] = f"{key}.png"
@@ -63,8 +63,8 @@ def write_frame(frame: Frame, folder: Path) -> None:
         files["precomputed"] = {}
         for key, image in frame.precomputed.items():
             files["precomputed"][key] = f"{key}.npy"
-            np.save(folder / f"{key}.npy", np.asarray(image), allow_pickle=False)
-    (folder / FRAME_FILE).write_text(json.dumps(_frame_json(frame, files), indent=1))
+            write_npy(folder / f"{key}.npy", np.asarray(image))
+    write_text(folder / FRAME_FILE, json.dumps(_frame_json(frame, files), indent=1))
 
 
 PARTIAL, OLD = "partial", "old"  # the hidden work folders of a write, beside its data set
@@ -179,7 +179,7 @@ def write_generic_dataset(
             "splits": splits,
             "notes": list(notes),
         }
-        (building / DATASET_FILE).write_text(json.dumps(description, indent=1))
+        write_text(building / DATASET_FILE, json.dumps(description, indent=1))
         _install(building, folder)
     except OSError as error:
         raise DataError(f"cannot write {folder}: {error.strerror or error}") from None
