@@ -10,6 +10,7 @@ import time
 from pathlib import Path
 
 from ..checks import counted
+from ..console import printable
 from ..errors import JaxsegError
 from .learning import command_learn, print_parameters
 from .output import (
@@ -82,7 +83,7 @@ def command_info(args) -> None:
     print_objects(model)
     print("made with:" if model.info else "made with: (not recorded)")
     for key, value in model.info.items():
-        print(f"  {key}: {value}")
+        print(f"  {printable(str(key))}: {printable(str(value))}")
     reference = against.params if against else paper_params()
     names = (Path(args.against).stem if against else "paper", "model")
     print_parameters(model.params, reference, names)
@@ -144,6 +145,7 @@ def print_evaluation(evaluation) -> None:
 
 def command_evaluate(args) -> None:
     from .. import runs
+    from ..files import write_text
     from ..model_file import load_model
 
     model = variant_model(args, load_model(args.model))
@@ -159,11 +161,12 @@ def command_evaluate(args) -> None:
         )
     print_evaluation(evaluation)
     if args.json:
-        Path(args.json).write_text(json.dumps(evaluation.to_json(), indent=1))
+        write_text(Path(args.json), json.dumps(evaluation.to_json(), indent=1))
 
 
 def command_demo(args) -> None:
     from .. import runs
+    from ..files import write_text
     from ..model import fit_model
     from ..model_file import save_model
     from ..synthetic import DEMO_CATALOGUE, generate_frames
@@ -187,7 +190,7 @@ def command_demo(args) -> None:
         )
         print_evaluation(evaluation)
         runs.write_segments(output, test.frames, evaluation.results)
-        (output / "evaluation.json").write_text(json.dumps(evaluation.to_json(), indent=1))
+        write_text(output / "evaluation.json", json.dumps(evaluation.to_json(), indent=1))
         print(
             f"overlays, masks, model.json and evaluation.json in {output}/ "
             f"({time.perf_counter() - start:.1f} s in all)"

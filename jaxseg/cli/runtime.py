@@ -15,6 +15,7 @@ from ..console import (
     deferred_stop,
     exit_with,
     handle_stop_signals,
+    printable,
     reported,
     use_compilation_cache,
 )
@@ -39,7 +40,7 @@ def progress_bar(total: int, description: str, quiet: bool, unit: str = "frame")
 
 def warn(text: str) -> None:
     """A warning line on stderr."""
-    print(f"jaxseg: warning: {text}", file=sys.stderr)
+    print(f"jaxseg: warning: {printable(text)}", file=sys.stderr)
 
 
 def main(argv: list[str] | None = None, *, cache: Path | None = None) -> int:

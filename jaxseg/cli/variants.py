@@ -6,7 +6,7 @@ from __future__ import annotations
 import argparse
 from collections.abc import Sequence
 
-from ..checks import counted
+from ..checks import counted, shown
 from .parser import parse_names
 from .runtime import progress_bar, warn
 
@@ -97,6 +97,7 @@ def variant_segmenter(args, model, tested: Sequence[str] = ()):
         runs.forest_source(model, args.forest_train)  # refuses a bad --forest-train first
         if args.forest_train is None and not args.quiet:
             data, frames = runs.recorded_data(model.info), model.info.get("frames")
+            data, frames = shown(data, 200), shown(frames, 200)
             print(f"forest trained on the model's training frames: {data}, frames {frames}")
 
         def load(data: str, selection: str | None):

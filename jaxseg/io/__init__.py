@@ -9,7 +9,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Protocol
 
-from ..checks import counted
+from ..checks import counted, printable
 from ..errors import DataError
 from ..frame import Frame
 from .generic import DATASET_FILE, GenericDataset, is_generic_dataset
@@ -93,7 +93,7 @@ KNOWN_FORMATS = (
 
 def describe_dataset(dataset: Dataset) -> str:
     """One line: name, format and frame count."""
-    return f"{dataset.name} ({dataset.format}, {counted(len(dataset), 'frame')})"
+    return f"{printable(dataset.name)} ({dataset.format}, {counted(len(dataset), 'frame')})"
 
 
 def select_frames(dataset: Dataset, text: str | None) -> list[int]:
