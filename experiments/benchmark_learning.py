@@ -23,6 +23,7 @@ import jax.numpy as jnp
 import jaxseg
 from jaxseg import learn
 from jaxseg.console import whole_number
+from jaxseg.constants import MAX_REPEATS
 from jaxseg.learn import gradient, soft
 
 
@@ -41,7 +42,7 @@ def main() -> None:
     parser.add_argument("data", nargs="?", default="apc2016-mit-binB")
     parser.add_argument("--frames", default="0-7")
     parser.add_argument("--batch", type=whole_number(1), default=8)
-    parser.add_argument("--repeats", type=whole_number(1), default=9)
+    parser.add_argument("--repeats", type=whole_number(1, MAX_REPEATS), default=9)
     parser.add_argument("--no-plain", action="store_true")
     args = parser.parse_args()
 

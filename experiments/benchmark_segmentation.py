@@ -19,6 +19,7 @@ import numpy as np
 
 import jaxseg
 from jaxseg.console import whole_number
+from jaxseg.constants import MAX_REPEATS
 from jaxseg.pipeline import build_canvas, canvas_shape
 from jaxseg.segment import segment_frame
 
@@ -37,7 +38,7 @@ def main() -> None:
     parser.add_argument("data", nargs="?", default="apc2016-mit-binB")
     parser.add_argument("--train", default="0-7")
     parser.add_argument("--test", default="8-14")
-    parser.add_argument("--repeats", type=whole_number(1), default=7)
+    parser.add_argument("--repeats", type=whole_number(1, MAX_REPEATS), default=7)
     parser.add_argument("--batch-size", type=whole_number(1), default=jaxseg.pipeline.BATCH_SIZE)
     args = parser.parse_args()
 

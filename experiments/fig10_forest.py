@@ -18,6 +18,7 @@ import numpy as np
 
 from jaxseg import FEATURES
 from jaxseg.console import whole_number
+from jaxseg.constants import MAX_FOREST_TREES, MAX_REPEATS
 from jaxseg.forest import N_TREES, Forests, ForestSegmenter
 
 FEATURE_SETS = {"all six": FEATURES, "colour+edge": ("color", "edge")}
@@ -25,11 +26,13 @@ FEATURE_SETS = {"all six": FEATURES, "colour+edge": ("color", "edge")}
 
 def main(argv=None) -> None:
     parser = harness.parser(__doc__, "fig10")
-    parser.add_argument("--trees", type=whole_number(1), default=N_TREES)
+    parser.add_argument("--trees", type=whole_number(1, MAX_FOREST_TREES), default=N_TREES)
     parser.add_argument(
         "--leaf", type=whole_number(1), default=1, help="min_samples_leaf of the forests"
     )
-    parser.add_argument("--seeds", type=whole_number(1), default=3, help="forest seeds averaged")
+    parser.add_argument(
+        "--seeds", type=whole_number(1, MAX_REPEATS), default=3, help="forest seeds averaged"
+    )
     args = harness.parse(parser, argv)
     train, tests = harness.setup(args)
     model = harness.fit(train)

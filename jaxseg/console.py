@@ -11,7 +11,9 @@ from collections.abc import Callable, Mapping
 from contextlib import contextmanager
 from pathlib import Path
 
+from .constants import MAX_COUNT
 from .errors import JaxsegError
+from .values import bounded_int
 
 BAD_INPUT = 2  # the exit status after bad arguments or bad data, as argparse's
 INTERRUPTED = 130  # the exit status after Ctrl-C, as a shell reports SIGINT
@@ -135,26 +137,21 @@ def use_compilation_cache(folder: Path | None) -> None:
     jax.config.update("jax_compilation_cache_max_size", CACHE_MAX_BYTES)
 
 
-def whole_number(least: int, most: int | None = None) -> Callable[[str], int]:
-    """An argparse type: a whole number >= ``least`` (and <= ``most`` where given).
+def whole_number(least: int, most: int = MAX_COUNT) -> Callable[[str], int]:
+    """An argparse type: a whole number from ``least`` to ``most`` (every count has a bound;
+    ``jaxseg.values.bounded_int`` checks it).
 
     >>> whole_number(0)("3")
     3
     """
-    wanted = f">= {least}" if most is None else f"from {least} to {most}"
 
     def parse(text: str) -> int:
         import argparse
 
         try:
-            value = int(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(
-                f"must be a whole number {wanted}, got {text!r}"
-            ) from None
-        if value < least or (most is not None and value > most):
-            raise argparse.ArgumentTypeError(f"must be a whole number {wanted}, got {value}")
-        return value
+            return bounded_int(text, "value", least, most)
+        except JaxsegError as error:
+            raise argparse.ArgumentTypeError(str(error).removeprefix("value ")) from None
 
     return parse
 

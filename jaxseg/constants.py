@@ -17,3 +17,13 @@ SPLITS = {  # benchmark split -> (lighting, orders): the test splits fill bins w
 }
 DEFAULT_FRAMES = {"lab-train": 100, "lab-test": 50, "venue-test": 50}  # per benchmark split
 MAX_SEED = 2**32 - 1  # scikit-learn's and NumPy's limit
+# Upper bounds of the counts a user gives (command-line options, the experiments' options):
+# refused when parsed, the bound in the message.
+MAX_COUNT = 10**6  # any count option without a bound of its own below
+MAX_DEMO_FRAMES = 1000  # demo --frames: all held in memory, about 2.5 MB each
+MAX_STEPS = 100_000  # learn --steps
+MAX_BATCH_SIZE = 1024  # learn --batch-size (frames per step)
+MAX_EXTRA_CANDIDATES = 1000  # --extra-candidates
+MAX_FOREST_TREES = 10_000  # --forest-trees
+MAX_SPLIT_FRAMES = 10_000  # benchmark --frames-per-split, each split (about 1 MB a frame on disk)
+MAX_REPEATS = 1000  # the experiments' --repeats, --seeds

@@ -18,8 +18,8 @@ def test_quiet_goes_before_or_after_the_verb():
 @pytest.mark.parametrize(
     "option, value, wanted",
     [
-        ("--forest-trees", "0", ">= 1"),
-        ("--forest-leaf", "0", ">= 1"),
+        ("--forest-trees", "0", "from 1 to 10000"),
+        ("--forest-leaf", "0", "from 1 to 1000000"),
         ("--seed", "-1", "from 0 to 4294967295"),
         ("--seed", "4294967296", "from 0 to 4294967295"),
     ],

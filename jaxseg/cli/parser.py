@@ -11,7 +11,13 @@ from ..constants import (
     FEATURES,
     LABELLINGS,
     LEARN_BATCH_SIZE,
+    MAX_BATCH_SIZE,
+    MAX_COUNT,
+    MAX_DEMO_FRAMES,
+    MAX_EXTRA_CANDIDATES,
+    MAX_FOREST_TREES,
     MAX_SEED,
+    MAX_STEPS,
     MIN_SAMPLES_LEAF,
     N_TREES,
     POSTERIORS,
@@ -91,7 +97,7 @@ def add_variant_arguments(parser) -> None:
     )
     group.add_argument(
         "--extra-candidates",
-        type=int,
+        type=whole_number(0, MAX_EXTRA_CANDIDATES),
         default=0,
         metavar="N",
         help="add N random known objects that are not in the frame to its candidates",
@@ -108,13 +114,13 @@ def add_variant_arguments(parser) -> None:
         metavar="DATA[:FRAMES]",
         help="the forest's labelled training frames (default: those the model was fitted on)",
     )
-    for option, default, what in (
-        ("--forest-trees", N_TREES, "trees per forest"),
-        ("--forest-leaf", MIN_SAMPLES_LEAF, "the forest's min_samples_leaf"),
+    for option, default, most, what in (
+        ("--forest-trees", N_TREES, MAX_FOREST_TREES, "trees per forest"),
+        ("--forest-leaf", MIN_SAMPLES_LEAF, MAX_COUNT, "the forest's min_samples_leaf"),
     ):
         group.add_argument(
             option,
-            type=whole_number(1),
+            type=whole_number(1, most),
             default=default,
             metavar="N",
             help=f"{what} (default %(default)s)",
@@ -132,11 +138,14 @@ def add_learning_arguments(learning) -> None:
     )
     learning.add_argument("--features", help=f"comma-separated subset of {','.join(FEATURES)}")
     learning.add_argument(
-        "--steps", type=int, default=150, help="at most this many steps (default %(default)s)"
+        "--steps",
+        type=whole_number(1, MAX_STEPS),
+        default=150,
+        help="at most this many steps (default %(default)s)",
     )
     learning.add_argument(
         "--batch-size",
-        type=int,
+        type=whole_number(1, MAX_BATCH_SIZE),
         default=LEARN_BATCH_SIZE,
         help="frames per step (default %(default)s)",
     )
@@ -222,7 +231,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     demo.add_argument(
         "--frames",
-        type=int,
+        type=whole_number(1, MAX_DEMO_FRAMES),
         default=24,
         help="frames to generate, half to train on (default %(default)s)",
     )

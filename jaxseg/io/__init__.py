@@ -10,8 +10,9 @@ from pathlib import Path
 from typing import Protocol
 
 from ..checks import counted
-from ..errors import DataError
+from ..errors import DataError, JaxsegError
 from ..frame import Frame
+from ..values import bounded_int, shown
 from .generic import DATASET_FILE, GenericDataset, is_generic_dataset
 from .generic import write_generic_dataset as write_generic_dataset
 from .mit import MitScene as MitScene
@@ -104,6 +105,8 @@ def select_frames(dataset: Dataset, text: str | None) -> list[int]:
     >>> select_frames(["a", "b", "c"], "1-2")
     [1, 2]
     """
+    if text is not None:
+        _check_text(text)
     splits = getattr(dataset, "splits", {})
     split, colon, within = (text or "").partition(":")
     if split in splits:
@@ -143,22 +146,43 @@ def parse_frame_selection(text: str | None, count: int, what: str = "the data se
     >>> parse_frame_selection("0-2,5", 8)
     [0, 1, 2, 5]
     """
+    if isinstance(count, bool) or not isinstance(count, int) or count < 0:
+        raise DataError(f"{what}: a frame count must be a whole number >= 0, not {shown(count)}")
     if text is None:
         return list(range(count))
+    _check_text(text)
     indices: list[int] = []
     for part in text.split(","):
         match = FRAME_RANGE.fullmatch(part)
-        if not match or int(match[2] or match[1]) < int(match[1]):
-            raise DataError(f"bad frame selection {text!r}: use forms like 0-7 or 8,10,12")
-        first, last = int(match[1]), int(match[2] or match[1])
+        first = _frame_number(match[1], count) if match else 0
+        last = _frame_number(match[2] or match[1], count) if match else -1
+        if last < first:
+            raise DataError(
+                f"bad frame selection {shown(text, 40)}: use forms like 0-7 or 8,10,12"
+            )
         if last >= count:  # before the range is built: 0-99999999999 must not fill memory
             raise DataError(
                 f"frame {max(first, count)} is out of range: {what} has frames 0-{count - 1}"
             )
         indices.extend(range(first, last + 1))
     if len(set(indices)) != len(indices):
-        raise DataError(f"frame selection {text!r} lists a frame twice")
+        raise DataError(f"frame selection {shown(text, 40)} lists a frame twice")
     return indices
+
+
+def _frame_number(digits: str, count: int) -> int:
+    """The frame number ``digits`` say, ``count`` for any number beyond the last frame (a
+    5000-digit one included)."""
+    try:
+        return bounded_int(digits, "frame", 0, count)
+    except JaxsegError:
+        return count
+
+
+def _check_text(text) -> None:
+    """A selection is text (None selects everything)."""
+    if not isinstance(text, str):
+        raise DataError(f"a frame selection must be text such as 0-7, not {shown(text)}")
 
 
 def load_frames(dataset: Dataset, indices: Sequence[int]) -> list[Frame]:

@@ -17,10 +17,11 @@ from pathlib import Path
 
 import numpy as np
 
-from ..constants import DEFAULT_FRAMES, SPLITS
+from ..constants import DEFAULT_FRAMES, MAX_SPLIT_FRAMES, SPLITS
 from ..errors import JaxsegError
 from ..frame import Frame
 from ..geometry import BinBox
+from ..values import bounded_int
 from .catalogue import CATALOGUE, LIGHTING
 from .render import labelled_frame, render
 from .scene import (
@@ -182,6 +183,8 @@ def check_split_sizes(frames_per_split: Mapping[str, int]) -> None:
     unknown = set(frames_per_split) - set(SPLITS)
     if unknown:
         raise JaxsegError(f"unknown split {sorted(unknown)[0]!r}; splits: {', '.join(SPLITS)}")
+    for split, count in frames_per_split.items():
+        bounded_int(count, f"frames of {split}", 0, MAX_SPLIT_FRAMES)
     if frames_per_split.get("lab-train", 0) < len(CATALOGUE):
         raise JaxsegError(
             f"lab-train needs at least {len(CATALOGUE)} frames, one per catalogue object"
@@ -208,16 +211,17 @@ def parse_split_sizes(text: str) -> dict[str, int]:
     >>> parse_split_sizes("60,30,30")
     {'lab-train': 60, 'lab-test': 30, 'venue-test': 30}
     """
-    try:
-        counts = [int(part) for part in text.split(",")]
-    except ValueError:
-        counts = []
-    counts = counts * len(SPLITS) if len(counts) == 1 else counts
-    if len(counts) != len(SPLITS) or min(counts) < 1:
+    parts = text.split(",")
+    parts = parts * len(SPLITS) if len(parts) == 1 else parts
+    if len(parts) != len(SPLITS):
         raise JaxsegError(
-            f"bad frames per split {text!r}: give N or three positive counts for "
+            f"bad frames per split {text[:40]!r}: give N or three positive counts for "
             f"{','.join(SPLITS)}, e.g. 100,50,50"
         )
+    counts = [
+        bounded_int(part, f"frames of {split}", 1, MAX_SPLIT_FRAMES)
+        for split, part in zip(SPLITS, parts)
+    ]
     return dict(zip(SPLITS, counts))
 
 
