@@ -93,17 +93,7 @@ class Frame:
                 raise DataError(f"{where}: depth must be positive metres with NaN for no depth")
             object.__setattr__(self, "depth", depth)
         if self.intrinsics is not None:
-            intrinsics = np.asarray(self.intrinsics, dtype=np.float64)
-            if intrinsics.shape != (3, 3) or not np.all(np.isfinite(intrinsics)):
-                raise DataError(f"{where}: intrinsics must be a finite 3x3 matrix")
-            if not np.array_equal(intrinsics[2], [0, 0, 1]):
-                raise DataError(f"{where}: intrinsics' last row must be 0 0 1")
-            if not (intrinsics[0, 0] > 0 and intrinsics[1, 1] > 0):
-                raise DataError(
-                    f"{where}: intrinsics' focal lengths (fx {intrinsics[0, 0]}, fy "
-                    f"{intrinsics[1, 1]}) must be positive"
-                )
-            object.__setattr__(self, "intrinsics", intrinsics)
+            object.__setattr__(self, "intrinsics", check_intrinsics(self.intrinsics, where))
         if self.bin_box is not None:
             check_bin_box(self.bin_box, where)
         for name in ("camera_pose", "bin_pose"):
@@ -171,6 +161,25 @@ def frame_warnings(frame: Frame) -> tuple[str, ...]:
             "only white, gray and black"
         )
     return tuple(found)
+
+
+def check_intrinsics(intrinsics, where: str) -> np.ndarray:
+    """``intrinsics`` as a float64 camera matrix: finite, 3x3, last row 0 0 1, positive focal
+    lengths (so it is invertible); else DataError, ``where`` first."""
+    try:
+        matrix = np.asarray(intrinsics, dtype=np.float64)
+    except (TypeError, ValueError, OverflowError):
+        raise DataError(f"{where}: intrinsics must be a finite 3x3 matrix") from None
+    if matrix.shape != (3, 3) or not np.all(np.isfinite(matrix)):
+        raise DataError(f"{where}: intrinsics must be a finite 3x3 matrix")
+    if not np.array_equal(matrix[2], [0, 0, 1]):
+        raise DataError(f"{where}: intrinsics' last row must be 0 0 1")
+    if not (matrix[0, 0] > 0 and matrix[1, 1] > 0):
+        raise DataError(
+            f"{where}: intrinsics' focal lengths (fx {matrix[0, 0]}, fy {matrix[1, 1]}) must "
+            "be positive"
+        )
+    return matrix
 
 
 def _check_image(image: np.ndarray, shape: tuple[int, int], what: str) -> None:

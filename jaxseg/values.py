@@ -89,3 +89,14 @@ def bounded_int(value, what: str, least: int, most: int, *, error: type = Jaxseg
     if not least <= number <= most:
         raise error(f"{wanted}, got {shown(number)}")
     return number
+
+
+def json_kind(value) -> str:
+    """What a JSON value is, for a message (never the value itself: it may be nested deeply).
+
+    >>> json_kind(None), json_kind([[1]]), json_kind(2), json_kind("a")
+    ('null', 'a list', 'a number', 'text')
+    """
+    kinds = {type(None): "null", bool: "true/false", dict: "an object", list: "a list"}
+    kinds[str] = "text"
+    return kinds.get(type(value), "a number" if isinstance(value, Real) else type(value).__name__)

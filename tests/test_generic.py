@@ -194,7 +194,7 @@ def test_damaged_generic_data_sets(tmp_path, synthetic_frames):
     cases = [
         ({**info, "color": "../../../secret.png"}, "must be a relative path inside the frame"),
         ({**info, "candidates": "duck"}, "'candidates' must list object names"),
-        ({**info, "intrinsics": [[1, 2], [3, 4]]}, "intrinsics has shape \\(2, 2\\)"),
+        ({**info, "intrinsics": [[1, 2], [3, 4]]}, "intrinsics must be a 3x3 list of numbers"),
         ({**info, "bin_box": {"depth": 1}}, "bin_box needs numbers"),
         ({**info, "depth": "missing.npy"}, "missing file"),
     ]

@@ -212,9 +212,9 @@ def test_generic_bin_box_must_be_a_box(tmp_path):
         ({"depth": 0}, "bin_box depth is 0.0"),
         ({"right": 0.15, "left": -0.15}, "bin_box right \\(0.15\\) must be less than left"),
         ({"floor": 0.24, "ceiling": 0.0}, "bin_box floor \\(0.24\\) must be less than ceiling"),
-        ({"depth": float("nan")}, "bin_box depth is nan, not a finite number"),
-        ({"depth": True}, "bin_box needs numbers"),
-        ({"depth": "0.4"}, "bin_box needs numbers"),
+        ({"depth": float("nan")}, "bin_box depth must be a finite number, got nan"),
+        ({"depth": True}, "bin_box depth must be a number, got True"),
+        ({"depth": "0.4"}, "bin_box depth must be a number, got '0.4'"),
     ]:
         folder = _tiny_frame(tmp_path, bin_box={**box, **changes})
         with pytest.raises(DataError, match=f"frame.json: {message}"):

@@ -157,9 +157,7 @@ def parse_frame_selection(text: str | None, count: int, what: str = "the data se
         first = _frame_number(match[1], count) if match else 0
         last = _frame_number(match[2] or match[1], count) if match else -1
         if last < first:
-            raise DataError(
-                f"bad frame selection {shown(text, 40)}: use forms like 0-7 or 8,10,12"
-            )
+            raise DataError(f"bad frame selection {shown(text, 40)}: use forms like 0-7 or 8,10,12")
         if last >= count:  # before the range is built: 0-99999999999 must not fill memory
             raise DataError(
                 f"frame {max(first, count)} is out of range: {what} has frames 0-{count - 1}"

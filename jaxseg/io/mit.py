@@ -18,10 +18,12 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from ..checks import check_name, check_pose
 from ..errors import DataError
 from ..files import read_image
-from ..frame import Frame
+from ..frame import Frame, check_intrinsics
 from ..geometry import BinBox
+from ..values import finite_float, json_kind, shown
 from .ply import read_ply_points
 
 OBJECT_NAMES_FILE = "apc2016-object-names.txt"
@@ -61,16 +63,18 @@ def parse_cam_info(text: str, source: str = "cam.info.txt") -> dict:
             elif title.startswith("Bin ID:"):
                 info["bin"] = title.split(":", 1)[1].strip()
             elif title.startswith("Objects:"):
-                info["objects"] = tuple(json.loads(title.split(":", 1)[1]))
+                objects = json.loads(title.split(":", 1)[1])
+                info["objects"] = _object_list(objects)
             elif title.startswith("Color camera intrinsic"):
-                info["intrinsics"] = _matrix(lines, (3, 3))
+                info["intrinsics"] = check_intrinsics(_matrix(lines, (3, 3), title), title)
             elif title.startswith("Bin-to-world"):
-                info["bin_pose"] = _matrix(lines, (4, 4))
+                info["bin_pose"] = check_pose(_matrix(lines, (4, 4), title), title)
             elif title.startswith("Camera-to-world"):
                 frame = re.search(r"(frame-\d+)", title)
                 if frame is None:
-                    raise ValueError(f"no frame name in {title!r}")
-                info["poses"][frame.group(1)] = _matrix(lines, (4, 4))
+                    raise ValueError(f"no frame name in {shown(title, 60)}")
+                pose = check_pose(_matrix(lines, (4, 4), title), title)
+                info["poses"][frame.group(1)] = pose
     except ValueError as error:
         raise DataError(f"{source}: {error}") from None
     missing = {"bin", "objects", "intrinsics", "bin_pose"} - info.keys()
@@ -79,15 +83,39 @@ def parse_cam_info(text: str, source: str = "cam.info.txt") -> dict:
     return info
 
 
-def _matrix(lines: list[str], shape: tuple[int, int]) -> np.ndarray:
-    values = np.array([float(word) for line in lines for word in line.split()])
-    if values.size != shape[0] * shape[1]:
-        raise ValueError(f"expected a {shape[0]}x{shape[1]} matrix, got {values.size} numbers")
-    return values.reshape(shape)
+def _matrix(lines: list[str], shape: tuple[int, int], title: str) -> np.ndarray:
+    """A block's matrix: finite numbers (``finite_float``), as many as ``shape`` holds."""
+    words = [word for line in lines for word in line.split()]
+    rows, columns = shape
+    if len(words) != rows * columns:
+        raise ValueError(f"{title}: expected a {rows}x{columns} matrix, got {len(words)} numbers")
+    return np.array(
+        [
+            finite_float(
+                word, f"{title}: row {i // columns + 1}, column {i % columns + 1}", text=True
+            )
+            for i, word in enumerate(words)
+        ]
+    ).reshape(shape)
+
+
+def _object_list(objects) -> tuple[str, ...]:
+    """The ``# Objects:`` list: a JSON list of object names (``check_name``)."""
+    if not isinstance(objects, list):
+        raise ValueError(f"Objects: must be a JSON list of object names, not {json_kind(objects)}")
+    for name in objects:
+        if not isinstance(name, str):
+            raise ValueError(f"Objects: must list object names (text), not {json_kind(name)}")
+    return tuple(check_name(name, "object") for name in objects)
 
 
 def read_object_names(path: Path) -> list[str]:
-    names = [line.strip() for line in path.read_text().splitlines() if line.strip()]
+    """The names of ``path`` (one a line, UTF-8)."""
+    try:
+        text = path.read_text(encoding="utf-8")
+    except UnicodeDecodeError as error:
+        raise DataError(f"{path} is not UTF-8 text (byte {error.start} is not)") from None
+    names = [line.strip() for line in text.splitlines() if line.strip()]
     if not names:
         raise DataError(f"{path} lists no object names")
     return names

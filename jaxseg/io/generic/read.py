@@ -17,6 +17,7 @@ from ...errors import DataError
 from ...files import read_image, read_mask
 from ...frame import PRECOMPUTED_KEYS, Frame
 from ...geometry import BinBox
+from ...values import finite_float, json_kind
 
 FORMAT = "jaxseg-generic"
 VERSION = 1
@@ -89,29 +90,41 @@ def read_array(path: Path) -> np.ndarray:
 
 
 def _matrix(value, shape, what: str, source: Path) -> np.ndarray | None:
+    """A matrix field: null, or a list of ``shape[0]`` rows of ``shape[1]`` JSON numbers, each
+    finite (``finite_float``)."""
     if value is None:
         return None
-    try:
-        matrix = np.asarray(value, dtype=np.float64)
-    except (TypeError, ValueError):
-        raise DataError(
-            f"{source}: {what} must be a {shape[0]}x{shape[1]} list of numbers"
-        ) from None
-    if matrix.shape != shape:
-        raise DataError(f"{source}: {what} has shape {matrix.shape}, expected {shape}")
-    return matrix
+    rows, columns = shape
+    if (
+        not isinstance(value, list)
+        or len(value) != rows
+        or not all(isinstance(row, list) and len(row) == columns for row in value)
+    ):
+        raise DataError(f"{source}: {what} must be a {rows}x{columns} list of numbers")
+    return np.array(
+        [
+            [
+                finite_float(number, f"{source}: {what} row {i + 1}, column {j + 1}")
+                for j, number in enumerate(row)
+            ]
+            for i, row in enumerate(value)
+        ]
+    )
 
 
 def _bin_box(value, source: Path) -> BinBox | None:
-    """The box, checked (``check_bin_box``)."""
+    """The box: null, or an object of finite JSON numbers (``finite_float``), checked
+    (``check_bin_box``)."""
     if value is None:
         return None
-    try:
-        if any(type(value[field]) not in (int, float) for field in BinBox._fields):
-            raise TypeError  # true/false and "0.4" are not numbers
-        box = BinBox(**{field: float(value[field]) for field in BinBox._fields})
-    except (KeyError, TypeError, ValueError):
-        raise DataError(f"{source}: bin_box needs numbers {', '.join(BinBox._fields)}") from None
+    if not isinstance(value, dict) or not set(BinBox._fields) <= value.keys():
+        raise DataError(f"{source}: bin_box needs numbers {', '.join(BinBox._fields)}")
+    box = BinBox(
+        **{
+            field: finite_float(value[field], f"{source}: bin_box {field}")
+            for field in BinBox._fields
+        }
+    )
     return check_bin_box(box, str(source))
 
 
@@ -120,7 +133,7 @@ def _flag(info: dict, key: str, default: bool, source: Path) -> bool:
     error."""
     value = info.get(key, default)
     if not isinstance(value, bool):
-        raise DataError(f"{source}: {key} must be true or false (JSON), not {value!r}")
+        raise DataError(f"{source}: {key} must be true or false (JSON), not {json_kind(value)}")
     return value
 
 
@@ -208,10 +221,15 @@ class GenericDataset:
                 f"{source} lists a frame twice (frames name folders; case aside): {twice}"
             )
         splits, notes = info.get("splits") or {}, info.get("notes") or []
-        if not isinstance(splits, dict) or not all(isinstance(v, list) for v in splits.values()):
+        if not isinstance(splits, dict) or not all(
+            isinstance(members, list) and all(isinstance(member, str) for member in members)
+            for members in splits.values()
+        ):
             raise DataError(f"{source}: 'splits' must map split names to lists of frame names")
         if not isinstance(notes, list) or not all(isinstance(note, str) for note in notes):
             raise DataError(f"{source}: 'notes' must be a list of strings")
+        if not isinstance(info.get("name", ""), str | None):
+            raise DataError(f"{source}: 'name' must be text, not {json_kind(info['name'])}")
         self.name = str(info.get("name") or self.path.name)
         self.splits = {str(key): tuple(value) for key, value in splits.items()}
         for split, members in self.splits.items():
