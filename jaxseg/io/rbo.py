@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import codecs
 import glob
+import math
 import pickle
 import re
 from functools import cached_property
@@ -46,9 +47,28 @@ SAFE_GLOBALS = {
 }
 
 
-class SafeUnpickler(pickle.Unpickler):
+# What one pickle may build (refused beyond, in well under a second): its content as a tree
+# (a list reached twice counts twice, so a small DAG of shared lists cannot expand), how deep
+# its containers nest, and the bytes of all its arrays together.
+MAX_PICKLE_OBJECTS = 100_000  # containers and items, counted each time they are reached
+MAX_PICKLE_DEPTH = 16  # containers within containers (an RBO pickle has 2: dict, list)
+MAX_PICKLE_ARRAY_BYTES = 2**30  # 1 GiB of arrays (an RBO pickle holds about 10 MB)
+_FLAT = (str, bytes, int, float, type(None))  # what may be a dict key or a set member
+_BUILT = (np.ndarray, np.dtype)  # what BUILD may give a state to
+
+
+class SafeUnpickler(pickle._Unpickler):
     """An unpickler that builds numpy arrays, dtypes and scalars (and plain Python containers)
-    only: any other global a pickle names is refused with a DataError."""
+    only: any other global a pickle names, and anything beyond ``MAX_PICKLE_*``, is refused
+    with a DataError. (Python's own unpickler, to see each step: dict keys and set members must
+    be text or numbers, so nothing is hashed that could expand.)"""
+
+    dispatch = dict(pickle._Unpickler.dispatch)
+
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        self.array_bytes = 0
+        self.budget = [MAX_PICKLE_OBJECTS]  # what checking the calls' arguments may visit
 
     def find_class(self, module: str, name: str):
         try:
@@ -58,12 +78,116 @@ class SafeUnpickler(pickle.Unpickler):
                 f"refusing to load {module}.{name}: data pickles may hold numpy arrays only"
             ) from None
 
+    def _allocates(self, shape, dtype) -> None:
+        """Count an array of ``shape`` and ``dtype`` against ``MAX_PICKLE_ARRAY_BYTES``."""
+        shape = (shape,) if isinstance(shape, int) else shape
+        if not isinstance(shape, tuple | list) or not all(isinstance(n, int) for n in shape):
+            raise DataError("an array's shape in the pickle is not whole numbers")
+        self.array_bytes += math.prod(max(n, 0) for n in shape) * np.dtype(dtype).itemsize
+        if self.array_bytes > MAX_PICKLE_ARRAY_BYTES:
+            raise DataError(
+                f"its arrays would take over {MAX_PICKLE_ARRAY_BYTES >> 20} MiB (the limit)"
+            )
+
+    def _call(self, func, args):
+        """``func(*args)`` for REDUCE and INST/OBJ, its arguments and arrays bounded first."""
+        check_pickled(args, self.budget)
+        if func is _RECONSTRUCT and len(args) == 3:
+            self._allocates(args[1], args[2] if not isinstance(args[2], bytes) else "u1")
+        elif func is np.ndarray and args:
+            self._allocates(args[0], args[1] if len(args) > 1 else float)
+        return func(*args)
+
+    def load_reduce(self):
+        args = self.stack.pop()
+        self.stack[-1] = self._call(self.stack[-1], args)
+
+    def _instantiate(self, klass, args):
+        self.append(self._call(klass, tuple(args)))
+
+    def load_build(self):
+        state, instance = self.stack[-1], self.stack[-2]
+        if not isinstance(instance, _BUILT):
+            raise DataError(f"a pickled {type(instance).__name__} is given a state")
+        check_pickled(state, self.budget)
+        if isinstance(instance, np.ndarray) and isinstance(state, tuple) and len(state) > 2:
+            self._allocates(state[1], state[2])
+        super().load_build()
+
+    def _flat(self, items) -> None:
+        if not all(isinstance(item, _FLAT) for item in items):
+            raise DataError("its dict keys and set members must be text or numbers")
+
+    def load_setitem(self):
+        self._flat(self.stack[-2:-1])
+        super().load_setitem()
+
+    def load_setitems(self):
+        self._flat(self.stack[0::2])
+        super().load_setitems()
+
+    def load_dict(self):
+        self._flat(self.stack[0::2])
+        super().load_dict()
+
+    def load_additems(self):
+        self._flat(self.stack)
+        super().load_additems()
+
+    def load_frozenset(self):
+        self._flat(self.stack)
+        super().load_frozenset()
+
+    def load_newobj(self):
+        raise DataError("NEWOBJ is not used by data pickles")
+
+    for _opcode, _method in (
+        (pickle.REDUCE, load_reduce),
+        (pickle.BUILD, load_build),
+        (pickle.SETITEM, load_setitem),
+        (pickle.SETITEMS, load_setitems),
+        (pickle.DICT, load_dict),
+        (pickle.ADDITEMS, load_additems),
+        (pickle.FROZENSET, load_frozenset),
+        (pickle.NEWOBJ, load_newobj),
+        (pickle.NEWOBJ_EX, load_newobj),
+    ):
+        dispatch[_opcode[0]] = _method
+
+
+def check_pickled(value, budget: list[int] | None = None) -> None:
+    """Raise DataError if ``value`` holds more than ``MAX_PICKLE_OBJECTS`` items (each time it
+    reaches one; or more than ``budget[0]``, a budget shared by several checks) or nests deeper
+    than ``MAX_PICKLE_DEPTH``; stops as soon as it knows."""
+    budget = [MAX_PICKLE_OBJECTS] if budget is None else budget
+
+    def visit(item, depth: int) -> None:
+        budget[0] -= 1
+        if budget[0] < 0:
+            raise DataError(f"it holds over {MAX_PICKLE_OBJECTS} objects (the limit)")
+        if isinstance(item, dict):
+            children = [*item.keys(), *item.values()]
+        elif isinstance(item, list | tuple | set | frozenset):
+            children = item
+        elif isinstance(item, np.ndarray) and item.dtype.kind == "O":
+            children = item.flat
+        else:
+            return
+        if depth >= MAX_PICKLE_DEPTH:
+            raise DataError(f"its containers nest over {MAX_PICKLE_DEPTH} deep (the limit)")
+        for child in children:
+            visit(child, depth + 1)
+
+    visit(value, 0)
+
 
 def load_pickle(path: Path) -> object:
     """Unpickle a (Python 2 or 3) data file with ``SafeUnpickler``, ``encoding="latin1"``."""
     try:
         with path.open("rb") as stream:
-            return SafeUnpickler(stream, encoding="latin1").load()
+            data = SafeUnpickler(stream, encoding="latin1").load()
+        check_pickled(data)
+        return data
     except DataError as error:
         raise DataError(f"{path}: {error}") from None
     except OSError as error:
@@ -137,7 +261,7 @@ def features_2016(data: dict, shape: tuple[int, int], source: Path):
 def _distinct(names) -> tuple[str, ...]:
     """Names in first-seen order without repeats (an RBO bin may hold two of one object: one
     mask covers both)."""
-    return tuple(dict.fromkeys(str(name) for name in names))
+    return tuple(dict.fromkeys(names))
 
 
 class RboFolder:
@@ -194,6 +318,8 @@ class RboFolder:
         data = load_pickle(self._pickle(name))
         if not isinstance(data, dict) or not isinstance(data.get("objects"), list | tuple):
             raise DataError(f"{self._pickle(name)}: expected a dict with a list 'objects'")
+        if not all(isinstance(obj, str) for obj in data["objects"]):
+            raise DataError(f"{self._pickle(name)}: 'objects' must list names (text)")
         return data
 
     def _candidates(self, name: str, data: dict | None, labelled: list[str]) -> tuple[str, ...]:
