@@ -7,15 +7,17 @@
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 
-from .checks import is_finite_number, is_number, shown
+from .checks import is_finite_number, is_number
 from .errors import SettingError
 from .features import FEATURES
+from .values import shown
 
 # Histogram smoothing sigmas, in bins: hue (circular), white/gray/black (edge-clamped),
 # dist2shelf (the shelf's half-Gaussian, 1 bin = 1 mm), height3d, height2d (1 bin = 2 mm).
@@ -104,9 +106,13 @@ def make_params(
         (p_uni, FEATURES, "p_uni"),
         (trust, FEATURES, "trust"),
     ):
-        unknown = sorted(set(given or {}) - set(names))
+        if given is not None and not isinstance(given, Mapping):
+            raise SettingError(f"{what} must map names to numbers, got {shown(given)}")
+        unknown = [name for name in given or {} if name not in names]
         if unknown:
-            raise SettingError(f"{what} has no {unknown[0]!r}; its names are {', '.join(names)}")
+            raise SettingError(
+                f"{what} has no {shown(unknown[0])}; its names are {', '.join(names)}"
+            )
     sigma = PAPER_TABLE_SIGMA | (table_sigma or {})
     uniform = PAPER_P_UNI | (p_uni or {})
     exponent = dict.fromkeys(FEATURES, 1.0) | (trust or {})
@@ -117,7 +123,7 @@ def make_params(
         positive | {f"p_uni {name}": value for name, value in uniform.items()}
     ).items():
         if not is_number(value):
-            raise SettingError(f"{name} must be a number, got {value!r}")
+            raise SettingError(f"{name} must be a number, got {shown(value)}")
         if not is_finite_number(value):
             raise SettingError(f"{name} must be a finite number, got {shown(value)}")
     for name, value in positive.items():

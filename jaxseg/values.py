@@ -17,18 +17,16 @@ def shown(value, most: int = 24) -> str:
     """``value`` as text for a message, cut to ``most`` characters; an int of any size
     (``str`` refuses one of over 4300 digits), text quoted.
 
-    >>> shown(10**5000)
-    'a number of about 5000 digits'
+    >>> shown(10**5000), shown("abc"), shown(0.5)
+    ('a number of about 5000 digits', "'abc'", '0.5')
     """
-    text = repr(value) if isinstance(value, str) else _text(value)
-    return text if len(text) <= most else text[: most - 3] + "..."
-
-
-def _text(value) -> str:
-    try:
-        return str(value)
-    except ValueError:  # an int over Python's 4300-digit limit
+    if isinstance(value, int) and value.bit_length() > 10_000:  # over str's 4300 digits
         return f"a number of about {int(value.bit_length() * 0.30103)} digits"
+    try:
+        text = repr(value) if isinstance(value, str) else str(value)
+    except (ValueError, RecursionError):  # it holds such a number, or nests very deeply
+        return f"a {type(value).__name__} that cannot be shown"
+    return text if len(text) <= most else text[: most - 3] + "..."
 
 
 def finite_float(value, what: str, *, text: bool = False, error: type = DataError) -> float:

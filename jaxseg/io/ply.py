@@ -1,75 +1,78 @@
-"""A reader for the vertex positions of PLY point clouds (ascii or binary)."""
+"""The vertex positions of PLY point clouds and meshes (ascii or binary), read with plyfile: the
+element named ``vertex``, wherever it comes, with its x, y and z properties."""
 
 from __future__ import annotations
 
 from pathlib import Path
 
 import numpy as np
+from plyfile import PlyData, PlyListProperty
 
 from ..errors import DataError
 
-_PLY_TYPES = {
-    "char": "i1",
-    "int8": "i1",
-    "uchar": "u1",
-    "uint8": "u1",
-    "short": "i2",
-    "int16": "i2",
-    "ushort": "u2",
-    "uint16": "u2",
-    "int": "i4",
-    "int32": "i4",
-    "uint": "u4",
-    "uint32": "u4",
-    "float": "f4",
-    "float32": "f4",
-    "double": "f8",
-    "float64": "f8",
-}
-_ENDIAN = {"binary_little_endian": "<", "binary_big_endian": ">", "ascii": "<"}
+ASCII_ROW_BYTES = 2  # the least an ascii PLY value takes: a digit and a space or newline
 
 
 def read_ply_points(path: str | Path) -> np.ndarray:
-    """The (N, 3) float64 vertex positions of a PLY file.
-
-    Only the vertex element is read; it must come first and have x, y, z properties.
-    """
+    """The (N, 3) float64 vertex positions of a PLY file; a damaged one (its header, counts
+    beyond what the file holds, a vertex element without x, y, z) is one DataError."""
     path = Path(path)
     try:
-        data = path.read_bytes()
+        with path.open("rb") as stream:
+            if stream.read(3) != b"ply":
+                raise DataError("not a PLY file")
+            stream.seek(0)
+            header = PlyData._parse_header(stream)
+            _check_counts(header, path.stat().st_size - stream.tell())
+            stream.seek(0)
+            ply = PlyData.read(stream)  # memory-mapped where it can be: not row by row
+            points = _points(ply)
+    except DataError as error:
+        raise DataError(f"{path}: {error}") from None
     except OSError as error:
         raise DataError(f"cannot read point cloud {path}: {error.strerror}") from None
-    end = data.find(b"end_header")
-    if not data.startswith(b"ply") or end < 0:
-        raise DataError(f"{path} is not a PLY file")
-    body_start = data.index(b"\n", end) + 1
-    header = data[:end].decode("ascii", errors="replace").splitlines()
-    fmt, vertices, fields, element = None, 0, [], None
-    for line in header:
-        words = line.split()
-        if not words:
-            continue
-        if words[0] == "format":
-            fmt = words[1]
-        elif words[0] == "element":
-            element = words[1]
-            if element == "vertex":
-                vertices = int(words[2])
-        elif words[0] == "property" and element == "vertex":
-            if words[1] == "list" or words[1] not in _PLY_TYPES:
-                raise DataError(f"{path}: unsupported vertex property {line.strip()!r}")
-            fields.append((words[2], _ENDIAN.get(fmt, "<") + _PLY_TYPES[words[1]]))
-    names = [name for name, _ in fields]
-    if fmt not in _ENDIAN or not {"x", "y", "z"} <= set(names) or vertices == 0:
-        raise DataError(f"{path}: need a vertex element with x, y, z in a known PLY format")
-    if fmt == "ascii":
-        rows = data[body_start:].decode("ascii").split("\n")[:vertices]
-        table = np.array([row.split()[: len(names)] for row in rows], dtype=np.float64)
-        if table.shape != (vertices, len(names)):
-            raise DataError(f"{path}: truncated vertex list")
-        return table[:, [names.index(axis) for axis in "xyz"]]
-    dtype = np.dtype(fields)
-    if len(data) - body_start < vertices * dtype.itemsize:
-        raise DataError(f"{path}: truncated vertex data")
-    table = np.frombuffer(data, dtype=dtype, count=vertices, offset=body_start)
-    return np.stack([table[axis].astype(np.float64) for axis in "xyz"], axis=1)
+    except Exception as error:  # a damaged PLY raises almost anything (plyfile, numpy, text)
+        raise DataError(f"{path} is not a readable PLY file ({_reason(error)})") from None
+    if not np.all(np.isfinite(points)):
+        raise DataError(f"{path}: vertex positions must be finite numbers")
+    return points
+
+
+def _points(ply: PlyData) -> np.ndarray:
+    """The vertex element's x, y, z as (N, 3) float64 (a copy)."""
+    names = [element.name for element in ply.elements]
+    if "vertex" not in names:
+        raise DataError(f"no vertex element (its elements: {', '.join(names)})")
+    vertices = ply["vertex"].data
+    if not {"x", "y", "z"} <= set(vertices.dtype.names or ()) or len(vertices) == 0:
+        raise DataError("need a vertex element with x, y, z and at least one vertex")
+    return np.stack([np.array(vertices[axis], np.float64) for axis in "xyz"], axis=1)
+
+
+def _check_counts(header: PlyData, body_bytes: int) -> None:
+    """Refuse element counts the file's body cannot hold (before anything is allocated)."""
+    least = 0
+    for element in header.elements:
+        if element.count < 0:
+            raise DataError(f"element {element.name} has a negative count")
+        if header.text:
+            row = ASCII_ROW_BYTES * len(element.properties)
+        else:
+            row = sum(
+                np.dtype(
+                    prop.len_dtype if isinstance(prop, PlyListProperty) else prop.val_dtype
+                ).itemsize
+                for prop in element.properties
+            )
+        least += element.count * row
+    if least > body_bytes:
+        raise DataError(
+            f"its header claims at least {least} bytes of elements; the file holds {body_bytes}"
+        )
+
+
+def _reason(error: Exception) -> str:
+    """A damaged file's problem in a few words (plyfile's message where it gives one)."""
+    text = str(error).splitlines()[0][:80] if str(error) else ""
+    text = text.encode("ascii", "backslashreplace").decode()  # the file's bytes, escaped
+    return f"{type(error).__name__}: {text}" if text else type(error).__name__
