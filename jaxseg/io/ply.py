@@ -3,6 +3,7 @@ element named ``vertex``, wherever it comes, with its x, y and z properties."""
 
 from __future__ import annotations
 
+import io
 from pathlib import Path
 
 import numpy as np
@@ -25,7 +26,9 @@ def read_ply_points(path: str | Path) -> np.ndarray:
             header = PlyData._parse_header(stream)
             _check_counts(header, path.stat().st_size - stream.tell())
             stream.seek(0)
-            ply = PlyData.read(stream)  # memory-mapped where it can be: not row by row
+            # binary: memory-mapped where it can be (not row by row); ascii: plyfile wraps
+            # the stream in a text reader it leaves open, so give it the bytes
+            ply = PlyData.read(io.BytesIO(stream.read()) if header.text else stream)
             points = _points(ply)
     except DataError as error:
         raise DataError(f"{path}: {error}") from None
