@@ -10,6 +10,7 @@ import numpy as np
 from .checks import check_bin_box, check_name, check_pose, clash
 from .errors import DataError
 from .geometry import BinBox
+from .values import finite_float
 
 SHELF = "shelf"
 PRECOMPUTED_KEYS = ("dist2shelf", "height3d", "height2d")
@@ -95,10 +96,13 @@ class Frame:
         if self.intrinsics is not None:
             object.__setattr__(self, "intrinsics", check_intrinsics(self.intrinsics, where))
         if self.bin_box is not None:
+            for name, number in getattr(self.bin_box, "_asdict", dict)().items():
+                finite_float(number, f"{where}: bin_box {name}")  # before NumPy sees 10**400
             check_bin_box(self.bin_box, where)
         for name in ("camera_pose", "bin_pose"):
             if getattr(self, name) is not None:
-                object.__setattr__(self, name, check_pose(getattr(self, name), f"{where}: {name}"))
+                pose = _float_array(getattr(self, name), f"{where}: {name}")
+                object.__setattr__(self, name, check_pose(pose, f"{where}: {name}"))
         if self.masks is not None:
             if not isinstance(self.masks, Mapping):
                 raise DataError(f"{where}: masks must map object names to masks")
@@ -163,13 +167,18 @@ def frame_warnings(frame: Frame) -> tuple[str, ...]:
     return tuple(found)
 
 
+def _float_array(value, what: str) -> np.ndarray:
+    """``value`` as a float64 array, DataError where it is none (text, an int beyond float64)."""
+    try:
+        return np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError, OverflowError):
+        raise DataError(f"{what} must be an array of finite numbers") from None
+
+
 def check_intrinsics(intrinsics, where: str) -> np.ndarray:
     """``intrinsics`` as a float64 camera matrix: finite, 3x3, last row 0 0 1, positive focal
     lengths (so it is invertible); else DataError, ``where`` first."""
-    try:
-        matrix = np.asarray(intrinsics, dtype=np.float64)
-    except (TypeError, ValueError, OverflowError):
-        raise DataError(f"{where}: intrinsics must be a finite 3x3 matrix") from None
+    matrix = _float_array(intrinsics, f"{where}: intrinsics")
     if matrix.shape != (3, 3) or not np.all(np.isfinite(matrix)):
         raise DataError(f"{where}: intrinsics must be a finite 3x3 matrix")
     if not np.array_equal(matrix[2], [0, 0, 1]):

@@ -22,6 +22,8 @@ from jaxseg.constants import (
     MAX_STEPS,
 )
 from jaxseg.errors import DataError, JaxsegError, SettingError
+from jaxseg.frame import Frame
+from jaxseg.geometry import BinBox
 from jaxseg.io import parse_frame_selection, select_frames
 from jaxseg.io.generic import GenericDataset, read_frame
 from jaxseg.io.mit import parse_cam_info, read_object_names
@@ -101,6 +103,7 @@ def test_a_good_cam_info_parses():
         ('["duck","crayons"]', '[["duck"]]', "Objects: must list object names .*, not a list"),
         ('["duck","crayons"]', "[1, 2]", "Objects: must list object names .*, not a number"),
         ('["duck","crayons"]', '["../x"]', "object name '../x' is not usable"),
+        ("# Bin ID: B", "# Bin ID: ../../x", "Bin ID: bin name '../../x' is not usable"),
     ],
 )
 def test_cam_info_values_are_checked_where_they_enter(old, new, message):
@@ -114,6 +117,21 @@ def test_a_names_file_that_is_not_utf8_is_one_line(tmp_path):
     path.write_bytes("duck\ncr\xe8me\n".encode("latin-1"))
     with pytest.raises(DataError, match="apc2016-object-names.txt is not UTF-8 text"):
         read_object_names(path)
+
+
+@pytest.mark.parametrize(
+    "changes, message",
+    [
+        ({"camera_pose": [[BIG] * 4] * 4}, "camera_pose must be an array of finite numbers"),
+        ({"bin_pose": "eye"}, "bin_pose must be an array of finite numbers"),
+        ({"intrinsics": [[BIG] * 3] * 3}, "intrinsics must be an array of finite numbers"),
+        ({"bin_box": BinBox(BIG, -0.1, 0.1, 0, 0.2)}, "bin_box depth must be a finite number"),
+        ({"bin_box": BinBox("0.4", -0.1, 0.1, 0, 0.2)}, "bin_box depth must be a number"),
+    ],
+)
+def test_frames_made_in_python_refuse_numbers_numpy_cannot_take(changes, message):
+    with pytest.raises(DataError, match=f"frame 'f': {message}"):
+        Frame("f", np.zeros((4, 4, 3), np.uint8), ("duck",), bin_mask=np.ones((4, 4)), **changes)
 
 
 # -- generic data sets --------------------------------------------------------------------------

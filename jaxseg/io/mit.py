@@ -60,8 +60,8 @@ def parse_cam_info(text: str, source: str = "cam.info.txt") -> dict:
         for title, lines in blocks.items():
             if title.startswith("Environment:"):
                 info["environment"] = title.split(":", 1)[1].strip()
-            elif title.startswith("Bin ID:"):
-                info["bin"] = title.split(":", 1)[1].strip()
+            elif title.startswith("Bin ID:"):  # names the bin model's file: bin<ID>.ply
+                info["bin"] = check_name(title.split(":", 1)[1].strip(), "Bin ID: bin")
             elif title.startswith("Objects:"):
                 objects = json.loads(title.split(":", 1)[1])
                 info["objects"] = _object_list(objects)
@@ -70,7 +70,7 @@ def parse_cam_info(text: str, source: str = "cam.info.txt") -> dict:
             elif title.startswith("Bin-to-world"):
                 info["bin_pose"] = check_pose(_matrix(lines, (4, 4), title), title)
             elif title.startswith("Camera-to-world"):
-                frame = re.search(r"(frame-\d+)", title)
+                frame = re.search(r"(frame-[0-9]+)", title)
                 if frame is None:
                     raise ValueError(f"no frame name in {shown(title, 60)}")
                 pose = check_pose(_matrix(lines, (4, 4), title), title)
