@@ -2,6 +2,7 @@
 frames refused before any reading, a line per validation."""
 
 import cv2
+import pytest
 
 from jaxseg.cli import main
 
@@ -60,11 +61,16 @@ def test_learn_writes_a_model_and_its_curve(tmp_path, capsys, synthetic_frames):
         (["--l2", "-0.5"], "l2 must be a finite number >= 0, got -0.5"),
         (["--learning-rate", "nan"], "learning_rate must be a finite number > 0, got nan"),
         (["--temperature", "0"], "temperature must be a finite number > 0, got 0.0"),
-        (["--batch-size", "0"], "batch_size must be a whole number >= 1, got 0"),
-        (["--steps", "0"], "steps must be a whole number >= 1, got 0"),
     ]:
         assert main([*other, *setting]) == 2  # before any frame is read
         assert message in capsys.readouterr().err
+    for setting, message in [  # counts: refused by the parser, with their bounds
+        (["--batch-size", "0"], "--batch-size: must be a whole number from 1 to 1024, got 0"),
+        (["--steps", "0"], "--steps: must be a whole number from 1 to 100000, got 0"),
+    ]:
+        with pytest.raises(SystemExit) as stop:
+            main([*other, *setting])
+        assert stop.value.code == 2 and message in capsys.readouterr().err
     assert not (tmp_path / "other.json").exists()
     assert main([*other, "--frames", "lab-train"]) == 2
     assert "bad frame selection 'lab-train'" in capsys.readouterr().err

@@ -153,6 +153,7 @@ class SafeUnpickler(pickle._Unpickler):
         (pickle.NEWOBJ_EX, load_newobj),
     ):
         dispatch[_opcode[0]] = _method
+    del _opcode, _method
 
 
 def check_pickled(value, budget: list[int] | None = None) -> None:
