@@ -10,6 +10,7 @@ import numpy as np
 from .checks import check_bin_box, check_name, check_pose, clash
 from .errors import DataError
 from .geometry import BinBox
+from .values import finite_float
 
 SHELF = "shelf"
 PRECOMPUTED_KEYS = ("dist2shelf", "height3d", "height2d")
@@ -93,22 +94,15 @@ class Frame:
                 raise DataError(f"{where}: depth must be positive metres with NaN for no depth")
             object.__setattr__(self, "depth", depth)
         if self.intrinsics is not None:
-            intrinsics = np.asarray(self.intrinsics, dtype=np.float64)
-            if intrinsics.shape != (3, 3) or not np.all(np.isfinite(intrinsics)):
-                raise DataError(f"{where}: intrinsics must be a finite 3x3 matrix")
-            if not np.array_equal(intrinsics[2], [0, 0, 1]):
-                raise DataError(f"{where}: intrinsics' last row must be 0 0 1")
-            if not (intrinsics[0, 0] > 0 and intrinsics[1, 1] > 0):
-                raise DataError(
-                    f"{where}: intrinsics' focal lengths (fx {intrinsics[0, 0]}, fy "
-                    f"{intrinsics[1, 1]}) must be positive"
-                )
-            object.__setattr__(self, "intrinsics", intrinsics)
+            object.__setattr__(self, "intrinsics", check_intrinsics(self.intrinsics, where))
         if self.bin_box is not None:
+            for name, number in getattr(self.bin_box, "_asdict", dict)().items():
+                finite_float(number, f"{where}: bin_box {name}")  # before NumPy sees 10**400
             check_bin_box(self.bin_box, where)
         for name in ("camera_pose", "bin_pose"):
             if getattr(self, name) is not None:
-                object.__setattr__(self, name, check_pose(getattr(self, name), f"{where}: {name}"))
+                pose = _float_array(getattr(self, name), f"{where}: {name}")
+                object.__setattr__(self, name, check_pose(pose, f"{where}: {name}"))
         if self.masks is not None:
             if not isinstance(self.masks, Mapping):
                 raise DataError(f"{where}: masks must map object names to masks")
@@ -171,6 +165,30 @@ def frame_warnings(frame: Frame) -> tuple[str, ...]:
             "only white, gray and black"
         )
     return tuple(found)
+
+
+def _float_array(value, what: str) -> np.ndarray:
+    """``value`` as a float64 array, DataError where it is none (text, an int beyond float64)."""
+    try:
+        return np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError, OverflowError):
+        raise DataError(f"{what} must be an array of finite numbers") from None
+
+
+def check_intrinsics(intrinsics, where: str) -> np.ndarray:
+    """``intrinsics`` as a float64 camera matrix: finite, 3x3, last row 0 0 1, positive focal
+    lengths (so it is invertible); else DataError, ``where`` first."""
+    matrix = _float_array(intrinsics, f"{where}: intrinsics")
+    if matrix.shape != (3, 3) or not np.all(np.isfinite(matrix)):
+        raise DataError(f"{where}: intrinsics must be a finite 3x3 matrix")
+    if not np.array_equal(matrix[2], [0, 0, 1]):
+        raise DataError(f"{where}: intrinsics' last row must be 0 0 1")
+    if not (matrix[0, 0] > 0 and matrix[1, 1] > 0):
+        raise DataError(
+            f"{where}: intrinsics' focal lengths (fx {matrix[0, 0]}, fy {matrix[1, 1]}) must "
+            "be positive"
+        )
+    return matrix
 
 
 def _check_image(image: np.ndarray, shape: tuple[int, int], what: str) -> None:
