@@ -19,16 +19,18 @@ def read_ply_points(path: str | Path) -> np.ndarray:
     """The (N, 3) float64 vertex positions of a PLY file; a damaged one (its header, counts
     beyond what the file holds, a vertex element without x, y, z) is one DataError."""
     path = Path(path)
+    data = read_bytes(path, PLY)  # a regular file within the size limit, or one line
     try:
-        with io.BytesIO(read_bytes(path, PLY)) as stream:
+        with io.BytesIO(data) as stream:
             if stream.read(3) != b"ply":
                 raise DataError("not a PLY file")
             stream.seek(0)
             header = PlyData._parse_header(stream)
-            _check_counts(header, len(stream.getbuffer()) - stream.tell())
-            stream.seek(0)
-            ply = PlyData.read(stream)
-            points = _points(ply)
+            _check_counts(header, len(data) - stream.tell())
+            points = _binary_vertices(header, data, stream.tell())
+            if points is None:  # text, or list elements before the vertices: plyfile reads
+                stream.seek(0)
+                points = _points(PlyData.read(stream))
     except DataError as error:
         raise DataError(f"{path}: {error}") from None
     except OSError as error:
@@ -38,6 +40,27 @@ def read_ply_points(path: str | Path) -> np.ndarray:
     if not np.all(np.isfinite(points)):
         raise DataError(f"{path}: vertex positions must be finite numbers")
     return points
+
+
+def _binary_vertices(header: PlyData, data: bytes, offset: int) -> np.ndarray | None:
+    """x, y, z straight from a binary file's bytes where only fixed-size elements come before
+    the vertices (plyfile's own reading of an in-memory file goes row by row: 100x slower)."""
+    if header.text:
+        return None
+    order = ">" if header.byte_order == ">" else "<"
+    for element in header.elements:
+        if any(isinstance(prop, PlyListProperty) for prop in element.properties):
+            return None
+        dtype = element.dtype(order)
+        if element.name == "vertex":
+            if not {"x", "y", "z"} <= set(dtype.names or ()) or element.count == 0:
+                raise DataError("need a vertex element with x, y, z and at least one vertex")
+            table = np.frombuffer(data, dtype=dtype, count=element.count, offset=offset)
+            return np.stack([table[axis].astype(np.float64) for axis in "xyz"], axis=1)
+        offset += element.count * dtype.itemsize
+    raise DataError(
+        f"no vertex element (its elements: {', '.join(e.name for e in header.elements)})"
+    )
 
 
 def _points(ply: PlyData) -> np.ndarray:
