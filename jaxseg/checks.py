@@ -4,15 +4,18 @@ checked (cleaned) or raises a ``JaxsegError`` subclass whose one line names wher
 
 from __future__ import annotations
 
+import math
 import re
-from numbers import Real
+from numbers import Integral, Real
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-import numpy as np
-
-from .console import printable as printable
 from .errors import DataError, JaxsegError
-from .geometry import BinBox
+
+if TYPE_CHECKING:  # numpy and the box type load only when a check needs them
+    import numpy as np
+
+    from .geometry import BinBox
 
 SAFE_NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.+-]*")  # the whole name: fullmatch
 OVERLAY = "overlay"  # segment writes <frame>/overlay.png beside each <frame>/<object>.png
@@ -65,23 +68,122 @@ def counted(count: int, noun: str) -> str:
     return f"{count} {noun}{'s' * (count != 1)}"
 
 
-def shown(value, most: int = 24) -> str:
-    r"""``value`` as text for a message, control characters escaped (``printable``: text from a
-    file cannot drive the terminal), cut to ``most`` characters (a 400-digit number).
+def shown(value, most: int = 24, *, quote: bool = False) -> str:
+    r"""``value`` as text for a message: control characters escaped (``printable``: text from a
+    file cannot drive the terminal), cut to ``most`` characters; an int of any size (``str``
+    refuses one of over 4300 digits); text in quotes with ``quote``.
 
-    >>> shown(0.5), shown(10**30, 12), shown("a\x1b[2J")
-    ('0.5', '100000000...', 'a\\x1b[2J')
+    >>> shown(0.5), shown(10**30, 12), shown("a\x1b[2J"), shown("abc", quote=True)
+    ('0.5', '100000000...', 'a\\x1b[2J', "'abc'")
+    >>> shown(10**5000)
+    'a number of about 5000 digits'
     """
-    text = printable(str(value))
+    if isinstance(value, int) and value.bit_length() > 10_000:  # over str's 4300 digits
+        return f"a number of about {int(value.bit_length() * 0.30103)} digits"
+    try:
+        text = repr(value) if quote and isinstance(value, str) else str(value)
+    except (ValueError, RecursionError):  # it holds such a number, or nests very deeply
+        return f"a {type(value).__name__} that cannot be shown"
+    text = printable(text)
     return text if len(text) <= most else text[: most - 3] + "..."
+
+
+MAX_NUMBER_TEXT = 64  # characters of one number's text: 1e308 needs 5, 17 digits say any float
+
+
+def finite_float(value, what: str, *, text: bool = False, error: type = DataError) -> float:
+    """``value`` as a finite float, else ``error`` naming ``what``: a real number (not a
+    bool) or, with ``text``, the text of one (a word of a text file); never inf, NaN, or an
+    integer too large for float64.
+
+    >>> finite_float(0.5, "x"), finite_float("-2e3", "x", text=True)
+    (0.5, -2000.0)
+    >>> finite_float(10**400, "f.json: fx")
+    Traceback (most recent call last):
+    ...
+    jaxseg.errors.DataError: f.json: fx must be a finite number, got 100000000000000000000...
+    """
+    if text:
+        if not isinstance(value, str) or len(value.strip()) > MAX_NUMBER_TEXT:
+            raise error(f"{what} must be a number, got {shown(value, quote=True)}")
+        try:
+            number = float(value)
+        except ValueError:
+            raise error(f"{what} must be a number, got {shown(value, quote=True)}") from None
+    else:
+        if isinstance(value, bool) or not isinstance(value, Real):
+            raise error(f"{what} must be a number, got {shown(value, quote=True)}")
+        try:
+            number = float(value)
+        except (OverflowError, ValueError):
+            number = math.inf
+    if not math.isfinite(number):
+        raise error(f"{what} must be a finite number, got {shown(value, quote=True)}")
+    return number
+
+
+def bounded_int(value, what: str, least: int, most: int, *, error: type = JaxsegError) -> int:
+    """``value`` as an int from ``least`` to ``most``, else ``error`` naming ``what``: an
+    integer (not a bool) or its ASCII digits (a sign allowed); a number of thousands of
+    digits is out of range, not Python's 4300-digit ``ValueError``.
+
+    >>> bounded_int("12", "--frames", 0, 100)
+    12
+    >>> bounded_int("9" * 5000, "--frames", 0, 100)  # doctest: +ELLIPSIS
+    Traceback (most recent call last):
+    ...
+    jaxseg.errors.JaxsegError: --frames must be a whole number from 0 to 100, got '99999...
+    """
+    wanted = f"{what} must be a whole number from {least} to {most}"
+    if isinstance(value, str):
+        digits = value.strip().removeprefix("-").removeprefix("+")
+        if not (digits.isascii() and digits.isdigit()):
+            raise error(f"{wanted}, got {shown(value, quote=True)}")
+        if len(digits.lstrip("0")) > max(len(str(abs(least))), len(str(abs(most)))):
+            raise error(f"{wanted}, got {shown(value, quote=True)}")
+        number = int(value)
+    elif isinstance(value, Integral) and not isinstance(value, bool):
+        number = int(value)
+    else:
+        raise error(f"{wanted}, got {shown(value, quote=True)}")
+    if not least <= number <= most:
+        raise error(f"{wanted}, got {shown(number, quote=True)}")
+    return number
+
+
+def json_kind(value) -> str:
+    """What a JSON value is, for a message (never the value itself: it may be nested deeply).
+
+    >>> json_kind(None), json_kind([[1]]), json_kind(2), json_kind("a")
+    ('null', 'a list', 'a number', 'text')
+    """
+    kinds = {type(None): "null", bool: "true/false", dict: "an object", list: "a list"}
+    kinds[str] = "text"
+    return kinds.get(type(value), "a number" if isinstance(value, Real) else type(value).__name__)
+
+
+CONTROLS = re.compile("[\x00-\x1f\x7f-\x9f\u200b-\u200f\u202a-\u202e\u2066-\u2069]")
+
+
+def printable(text: str) -> str:
+    r"""``text`` with control characters (C0, DEL, C1, and the invisible and bidirectional
+    marks) escaped as Python escapes them, so that text from a file cannot drive the terminal.
+
+    >>> printable("red\x1b[31m line\n")
+    'red\\x1b[31m line\\n'
+    """
+    return CONTROLS.sub(lambda match: match[0].encode("unicode_escape").decode("ascii"), text)
 
 
 def is_number(value) -> bool:
     """Whether ``value`` is one real number (Python, NumPy or JAX; not text, not a bool).
 
+    >>> import numpy as np
     >>> is_number(0.5), is_number(np.float32(2)), is_number(10**30), is_number("3"), is_number(True)
     (True, True, True, False, False)
     """
+    import numpy as np
+
     if isinstance(value, bool):
         return False
     if isinstance(value, Real):  # Python numbers of any size, NumPy scalars
@@ -96,13 +198,15 @@ def is_finite_number(value) -> bool:
     (True, False, False)
     """
     try:
-        return is_number(value) and bool(np.isfinite(float(value)))
+        return is_number(value) and math.isfinite(float(value))
     except OverflowError:
         return False
 
 
 def check_pose(pose: np.ndarray, name: str) -> np.ndarray:
     """Return ``pose`` as float64 after checking it is a finite rigid 4x4 transform."""
+    import numpy as np
+
     pose = np.asarray(pose, dtype=np.float64)
     if pose.shape != (4, 4) or not np.all(np.isfinite(pose)):
         raise DataError(f"{name} must be a finite 4x4 matrix, got shape {pose.shape}")
@@ -119,6 +223,10 @@ def check_pose(pose: np.ndarray, name: str) -> np.ndarray:
 def check_bin_box(box: BinBox, where: str) -> BinBox:
     """``box`` if it is a box: finite numbers, the back wall behind the open front (depth >
     0), right < left and floor < ceiling; else DataError, ``where`` first."""
+    import numpy as np
+
+    from .geometry import BinBox
+
     if not isinstance(box, BinBox):
         raise DataError(f"{where}: bin_box must be a BinBox, not {type(box).__name__}")
     for field, number in box._asdict().items():

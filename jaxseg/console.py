@@ -5,7 +5,6 @@ output files. Imports nothing heavy: a front end installs this before importing 
 from __future__ import annotations
 
 import os
-import re
 import signal
 import stat
 import sys
@@ -13,9 +12,9 @@ from collections.abc import Callable, Mapping
 from contextlib import contextmanager
 from pathlib import Path
 
+from .checks import bounded_int, printable
 from .constants import MAX_COUNT
 from .errors import JaxsegError
-from .values import bounded_int
 
 BAD_INPUT = 2  # the exit status after bad arguments or bad data, as argparse's
 INTERRUPTED = 130  # the exit status after Ctrl-C, as a shell reports SIGINT
@@ -212,16 +211,3 @@ def check_new_file(path: Path, force: bool) -> None:
     if os.path.lexists(path) and not force:
         raise JaxsegError(f"{path} exists; pass --force to overwrite it")
     check_parent(path)
-
-
-CONTROLS = re.compile("[\x00-\x1f\x7f-\x9f\u200b-\u200f\u202a-\u202e\u2066-\u2069]")
-
-
-def printable(text: str) -> str:
-    r"""``text`` with control characters (C0, DEL, C1, and the invisible and bidirectional
-    marks) escaped as Python escapes them, so that text from a file cannot drive the terminal.
-
-    >>> printable("red\x1b[31m line\n")
-    'red\\x1b[31m line\\n'
-    """
-    return CONTROLS.sub(lambda match: match[0].encode("unicode_escape").decode("ascii"), text)

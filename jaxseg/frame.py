@@ -7,10 +7,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .checks import check_bin_box, check_name, check_pose, clash
+from .checks import check_bin_box, check_name, check_pose, clash, finite_float
 from .errors import DataError
 from .geometry import BinBox
-from .values import finite_float
 
 SHELF = "shelf"
 PRECOMPUTED_KEYS = ("dist2shelf", "height3d", "height2d")

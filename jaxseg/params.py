@@ -14,10 +14,9 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from .checks import is_finite_number, is_number
+from .checks import is_finite_number, is_number, shown
 from .errors import SettingError
 from .features import FEATURES
-from .values import shown
 
 # Histogram smoothing sigmas, in bins: hue (circular), white/gray/black (edge-clamped),
 # dist2shelf (the shelf's half-Gaussian, 1 bin = 1 mm), height3d, height2d (1 bin = 2 mm).
@@ -107,11 +106,11 @@ def make_params(
         (trust, FEATURES, "trust"),
     ):
         if given is not None and not isinstance(given, Mapping):
-            raise SettingError(f"{what} must map names to numbers, got {shown(given)}")
+            raise SettingError(f"{what} must map names to numbers, got {shown(given, quote=True)}")
         unknown = [name for name in given or {} if name not in names]
         if unknown:
             raise SettingError(
-                f"{what} has no {shown(unknown[0])}; its names are {', '.join(names)}"
+                f"{what} has no {shown(unknown[0], quote=True)}; its names are {', '.join(names)}"
             )
     sigma = PAPER_TABLE_SIGMA | (table_sigma or {})
     uniform = PAPER_P_UNI | (p_uni or {})
@@ -123,9 +122,9 @@ def make_params(
         positive | {f"p_uni {name}": value for name, value in uniform.items()}
     ).items():
         if not is_number(value):
-            raise SettingError(f"{name} must be a number, got {shown(value)}")
+            raise SettingError(f"{name} must be a number, got {shown(value, quote=True)}")
         if not is_finite_number(value):
-            raise SettingError(f"{name} must be a finite number, got {shown(value)}")
+            raise SettingError(f"{name} must be a finite number, got {shown(value, quote=True)}")
     for name, value in positive.items():
         if not value > 0:
             raise SettingError(f"{name} must be positive, got {value}")

@@ -18,8 +18,9 @@ import numpy as np
 import pytest
 
 from jaxseg import load_model, open_dataset, save_model
+from jaxseg.checks import printable
 from jaxseg.cli import main
-from jaxseg.console import check_new_file, printable, reported
+from jaxseg.console import check_new_file, reported
 from jaxseg.errors import DataError, JaxsegError, ModelFileError
 from jaxseg.files import (
     MAX_JSON_DEPTH,

@@ -10,6 +10,7 @@ import cv2
 import numpy as np
 import pytest
 
+from jaxseg.checks import bounded_int, finite_float, shown
 from jaxseg.cli import build_parser
 from jaxseg.console import whole_number
 from jaxseg.constants import (
@@ -31,7 +32,6 @@ from jaxseg.io.ply import read_ply_points
 from jaxseg.io.rbo import MAX_PICKLE_DEPTH, MAX_PICKLE_OBJECTS, RboFolder, load_pickle
 from jaxseg.params import make_params
 from jaxseg.synthetic.benchmark import parse_split_sizes
-from jaxseg.values import bounded_int, finite_float, shown
 
 HUGE = 10**5000  # over Python's 4300-digit limit of int <-> str
 BIG = 10**400  # over float64's range

@@ -9,8 +9,7 @@ import sys
 import time
 from pathlib import Path
 
-from ..checks import counted
-from ..console import printable
+from ..checks import counted, printable
 from ..errors import JaxsegError
 from .learning import command_learn, print_parameters
 from .output import (

@@ -9,10 +9,9 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Protocol
 
-from ..checks import counted, printable
+from ..checks import bounded_int, counted, printable, shown
 from ..errors import DataError, JaxsegError
 from ..frame import Frame
-from ..values import bounded_int, shown
 from .generic import DATASET_FILE, GenericDataset, is_generic_dataset
 from .generic import write_generic_dataset as write_generic_dataset
 from .mit import MitScene as MitScene
@@ -147,7 +146,9 @@ def parse_frame_selection(text: str | None, count: int, what: str = "the data se
     [0, 1, 2, 5]
     """
     if isinstance(count, bool) or not isinstance(count, int) or count < 0:
-        raise DataError(f"{what}: a frame count must be a whole number >= 0, not {shown(count)}")
+        raise DataError(
+            f"{what}: a frame count must be a whole number >= 0, not {shown(count, quote=True)}"
+        )
     if text is None:
         return list(range(count))
     _check_text(text)
@@ -157,14 +158,16 @@ def parse_frame_selection(text: str | None, count: int, what: str = "the data se
         first = _frame_number(match[1], count) if match else 0
         last = _frame_number(match[2] or match[1], count) if match else -1
         if last < first:
-            raise DataError(f"bad frame selection {shown(text, 40)}: use forms like 0-7 or 8,10,12")
+            raise DataError(
+                f"bad frame selection {shown(text, 40, quote=True)}: use forms like 0-7 or 8,10,12"
+            )
         if last >= count:  # before the range is built: 0-99999999999 must not fill memory
             raise DataError(
                 f"frame {max(first, count)} is out of range: {what} has frames 0-{count - 1}"
             )
         indices.extend(range(first, last + 1))
     if len(set(indices)) != len(indices):
-        raise DataError(f"frame selection {shown(text, 40)} lists a frame twice")
+        raise DataError(f"frame selection {shown(text, 40, quote=True)} lists a frame twice")
     return indices
 
 
@@ -180,7 +183,9 @@ def _frame_number(digits: str, count: int) -> int:
 def _check_text(text) -> None:
     """A selection is text (None selects everything)."""
     if not isinstance(text, str):
-        raise DataError(f"a frame selection must be text such as 0-7, not {shown(text)}")
+        raise DataError(
+            f"a frame selection must be text such as 0-7, not {shown(text, quote=True)}"
+        )
 
 
 def load_frames(dataset: Dataset, indices: Sequence[int]) -> list[Frame]:

@@ -16,12 +16,11 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from ..checks import check_name, check_pose
+from ..checks import check_name, check_pose, finite_float, json_kind, shown
 from ..errors import DataError
 from ..files import CAM_INFO, NAMES, read_image, read_text
 from ..frame import Frame, check_intrinsics
 from ..geometry import BinBox
-from ..values import finite_float, json_kind, shown
 from .ply import read_ply_points
 
 OBJECT_NAMES_FILE = "apc2016-object-names.txt"
@@ -70,7 +69,7 @@ def parse_cam_info(text: str, source: str = "cam.info.txt") -> dict:
             elif title.startswith("Camera-to-world"):
                 frame = re.search(r"(frame-[0-9]+)", title)
                 if frame is None:
-                    raise ValueError(f"no frame name in {shown(title, 60)}")
+                    raise ValueError(f"no frame name in {shown(title, 60, quote=True)}")
                 pose = check_pose(_matrix(lines, (4, 4), title), title)
                 info["poses"][frame.group(1)] = pose
     except ValueError as error:

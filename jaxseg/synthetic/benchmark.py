@@ -17,11 +17,11 @@ from pathlib import Path
 
 import numpy as np
 
+from ..checks import bounded_int
 from ..constants import DEFAULT_FRAMES, MAX_SPLIT_FRAMES, SPLITS
 from ..errors import JaxsegError
 from ..frame import Frame
 from ..geometry import BinBox
-from ..values import bounded_int
 from .catalogue import CATALOGUE, LIGHTING
 from .render import labelled_frame, render
 from .scene import (

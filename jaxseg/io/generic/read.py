@@ -11,12 +11,11 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from ...checks import check_bin_box, check_name, clash
+from ...checks import check_bin_box, check_name, clash, finite_float, json_kind
 from ...errors import DataError
 from ...files import check_inside, read_image, read_json, read_mask, read_npy
 from ...frame import PRECOMPUTED_KEYS, Frame
 from ...geometry import BinBox
-from ...values import finite_float, json_kind
 
 FORMAT = "jaxseg-generic"
 VERSION = 1
