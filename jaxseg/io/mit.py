@@ -7,7 +7,6 @@ index in the APC 2016 object list (``apc2016-object-names.txt``), any other valu
 
 from __future__ import annotations
 
-import json
 import re
 from collections.abc import Iterator
 from functools import cached_property
@@ -18,7 +17,7 @@ import numpy as np
 
 from ..checks import check_name, check_pose, finite_float, json_kind, shown
 from ..errors import DataError
-from ..files import CAM_INFO, NAMES, read_image, read_text
+from ..files import CAM_INFO, NAMES, parse_json, read_image, read_text
 from ..frame import Frame, check_intrinsics
 from ..geometry import BinBox
 from .ply import read_ply_points
@@ -60,7 +59,7 @@ def parse_cam_info(text: str, source: str = "cam.info.txt") -> dict:
             elif title.startswith("Bin ID:"):  # names the bin model's file: bin<ID>.ply
                 info["bin"] = check_name(title.split(":", 1)[1].strip(), "Bin ID: bin")
             elif title.startswith("Objects:"):
-                objects = json.loads(title.split(":", 1)[1])
+                objects = parse_json(title.split(":", 1)[1], "the # Objects: list")
                 info["objects"] = _object_list(objects)
             elif title.startswith("Color camera intrinsic"):
                 info["intrinsics"] = check_intrinsics(_matrix(lines, (3, 3), title), title)
