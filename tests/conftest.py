@@ -1,9 +1,13 @@
 """Shared fixtures and markers.
 
-JAX compiles are slow: frames, features and models are built once per session and the tests
-reuse a few canvas shapes only. Tests of the real data sets are marked ``real_data`` (those
-using the ``bin_b`` fixtures automatically) and skip with the reason when the data is absent;
-tests of the optional extras skip without them (``pymaxflow``, ``sklearn`` fixtures).
+JAX compiles are slow (seconds per shape), running is fast: frames, features and models are
+built once per session, and the tests reuse their shapes. The synthetic frames all lie on
+320 x 320 canvases with 1-4 candidates; whatever learns trains on the frames ``TRAIN`` (all six
+objects, 4 candidates each) and validates on ``VALIDATION``, in batches of 2; extra candidates
+are added to the frames ``FEW_CANDIDATES`` only. Tests of the real data sets are marked
+``real_data`` (those using the ``bin_b`` fixtures automatically) and skip with the reason when
+the data is absent; tests of the optional extras skip without them (``pymaxflow``, ``sklearn``
+fixtures).
 """
 
 from __future__ import annotations
@@ -19,6 +23,9 @@ jax.config.update("jax_numpy_rank_promotion", "raise")
 BIN_B = "apc2016-mit-binB"
 PENCILCUP = "apc2016-mit-pencilcup"
 REAL_DATA_FIXTURES = {"bin_b", "bin_b_prepared"}
+TRAIN = (0, 2)  # of the synthetic frames: together they show every object
+VALIDATION = (6, 10)  # as many candidates as TRAIN's frames: the same compiled shapes
+FEW_CANDIDATES = (1, 3, 4, 5, 7)  # 1-3 candidates: with an extra one, still shapes compiled
 
 
 def pytest_collection_modifyitems(items):

@@ -11,13 +11,14 @@ from jaxseg import console
 from jaxseg.cli import main
 from jaxseg.runs import FRAME_SETTINGS, records, segmenting
 
-from .conftest import BIN_B, shared_path
+from .conftest import BIN_B, FEW_CANDIDATES, shared_path
 
 
 def _files(folder):
     return sorted(str(path.relative_to(folder)) for path in folder.rglob("*"))
 
 
+@pytest.mark.slow
 def test_demo_writes_overlays_and_scores_well(tmp_path, capsys):
     out = tmp_path / "demo"
     assert main(["-q", "demo", "-o", str(out), "--frames", "12", "--seed", "5"]) == 0
@@ -33,6 +34,8 @@ def test_demo_writes_overlays_and_scores_well(tmp_path, capsys):
     assert "at least 12" in capsys.readouterr().err
 
 
+@pytest.mark.real_data
+@pytest.mark.slow
 def test_real_split_fit_evaluate_segment(tmp_path, capsys):
     """The evaluation split apc2016-mit-binB 0-7 -> 8-14. The authors' code scores F0.5 0.530 with
     all features and 0.649 with colour and edge; this reimplementation measured 0.564 / 0.646."""
@@ -94,20 +97,25 @@ def test_real_split_fit_evaluate_segment(tmp_path, capsys):
     capsys.readouterr()
 
 
+def _real(*values):
+    """A case that reads apc2016-mit-binB ("{data}")."""
+    return pytest.param(*values, marks=pytest.mark.real_data)
+
+
 @pytest.mark.parametrize(
     "arguments, message",
     [
-        (["evaluate", "{missing}", "{data}"], "cannot read model"),
-        (["fit", "{data}", "--frames", "0-99", "-o", "{tmp}/m.json"], "out of range"),
-        (
+        _real(["evaluate", "{missing}", "{data}"], "cannot read model"),
+        _real(["fit", "{data}", "--frames", "0-99", "-o", "{tmp}/m.json"], "out of range"),
+        _real(
             ["fit", "{data}", "--features", "colour", "-o", "{tmp}/m.json"],
             "unknown feature 'colour'",
         ),
         (["fit", "{tmp}/nowhere", "-o", "{tmp}/m.json"], "no data set folder"),
-        (["fit", "{data}", "-o", "{existing}"], "exists; pass --force"),
-        (["segment", "{corrupt}", "{data}", "-o", "{tmp}/out"], "not valid JSON"),
+        _real(["fit", "{data}", "-o", "{existing}"], "exists; pass --force"),
+        _real(["segment", "{corrupt}", "{data}", "-o", "{tmp}/out"], "not valid JSON"),
         (["demo", "-o", "{tmp}/typo/out"], "folder {tmp}/typo does not exist"),
-        (["convert", "{data}", "{tmp}/typo/copy"], "folder {tmp}/typo does not exist"),
+        _real(["convert", "{data}", "{tmp}/typo/copy"], "folder {tmp}/typo does not exist"),
     ],
 )
 def test_bad_input_ends_with_one_line(tmp_path, capsys, arguments, message):
@@ -297,8 +305,9 @@ def test_a_stopped_segment_run_resumes_where_it_stopped(
     from jaxseg import __version__, save_model
     from jaxseg.io import write_generic_dataset
 
-    data = write_generic_dataset(synthetic_frames[:5], tmp_path / "five")
-    names = [frame.name for frame in synthetic_frames[:5]]
+    frames = [synthetic_frames[index] for index in FEW_CANDIDATES]
+    data = write_generic_dataset(frames, tmp_path / "five")
+    names = [frame.name for frame in frames]
     model = tmp_path / "model.json"
     save_model(synthetic_model, model)
     monkeypatch.setattr(segmenting, "SEGMENT_CHUNK", 2)

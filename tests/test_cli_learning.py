@@ -6,39 +6,29 @@ import pytest
 
 from jaxseg.cli import main
 
+from .conftest import TRAIN, VALIDATION
+
 
 def test_learn_writes_a_model_and_its_curve(tmp_path, capsys, synthetic_frames):
     from jaxseg import load_model
     from jaxseg.io import write_generic_dataset
     from jaxseg.params import describe
 
-    data = write_generic_dataset(synthetic_frames[:6], tmp_path / "six")
+    frames = [synthetic_frames[index] for index in (*TRAIN, *VALIDATION)]
+    data = write_generic_dataset(frames, tmp_path / "four")
     model = tmp_path / "learned.json"
-    arguments = [
-        "-q",
-        "learn",
-        str(data),
-        "--frames",
-        "0-3",
-        "--val-frames",
-        "4-5",
-        "--steps",
-        "3",
-        "--batch-size",
-        "4",
-        "-o",
-        str(model),
-    ]
+    arguments = ["-q", "learn", str(data), "--frames", "0-1", "--val-frames", "2-3"]
+    arguments += ["--steps", "2", "--batch-size", "2", "-o", str(model)]
     assert main(arguments) == 0
     printed = capsys.readouterr().out
     assert (
         "sigma_hue" in printed and "posterior_sigma" in printed and "validation frames" in printed
     )
-    assert "stopped after 3 steps" in printed
+    assert "stopped after 2 steps" in printed
     info = load_model(model).info
-    assert info["learned"] is True and info["stopped"] == "after 3 steps"
-    assert (info["steps"], info["batch_size"], info["f05_on"]) == (3, 4, "validation frames")
-    assert info["kept_step"] in (0, 3) and 0 <= info["kept_f05"] <= 1
+    assert info["learned"] is True and info["stopped"] == "after 2 steps"
+    assert (info["steps"], info["batch_size"], info["f05_on"]) == (2, 2, "validation frames")
+    assert info["kept_step"] in (0, 2) and 0 <= info["kept_f05"] <= 1
     assert cv2.imread(str(tmp_path / "learned.curve.png")) is not None
     assert main(arguments) == 2  # the model exists now: no overwrite without --force
     assert "exists" in capsys.readouterr().err

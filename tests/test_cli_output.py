@@ -9,6 +9,8 @@ import pytest
 from jaxseg.cli import main
 from jaxseg.cli.output import OUTPUT_MARKER, check_dataset_folder, output_folder, prepare_output_dir
 
+from .conftest import FEW_CANDIDATES
+
 
 def _files(folder):
     return sorted(str(path.relative_to(folder)) for path in folder.rglob("*"))
@@ -160,12 +162,13 @@ def test_a_frame_segmented_again_holds_only_its_own_files(
     from jaxseg import save_model
     from jaxseg.io import write_generic_dataset
 
-    data = write_generic_dataset(synthetic_frames[:2], tmp_path / "two")
-    first, second = (tmp_path / "out" / frame.name for frame in synthetic_frames[:2])
+    frames = [synthetic_frames[index] for index in FEW_CANDIDATES[:2]]
+    data = write_generic_dataset(frames, tmp_path / "two")
+    first, second = (tmp_path / "out" / frame.name for frame in frames)
     model = tmp_path / "model.json"
     save_model(synthetic_model, model)
     run = ["-q", "segment", str(model), str(data), "-o", str(tmp_path / "out")]
-    assert main([*run, "--extra-candidates", "2"]) == 0
+    assert main([*run, "--extra-candidates", "1"]) == 0
     with_extras = {path.name for path in first.iterdir()}
     assert main([*run, "--resume"]) == 0  # other settings: both frames again, without extras
     fresh = tmp_path / "fresh"
@@ -186,7 +189,7 @@ def test_a_frame_segmented_again_holds_only_its_own_files(
     assert main([*run, "--resume"]) == 0
     assert "resuming: 0 of 2 frames" in capsys.readouterr().err
     assert (first / "overlay.png").is_file()
-    copy = write_generic_dataset(synthetic_frames[:2], tmp_path / "copy")  # the same frame names
+    copy = write_generic_dataset(frames, tmp_path / "copy")  # the same frame names
     run[3] = str(copy)
     assert main(run) == 2
     assert f"{first} holds frame {first.name} of another data set ({data.resolve()})" in (
@@ -201,7 +204,8 @@ def test_a_wider_selection_resumes_the_frames_of_a_narrower_one(
     from jaxseg import save_model
     from jaxseg.io import write_generic_dataset
 
-    data = write_generic_dataset(synthetic_frames[:3], tmp_path / "three")
+    frames = [synthetic_frames[index] for index in FEW_CANDIDATES[:3]]
+    data = write_generic_dataset(frames, tmp_path / "three")
     model = tmp_path / "model.json"
     save_model(synthetic_model, model)
     arguments = ["segment", str(model), str(data), "-o", str(tmp_path / "out"), "--frames"]

@@ -6,7 +6,8 @@ import sys
 
 import pytest
 
-from jaxseg.cli import build_parser, main
+from jaxseg.cli import main
+from jaxseg.cli.parser import build_parser
 
 
 def test_quiet_goes_before_or_after_the_verb():

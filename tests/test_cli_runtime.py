@@ -11,6 +11,8 @@ from jaxseg import console
 from jaxseg.cli import main, runtime
 from jaxseg.errors import JaxsegError
 
+from .conftest import TRAIN, VALIDATION
+
 
 @pytest.mark.parametrize("status, hard_exit", [(130, True), (2, False), (0, False)])
 def test_the_command_ends_at_once_after_an_interrupt(monkeypatch, status, hard_exit):
@@ -95,9 +97,10 @@ def test_ctrl_c_during_learning_saves_the_best_parameters_so_far(
         yield step
 
     monkeypatch.setattr(learning, "progress_bar", interrupting_bar)
-    data = write_generic_dataset(synthetic_frames[:6], tmp_path / "six")
+    frames = [synthetic_frames[index] for index in (*TRAIN, *VALIDATION)]
+    data = write_generic_dataset(frames, tmp_path / "four")
     model = tmp_path / "learned.json"
-    frames = ["--frames", "0-3", "--val-frames", "4-5", "--batch-size", "4"]
+    frames = ["--frames", "0-1", "--val-frames", "2-3", "--batch-size", "2"]
     learn = ["learn", str(data), *frames, "--steps", "10", "-o", str(model)]
     assert main(["-q", *learn]) == console.INTERRUPTED
     printed = capsys.readouterr()

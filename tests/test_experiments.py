@@ -19,6 +19,11 @@ import learning_spread  # noqa: E402
 
 from jaxseg import JaxsegError, fit_model, make_params, paper_params, save_model  # noqa: E402
 
+from .conftest import TRAIN, VALIDATION  # noqa: E402
+
+# the frames, batches and so the compiled shapes of the other learning tests
+LEARN_TRAIN, LEARN_TEST = (",".join(map(str, frames)) for frames in (TRAIN, VALIDATION))
+
 
 def test_a_figure_script_writes_png_table_and_json(tmp_path, synthetic_prepared):
     # the frames of the session fixture synthetic_frames: their canvases are compiled already
@@ -62,7 +67,7 @@ def test_ablation_resets_one_group_at_a_time():
 
 
 def test_learning_ceiling_records_both_curves_from_the_same_start(tmp_path, synthetic_prepared):
-    argv = ["--train", "synthetic:0-5", "--test", "synthetic:6-11"]
+    argv = ["--train", f"synthetic:{LEARN_TRAIN}", "--test", f"synthetic:{LEARN_TEST}"]
     argv += ["--synthetic-frames", "12", "--synthetic-seed", "3"]
     argv += ["--learning-rate", "0.1", "--steps", "2", "--every", "1"]
     learning_ceiling.main([*argv, "--out", str(tmp_path), "-q"])
@@ -79,7 +84,7 @@ def test_learning_ceiling_records_both_curves_from_the_same_start(tmp_path, synt
 def test_learning_spread_restarts_from_the_start_and_from_nudged_starts(
     tmp_path, synthetic_prepared
 ):
-    argv = ["--train", "synthetic:0-5", "--test", "synthetic:6-11"]
+    argv = ["--train", f"synthetic:{LEARN_TRAIN}", "--test", f"synthetic:{LEARN_TEST}"]
     argv += ["--synthetic-frames", "12", "--synthetic-seed", "3"]
     argv += ["--learning-rate", "0.1", "--steps", "2", "--restarts", "1", "--nudge", "0.5"]
     learning_spread.main([*argv, "--out", str(tmp_path), "-q"])

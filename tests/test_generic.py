@@ -83,6 +83,7 @@ def test_mit_frames_round_trip(tmp_path, bin_b):
     assert_same_frame(bin_b[7], dataset[1])
 
 
+@pytest.mark.real_data
 @pytest.mark.parametrize("name", ["rbo-apc2016-sample", "rbo-apc2015-sample"])
 def test_rbo_samples_convert_losslessly(tmp_path, capsys, name):
     source = open_dataset(shared_path(name))

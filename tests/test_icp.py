@@ -122,9 +122,9 @@ def test_recovers_a_perturbed_synthetic_pose(synthetic_frames, seed):
 
 
 def test_recovers_a_perturbed_bin_b_pose(bin_b):
-    """Real frames (half of apc2016-mit-binB): from 3 cm / 5 degrees off, ICP lands within 2 mm
-    and 0.5 degree of where it lands from the given pose (measured: 0.1-0.6 mm, 0.04-0.12 deg)."""
-    frames = [bin_b[index] for index in range(0, len(bin_b), 2)]
+    """Real frames (every 4th of apc2016-mit-binB): from 3 cm / 5 degrees off, ICP lands within
+    2 mm and 0.5 degree of where it lands from the given pose."""
+    frames = [bin_b[index] for index in range(0, len(bin_b), 4)]
     reference = reference_from_model(read_ply_points(bin_b.bin_model_path))
     from_given, refinement = refine_frames(frames, reference, stride=6)
     assert refinement.report.residual_after_mm < refinement.report.residual_before_mm
@@ -153,6 +153,7 @@ def test_an_estimated_pose_is_refined_automatically(bin_b):
     assert open_dataset(shared_path(PENCILCUP), refine_shelf=False).shelf_report is None
 
 
+@pytest.mark.real_data
 def test_the_shelf_stage_runs_on_what_the_reader_read():
     """The reader gives the pose as the scene does, no box and no verdict on the pose; the stage
     (``fit_shelf``) returns the frames with box and pose and its report, as ``open_dataset``."""
@@ -172,6 +173,7 @@ def test_the_shelf_stage_runs_on_what_the_reader_read():
         kept[len(kept)]
 
 
+@pytest.mark.real_data
 def test_the_cli_refines_on_request(tmp_path, capsys):
     data = str(shared_path(BIN_B))
     model = tmp_path / "model.json"

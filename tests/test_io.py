@@ -57,6 +57,7 @@ def _copy_scene(tmp_path):
     return scene
 
 
+@pytest.mark.real_data
 def test_damaged_scenes_give_clear_errors(tmp_path):
     scene = _copy_scene(tmp_path)
     (scene / "frame-000004.color.png").write_bytes(b"not a png")
@@ -84,6 +85,7 @@ def test_damaged_scenes_give_clear_errors(tmp_path):
         open_dataset(tmp_path / "nowhere")
 
 
+@pytest.mark.real_data
 def test_mit_depth_must_be_single_channel_16_bit(tmp_path):
     scene = _copy_scene(tmp_path)
     depth = scene / "frame-000002.depth.png"
@@ -94,6 +96,7 @@ def test_mit_depth_must_be_single_channel_16_bit(tmp_path):
             open_dataset(scene)[0]  # every frame's depth goes into the bin's box fit
 
 
+@pytest.mark.real_data
 def test_mit_label_values_must_be_listed_objects(tmp_path):
     scene = _copy_scene(tmp_path)
     segm = scene / "segm" / "frame-000001.segm.png"
@@ -116,6 +119,7 @@ def test_mit_label_values_must_be_listed_objects(tmp_path):
         open_dataset(scene)[1]
 
 
+@pytest.mark.real_data
 def test_truncated_jpeg_is_refused(tmp_path):
     source = shared_path("rbo-apc2016-sample")
     folder = tmp_path / "rbo"

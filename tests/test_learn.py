@@ -23,15 +23,20 @@ from jaxseg.learn.loop import from_slots, optimiser, slots
 from jaxseg.learn.soft import soft_f05, soft_loss, soft_precision_recall
 from jaxseg.model import fit_model
 
+from .conftest import TRAIN
+
 
 @pytest.fixture(scope="module")
 def small(synthetic_prepared):
-    """Four synthetic frames (one canvas shape) and their batch."""
+    """Two synthetic frames (one canvas shape, every object, 7 pairs) and their batch: the
+    frames that learning trains on in all the tests (``TRAIN``), so that the gradient's stages
+    compile once for all of them."""
     train = synthetic_prepared._replace(
-        frames=synthetic_prepared.frames[:4], features=synthetic_prepared.features[:4]
+        frames=[synthetic_prepared.frames[i] for i in TRAIN],
+        features=[synthetic_prepared.features[i] for i in TRAIN],
     )
     model = fit_model(train.frames, train.features)
-    return train, model, make_batches(train, model, batch_size=4)
+    return train, model, make_batches(train, model, batch_size=2)
 
 
 def test_one_pair_soft_f05_is_optax_dice_with_alpha_08_beta_02():
@@ -62,20 +67,21 @@ def test_one_pair_soft_f05_is_optax_dice_with_alpha_08_beta_02():
 def test_batches_count_leave_one_frame_out(small):
     train, model, batches = small
     (batch,) = batches
-    for index in range(4):
+    for index in range(2):
         others = sum(
             frame_counts(train.frames[j], train.features[j], model.objects)
-            for j in range(4)
+            for j in range(2)
             if j != index
         )
         np.testing.assert_allclose(batch.counts[index], others)
+        assert not np.allclose(batch.counts[index], model.counts)  # its own pixels left out
     assert batch.true_counts[:, 0].sum() == 0 and (batch.true_counts[:, 1:] > 0).sum() >= 4
 
 
 def test_a_batch_holds_no_more_frames_than_there_are(small):
     train, model, _ = small
     (batch,) = make_batches(train, model, batch_size=99)
-    assert batch.targets.shape[0] == batch.counts.shape[0] == 4
+    assert batch.targets.shape[0] == batch.counts.shape[0] == 2
 
 
 def test_cross_validation_needs_two_training_frames(small):
@@ -88,7 +94,7 @@ def test_cross_validation_needs_two_training_frames(small):
     with pytest.raises(JaxsegError, match=r"include 2 training frames \(b, a\): validation on"):
         check_frames(["a", "b", "c"], ["b", "a", "d"])
     check_frames(["a"], ["b"])  # validation frames apart: fine
-    with pytest.raises(JaxsegError, match="include 4 training frames"):
+    with pytest.raises(JaxsegError, match="include 2 training frames"):
         learn_parameters(train, LearnConfig(steps=1), val=train)  # the API checks as the CLI does
     with pytest.raises(JaxsegError, match="no validation frames"):
         learn_parameters(train, LearnConfig(steps=1), val=one._replace(frames=[], features=[]))
@@ -96,8 +102,8 @@ def test_cross_validation_needs_two_training_frames(small):
 
 def test_batches_without_leave_one_out_use_the_models_tables(small):
     train, model, (loo,) = small
-    (batch,) = make_batches(train, model, batch_size=4, leave_one_out=False)
-    for index in range(4):
+    (batch,) = make_batches(train, model, batch_size=2, leave_one_out=False)
+    for index in range(2):
         np.testing.assert_allclose(batch.counts[index], model.counts)
     np.testing.assert_array_equal(batch.targets, loo.targets)
 
@@ -110,15 +116,30 @@ def _float64(tree):
     return jax.tree.map(convert, tree)
 
 
-def _hand_and_autodiff(model, batch, params):
-    """The hand-written gradient and plain autodiff of the definition, same inputs."""
-    options = dict(shelf_row=model.shelf_row, feature_weights=jnp.ones(6), temperature=0.05)
-    hand = loss_and_grad(params, step_data(batch), **options)
+OPTIONS = dict(feature_weights=np.ones(6), temperature=0.05)  # all six features, as trained
 
-    def loss(p):
-        return soft_loss(p, batch, **options)
 
-    return hand, jax.jit(jax.value_and_grad(loss))(params), jax.jit(loss)
+def _start(model):
+    """The model's parameters with a narrower blur than the paper's, as the gradient tests use."""
+    return model.params._replace(log_posterior_sigma=jnp.log(jnp.float32(3.3)))
+
+
+@pytest.fixture(scope="module")
+def autodiff64(small):
+    """Plain autodiff of the definition (``soft_loss``) in float64, as NumPy: the reference for
+    the hand-written gradient in both precisions."""
+    _, model, (batch,) = small
+    jax.config.update("jax_enable_x64", True)
+    try:
+        params, batch64 = _float64(_start(model)), _float64(batch)
+
+        def loss(p, b):
+            return soft_loss(p, b, shelf_row=model.shelf_row, **OPTIONS)
+
+        value, gradient = jax.jit(jax.value_and_grad(loss))(params, batch64)
+        return float(value), jax.tree.map(np.asarray, gradient)
+    finally:
+        jax.config.update("jax_enable_x64", False)
 
 
 def _dot(gradient, direction):
@@ -126,16 +147,20 @@ def _dot(gradient, direction):
     return sum(jnp.vdot(g, d) for g, d in pairs)
 
 
-def test_hand_written_gradient_equals_autodiff_and_finite_differences_in_float64(small):
+def test_hand_written_gradient_equals_autodiff_and_finite_differences_in_float64(small, autodiff64):
+    """Every entry to 1e-9 of autodiff's; three random directions to 1e-5 of central finite
+    differences of the loss (the hand-written one, equal to the definition's at the start)."""
     _, model, (batch,) = small
+    want_loss, want = autodiff64
     jax.config.update("jax_enable_x64", True)
     try:
-        params, batch64 = (
-            _float64(model.params._replace(log_posterior_sigma=jnp.log(3.3))),
-            _float64(batch),
-        )
-        (loss, gradient), (want_loss, want), value = _hand_and_autodiff(model, batch64, params)
-        assert float(loss) == pytest.approx(float(want_loss), rel=1e-12)
+        params, data = _float64(_start(model)), step_data(_float64(batch))
+
+        def hand(p):
+            return loss_and_grad(p, data, shelf_row=model.shelf_row, **OPTIONS)
+
+        loss, gradient = hand(params)
+        assert float(loss) == pytest.approx(want_loss, rel=1e-12)
         for got, expected in zip(gradient, want):
             np.testing.assert_allclose(got, expected, rtol=1e-9, atol=1e-13)
         rng = np.random.default_rng(1)
@@ -144,7 +169,7 @@ def test_hand_written_gradient_equals_autodiff_and_finite_differences_in_float64
             step = 1e-5
             plus = jax.tree.map(lambda p, d: p + step * d, params, direction)
             minus = jax.tree.map(lambda p, d: p - step * d, params, direction)
-            finite = (value(plus) - value(minus)) / (2 * step)
+            finite = (hand(plus)[0] - hand(minus)[0]) / (2 * step)
             assert float(_dot(gradient, direction)) == pytest.approx(
                 float(finite), rel=1e-5, abs=1e-9
             )
@@ -153,12 +178,16 @@ def test_hand_written_gradient_equals_autodiff_and_finite_differences_in_float64
         jax.config.update("jax_enable_x64", False)
 
 
-def test_hand_written_gradient_equals_autodiff_in_float32(small):
-    """float32: the two sum in different orders; agreement to 1e-4 of the largest entry."""
+def test_hand_written_gradient_equals_autodiff_in_float32(small, autodiff64):
+    """float32, as training runs it, against float64 autodiff: to 1e-4 of the largest entry."""
     _, model, (batch,) = small
-    (loss, gradient), (want_loss, want), _ = _hand_and_autodiff(model, batch, model.params)
-    assert float(loss) == pytest.approx(float(want_loss), abs=1e-6)
-    scale = max(float(jnp.abs(leaf).max()) for leaf in jax.tree.leaves(want))
+    want_loss, want = autodiff64
+    loss, gradient = loss_and_grad(
+        _start(model), step_data(batch), shelf_row=model.shelf_row, **OPTIONS
+    )
+    assert gradient.log_trust.dtype == jnp.float32
+    assert float(loss) == pytest.approx(want_loss, abs=1e-6)
+    scale = max(float(np.abs(leaf).max()) for leaf in jax.tree.leaves(want))
     for got, expected in zip(gradient, want):
         np.testing.assert_allclose(got, expected, atol=1e-4 * scale)
 
@@ -167,7 +196,7 @@ def test_learning_improves_the_soft_score_and_the_model_is_usable(
     tmp_path, small, synthetic_prepared
 ):
     train, _, _ = small
-    learned = learn_parameters(train, LearnConfig(steps=8, learning_rate=0.1, batch_size=4))
+    learned = learn_parameters(train, LearnConfig(steps=8, learning_rate=0.1, batch_size=2))
     assert isinstance(learned, Learned) and len(learned.history) == 9
     scores = [step.train_f05 for step in learned.history[1:]]
     assert scores[-1] > scores[0]
@@ -188,7 +217,7 @@ def test_frozen_parameters_keep_their_values(small):
     assert all(frozen_mask(LearnConfig())[name] for name in trust) and len(trust) == 6
     frozen = ["sigma_hue", "posterior_sigma", "p_uni_edge"]
     heard = []
-    config = LearnConfig(steps=6, learning_rate=0.1, batch_size=4, eval_every=2, frozen=frozen)
+    config = LearnConfig(steps=6, learning_rate=0.1, batch_size=2, eval_every=2, frozen=frozen)
     learned = learn_parameters(
         train, config, on_validation=lambda step, best: heard.append((step, best))
     )
@@ -251,7 +280,7 @@ def test_the_pull_is_the_gradient_of_l2_times_the_squared_distance(small):
 
 def test_training_stops_when_the_loss_is_no_longer_finite(small):
     train, _, _ = small
-    config = LearnConfig(steps=6, learning_rate=1e6, batch_size=4, eval_every=10)
+    config = LearnConfig(steps=6, learning_rate=1e6, batch_size=2, eval_every=10)
     learned = learn_parameters(train, config)
     assert learned.stopped.endswith(
         "the loss is not finite (the learning rate may be too large, or the temperature too small)"
@@ -274,7 +303,7 @@ def interrupt_at(step: int):
 
 def test_ctrl_c_ends_training_with_the_best_parameters_only_when_asked(small):
     train, _, _ = small
-    config = LearnConfig(steps=10, learning_rate=0.1, batch_size=4, eval_every=2)
+    config = LearnConfig(steps=10, learning_rate=0.1, batch_size=2, eval_every=2)
     learned = learn_parameters(train, config, progress=interrupt_at(3), keep_on_interrupt=True)
     assert learned.interrupted and "at step 3: interrupted (Ctrl-C)" in learned.stopped
     assert [step.step for step in learned.history] == [0, 1, 2, 3]

@@ -18,7 +18,7 @@ from jaxseg import (
     load_model,
     save_model,
 )
-from jaxseg.cli import print_objects
+from jaxseg.cli.commands import print_objects
 from jaxseg.errors import SettingError
 from jaxseg.model import Model, known_features
 from jaxseg.model_file import VERSION, model_from_json, model_to_json
@@ -151,7 +151,7 @@ def test_unknown_objects_and_unlabelled_frames_are_refused(
         with pytest.raises(JaxsegError, match=message):
             segmenter.segment(features, bad)
     one = [features[0]], [np.array(frames[0].candidates)]  # NumPy names and sizes are fine
-    assert len(Segmenter(synthetic_model, batch_size=np.int64(2)).segment(*one)) == 1
+    assert len(Segmenter(synthetic_model, batch_size=np.int64(1)).segment(*one)) == 1
     for size in (0, -1, 1.5):
         with pytest.raises(
             JaxsegError, match=f"batch_size must be a whole number >= 1, got {size}"

@@ -26,6 +26,7 @@ def codes(features, name):
     return features.codes[FEATURES.index(name)]
 
 
+@pytest.mark.real_data
 def test_rbo2016_sample_loads_its_precomputed_3d_images():
     path = shared_path(RBO2016)
     dataset = open_dataset(path)
@@ -60,6 +61,7 @@ def test_rbo2016_sample_loads_its_precomputed_3d_images():
     assert np.all(codes(features, "color") >= 0) and np.all(codes(features, "edge") >= 0)
 
 
+@pytest.mark.real_data
 def test_rbo2015_sample_loads_colour_only_and_says_so():
     dataset = open_dataset(shared_path(RBO2015))
     assert dataset.format == "rbo2015"
@@ -87,6 +89,7 @@ def _copy_2015(tmp_path):
     return folder
 
 
+@pytest.mark.real_data
 def test_rbo2015_pickle_and_explicit_shelf_mask(tmp_path):
     folder = _copy_2015(tmp_path)
     rng = np.random.default_rng(0)
@@ -152,6 +155,7 @@ def test_safe_unpickler_refuses_code(tmp_path):
         assert loaded["a"].dtype == np.float16 and loaded["s"] == np.float32(2.5)
 
 
+@pytest.mark.real_data
 def test_damaged_rbo_folders_give_clear_errors(tmp_path):
     folder = _copy_2015(tmp_path)
     (folder / f"{FRAME2015}.pkl").write_bytes(b"\x80\x02}q\x00(")  # truncated

@@ -11,6 +11,8 @@ from jaxseg.errors import JaxsegError
 from jaxseg.io import write_generic_dataset
 from jaxseg.segment import SegmentConfig
 
+from .conftest import FEW_CANDIDATES
+
 
 def _files(folder):
     return sorted(str(path.relative_to(folder)) for path in folder.rglob("*"))
@@ -45,11 +47,12 @@ def test_one_frame_is_segmented_into_a_folder_with_its_record(
 def test_segment_and_evaluate_in_chunks_give_what_a_whole_run_gives(
     tmp_path, synthetic_frames, synthetic_model
 ):
-    data = write_generic_dataset(synthetic_frames[:5], tmp_path / "five")
+    frames = [synthetic_frames[index] for index in FEW_CANDIDATES[:3]]
+    data = write_generic_dataset(frames, tmp_path / "three")
     dataset = runs.open_data(data)
     segmenter = runs.variant_segmenter(synthetic_model)
     outputs, scores = {}, {}
-    for chunk in (2, 32):  # 2, 2 and 1 frames; then all five at once
+    for chunk in (2, 32):  # 2 and 1 frames; then all three at once
         outputs[chunk] = tmp_path / f"chunks-of-{chunk}"
         outputs[chunk].mkdir()
 
@@ -57,17 +60,17 @@ def test_segment_and_evaluate_in_chunks_give_what_a_whole_run_gives(
             runs.write_segments(output, prepared.frames, results)
 
         options = {"extra_candidates": 1, "seed": 0, "chunk": chunk}
-        timing = runs.segment_in_chunks(dataset, range(5), segmenter, write, **options)
-        assert timing.frames == 5
-        scores[chunk], unlabelled = runs.evaluate_in_chunks(dataset, range(5), segmenter, **options)
+        timing = runs.segment_in_chunks(dataset, range(3), segmenter, write, **options)
+        assert timing.frames == 3
+        scores[chunk], unlabelled = runs.evaluate_in_chunks(dataset, range(3), segmenter, **options)
         assert unlabelled == []
     written = _files(outputs[2])
-    assert written == _files(outputs[32]) and len(written) > 5 * 3
+    assert written == _files(outputs[32]) and len(written) > 3 * 4
     for name in written:
         if name.endswith(".png"):
             assert (outputs[2] / name).read_bytes() == (outputs[32] / name).read_bytes(), name
     chunked, whole = (scores[chunk].to_json() for chunk in (2, 32))
-    assert chunked["pairs"] == whole["pairs"] and len(whole["pairs"]) >= 5
+    assert chunked["pairs"] == whole["pairs"] and len(whole["pairs"]) >= 6
     assert chunked["f05"] == whole["f05"] and chunked["objects"] == whole["objects"]
 
 

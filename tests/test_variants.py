@@ -1,4 +1,5 @@
-"""Extra candidates, models with added objects, and the variant options of the command line."""
+"""Extra candidates, models with added objects, and the variant options of the command line
+(jaxseg.cli.variants: from the options to the segmenter ``jaxseg.runs`` builds)."""
 
 import dataclasses
 import json
@@ -8,16 +9,13 @@ import numpy as np
 import pytest
 
 from jaxseg import fit_model, open_dataset, prepare
-from jaxseg.cli import (
-    build_parser,
-    main,
-    recorded_data,
-    variant_segmenter,
-    with_extra_candidates,
-)
+from jaxseg.cli import main
+from jaxseg.cli.parser import build_parser
+from jaxseg.cli.variants import variant_segmenter, with_extra_candidates  # options -> library
 from jaxseg.errors import DataError, JaxsegError
 from jaxseg.extras import add_extra_candidates, with_objects
 from jaxseg.forest import ForestSegmenter
+from jaxseg.runs import recorded_data
 
 from .conftest import BIN_B, shared_path
 
