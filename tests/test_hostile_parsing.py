@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from jaxseg.checks import bounded_int, finite_float, shown
-from jaxseg.cli import build_parser
+from jaxseg.cli.parser import build_parser
 from jaxseg.console import whole_number
 from jaxseg.constants import (
     MAX_BATCH_SIZE,
