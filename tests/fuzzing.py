@@ -338,13 +338,14 @@ class Fuzzer:
         self.cli.stop()
 
     def check(self, name: str, cases) -> list[str]:
-        failures, broken, start, count = [], set(), time.monotonic(), 0
+        failures, broken, start, count, slowest = [], set(), time.monotonic(), 0, (0.0, "")
         for case in cases:
             count += 1
             if case.kind in broken:
                 failures.append(f"{case.kind}: not run (a case of this kind hung or crashed)")
                 continue
             out = err = ""
+            began = time.monotonic()
             before = snapshot(case.root)
             if case.action == "cli":
                 log = str(self.logs / f"{name}-{count}")
@@ -359,12 +360,13 @@ class Fuzzer:
                 f"changed {p}"
                 for p in changes(before, snapshot(case.root), case.root, case.outputs)
             ]
+            slowest = max(slowest, (time.monotonic() - began, case.kind))
             if status in ("hang", "crash"):
                 broken.add(case.kind)
             if problems:
                 failures.append(f"{case.kind}: {'; '.join(problems)}")
             shutil.rmtree(case.root, ignore_errors=True)
-        self.stats[name] = (count, len(failures), time.monotonic() - start)
+        self.stats[name] = (count, len(failures), time.monotonic() - start, slowest)
         return failures
 
 

@@ -238,10 +238,11 @@ def fuzzer(made):
     runner = Fuzzer(made["base"] / "logs")
     yield runner
     runner.close()
-    total = sum(n for n, _, _ in runner.stats.values())
-    print(f"\nfuzz: {total} cases in {sum(s for _, _, s in runner.stats.values()):.1f} s")
-    for name, (count, failed, seconds) in runner.stats.items():
-        print(f"  {name:14} {count:4} cases {failed:4} failing {seconds:6.1f} s")
+    total = sum(stats[0] for stats in runner.stats.values())
+    print(f"\nfuzz: {total} cases in {sum(stats[2] for stats in runner.stats.values()):.1f} s")
+    for name, (count, failed, seconds, (most, kind)) in runner.stats.items():
+        slowest = f" (slowest {most:.1f} s: {kind[:50]})" if kind else ""
+        print(f"  {name:14} {count:4} cases {failed:4} failing {seconds:6.1f} s{slowest}")
 
 
 class Maker:
@@ -1178,7 +1179,7 @@ def cli_cases(maker: Maker):
             ),
         )
 
-    def resume(change):
+    def resume(change, flag="--force"):
         def make(root, data):
             out = root / "cwd" / "segments"
             victim = root / "outside" / "victim"
@@ -1189,20 +1190,25 @@ def cli_cases(maker: Maker):
             out.mkdir()
             change(out / maker.made["frame"], victim)
             shutil.copy(maker.made["model"], root / "model.json")
-            argv = ["segment", str(root / "model.json"), str(data), "-o", str(out), "--resume"]
+            argv = ["segment", str(root / "model.json"), str(data), "-o", str(out), flag]
             return argv, (out,), "any"
 
         return make
 
     case(
-        "segment --resume frame folder links outside",
+        "segment --force frame folder links outside",
         "generic",
         resume(lambda f, v: f.symlink_to(v)),
     )
     case(
-        "segment --resume settings.json deep",
+        "segment --force settings.json deep",
         "generic",
         resume(lambda f, v: (f.mkdir(), (f / "settings.json").write_bytes(b'{"a":' * 100000))),
+    )
+    case(
+        "segment --resume frame folder links outside",
+        "generic",
+        resume(lambda f, v: f.symlink_to(v), "--resume"),
     )
     return cases
 
@@ -1291,6 +1297,6 @@ def test_the_real_command_as_well(made, fuzzer, tmp_path):
             f"changed {p}" for p in changes(before, snapshot(case.root), case.root, case.outputs)
         ]
         failures += [f"{case.kind}: {'; '.join(problems)}"] if problems else []
-    fuzzer.stats["command"] = (len(runs), len(failures), time.monotonic() - start)
+    fuzzer.stats["command"] = (len(runs), len(failures), time.monotonic() - start, (0, ""))
     assert len(runs) == 3
     assert not failures, report(failures)
