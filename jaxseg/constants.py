@@ -26,4 +26,5 @@ MAX_BATCH_SIZE = 1024  # learn --batch-size (frames per step)
 MAX_EXTRA_CANDIDATES = 1000  # --extra-candidates
 MAX_FOREST_TREES = 10_000  # --forest-trees
 MAX_SPLIT_FRAMES = 10_000  # benchmark --frames-per-split, each split (about 1 MB a frame on disk)
+MAX_DATASET_FRAMES = 10**7  # frames one data set may have (a selection lists them all)
 MAX_REPEATS = 1000  # the experiments' --repeats, --seeds

@@ -296,8 +296,9 @@ class Worker:
 
 
 def one_error(lines: list[str]) -> bool:
-    """Whether stderr is one error line, after warning lines and argparse's usage (if any)."""
-    rest = [line for line in lines if not line.startswith("jaxseg: warning: ")]
+    """Whether stderr is one error line, after warning and note lines and argparse's usage (if
+    any)."""
+    rest = [line for line in lines if not line.startswith(("jaxseg: warning: ", "note: "))]
     if rest and rest[0].startswith("usage: "):
         rest = [rest[0], *(line for line in rest[1:] if not line.startswith(" "))][1:]
     return len(rest) == 1 and re.match(r"jaxseg( [a-z]+)?: error: ", rest[0]) is not None

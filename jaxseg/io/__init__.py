@@ -10,6 +10,7 @@ from pathlib import Path
 from typing import Protocol
 
 from ..checks import bounded_int, counted, printable, shown
+from ..constants import MAX_DATASET_FRAMES
 from ..errors import DataError, JaxsegError
 from ..frame import Frame
 from .generic import DATASET_FILE, GenericDataset, is_generic_dataset
@@ -145,9 +146,14 @@ def parse_frame_selection(text: str | None, count: int, what: str = "the data se
     >>> parse_frame_selection("0-2,5", 8)
     [0, 1, 2, 5]
     """
-    if isinstance(count, bool) or not isinstance(count, int) or count < 0:
+    if (
+        isinstance(count, bool)
+        or not isinstance(count, int)
+        or not 0 <= count <= MAX_DATASET_FRAMES
+    ):
         raise DataError(
-            f"{what}: a frame count must be a whole number >= 0, not {shown(count, quote=True)}"
+            f"{what}: a frame count must be a whole number from 0 to {MAX_DATASET_FRAMES}, "
+            f"not {shown(count, quote=True)}"
         )
     if text is None:
         return list(range(count))
