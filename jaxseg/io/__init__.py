@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import os
 import re
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Protocol
 
@@ -194,5 +194,13 @@ def _check_text(text) -> None:
         )
 
 
-def load_frames(dataset: Dataset, indices: Sequence[int]) -> list[Frame]:
-    return [dataset[index] for index in indices]
+def load_frames(
+    dataset: Dataset, indices: Sequence[int], progress: Callable[[int], None] | None = None
+) -> list[Frame]:
+    """The frames ``indices`` of an open data set (``progress(1)`` called per frame)."""
+    frames = []
+    for index in indices:
+        frames.append(dataset[index])
+        if progress is not None:
+            progress(1)
+    return frames

@@ -7,9 +7,9 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from ..frame import Frame, frame_warnings
-from ..io import Dataset, resolve_data_path, select_frames
+from ..io import Dataset, load_frames, resolve_data_path, select_frames
 from ..shelf import open_dataset
-from .evaluation import Prepared, Progress, prepare
+from .evaluation import Prepared, prepare
 
 
 def open_data(
@@ -49,18 +49,6 @@ class FrameWarnings:
             )
             lines.append(f"{count} {warning}")
         return lines
-
-
-def load_frames(
-    dataset: Dataset, indices: Sequence[int], progress: Progress | None = None
-) -> list[Frame]:
-    """The frames ``indices`` of an open data set (``progress`` called per frame)."""
-    frames = []
-    for index in indices:
-        frames.append(dataset[index])
-        if progress is not None:
-            progress(1)
-    return frames
 
 
 def load_selected(dataset: Dataset, selection: str | None = None) -> Prepared:
