@@ -11,6 +11,7 @@ from pathlib import Path
 
 from ..checks import counted, printable
 from ..errors import JaxsegError
+from .importing import command_import
 from .learning import command_learn, print_parameters
 from .output import (
     check_apart,
@@ -267,6 +268,7 @@ COMMANDS = {
     "demo": command_demo,
     "learn": command_learn,
     "convert": command_convert,
+    "import": command_import,
     "show": command_show,
     "info": command_info,
     "benchmark": command_benchmark,

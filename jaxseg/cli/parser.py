@@ -28,7 +28,8 @@ from ..constants import (
 from ..version import __version__
 
 DESCRIPTION = (
-    "The jaxseg command: fit, learn, segment, evaluate, demo, convert, show, info, benchmark."
+    "The jaxseg command: fit, learn, segment, evaluate, demo, convert, import, show, info, "
+    "benchmark."
 )
 
 
@@ -179,6 +180,58 @@ def add_learning_arguments(learning) -> None:
     learning.add_argument("--force", action="store_true", help="overwrite MODEL and its curve")
 
 
+def add_import_arguments(parser) -> None:
+    """``jaxseg import``'s options (docs/own-frames.md)."""
+    parser.add_argument("dest", metavar="DEST", help="the generic data set folder to write")
+    parser.add_argument("--color", required=True, help="colour images: a folder or a glob")
+    parser.add_argument("--depth", help="depth images registered to colour: a folder or a glob")
+    parser.add_argument(
+        "--depth-scale", type=float, help="metres per depth unit (0.001 for millimetre PNGs)"
+    )
+    parser.add_argument(
+        "--intrinsics",
+        metavar="FX,FY,CX,CY|JSON",
+        help="four numbers, or a camera_info JSON (K), a BOP camera.json or scene_camera.json",
+    )
+    parser.add_argument(
+        "--pair",
+        choices=("stem", "order"),
+        default="stem",
+        help="pair colour and depth files by name (less color/rgb/depth) or by sorted order "
+        "(default %(default)s)",
+    )
+    parser.add_argument(
+        "--labels",
+        metavar="PATTERN",
+        help="label PNGs: labels/{frame}_{object}.png (one per object), or labels/{frame}.png "
+        "(an instance PNG) with --label-names",
+    )
+    parser.add_argument(
+        "--label-names", metavar="JSON", help="an instance PNG's values -> object names"
+    )
+    parser.add_argument(
+        "--objects", help="the objects in the bin, comma-separated (default: those labelled)"
+    )
+    parser.add_argument(
+        "--bin-box", metavar="W,H,D", help="the bin's inside width, height, depth in metres"
+    )
+    parser.add_argument(
+        "--camera-pose",
+        metavar="JSON",
+        help="the camera's pose in the bin frame: one 4x4, or frame name -> 4x4",
+    )
+    parser.add_argument(
+        "--bin-in-camera", metavar="JSON", help="the bin's pose in the camera frame (one 4x4)"
+    )
+    parser.add_argument(
+        "--pose-is-estimate",
+        action="store_true",
+        help="the pose is only an estimate: refine it by ICP when the frames are read",
+    )
+    parser.add_argument("--name", help="the data set's name (default: DEST's)")
+    parser.add_argument("--force", action="store_true", help="replace DEST's data set")
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The ``jaxseg`` parser; ``verb`` names the command to run."""
     parser = argparse.ArgumentParser(prog="jaxseg", description=DESCRIPTION)
@@ -249,6 +302,12 @@ def build_parser() -> argparse.ArgumentParser:
     add_data_arguments(convert, "frames to convert, e.g. 0-1 (default: all)")
     convert.add_argument("dest", metavar="DEST", help="the generic data set folder to write")
     convert.add_argument("--force", action="store_true", help="replace DEST's data set")
+
+    add_import_arguments(
+        verbs.add_parser(
+            "import", parents=[quiet], help="make a generic data set from your own frames' files"
+        )
+    )
 
     show = verbs.add_parser(
         "show", parents=[quiet], help="draw each frame's inputs and six feature images"

@@ -13,6 +13,8 @@ from ..checks import bounded_int, counted, printable, shown
 from ..constants import MAX_DATASET_FRAMES
 from ..errors import DataError, JaxsegError
 from ..frame import Frame
+from .bop import BopScene as BopScene
+from .bop import is_bop_scene
 from .generic import DATASET_FILE, GenericDataset, is_generic_dataset
 from .generic import write_generic_dataset as write_generic_dataset
 from .mit import MitScene as MitScene
@@ -81,6 +83,8 @@ def read_dataset(path: str | Path, *, shelf_models: str | Path | None = None) ->
         return MitScene(path, shelf_models=shelf_models)
     if rbo_format(path):
         return RboFolder(path)
+    if is_bop_scene(path):
+        return BopScene(path)
     if (path / DATASET_FILE).is_file():  # a damaged one: GenericDataset names the problem
         return GenericDataset(path)
     raise DataError(f"{path}: unknown data set format; known formats: {KNOWN_FORMATS}")
@@ -88,7 +92,8 @@ def read_dataset(path: str | Path, *, shelf_models: str | Path | None = None) ->
 
 KNOWN_FORMATS = (
     "jaxseg generic (dataset.json), MIT-Princeton scene (cam.info.txt), "
-    "RBO 2015 (*_bin_A.jpg + .pbm [+ .pkl]), RBO 2016 (*_bin_a.jpg + .pbm + .pkl)"
+    "RBO 2015 (*_bin_A.jpg + .pbm [+ .pkl]), RBO 2016 (*_bin_a.jpg + .pbm + .pkl), "
+    "BOP scene (scene_camera.json + scene_gt.json + rgb/)"
 )
 
 
@@ -192,6 +197,17 @@ def _check_text(text) -> None:
         raise DataError(
             f"a frame selection must be text such as 0-7, not {shown(text, quote=True)}"
         )
+
+
+def frames_without_labels(dataset: Dataset, indices: Sequence[int]) -> list[str]:
+    """The names of the frames ``indices`` that have no labels, asked of the reader without
+    reading images where it can tell (``frame_labelled``), else by reading the frame."""
+    labelled = getattr(dataset, "frame_labelled", None)
+    return [
+        dataset.frame_names[index]
+        for index in indices
+        if not (labelled(index) if labelled is not None else dataset[index].masks is not None)
+    ]
 
 
 def load_frames(

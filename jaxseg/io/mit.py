@@ -212,6 +212,10 @@ class MitScene:
         for name in self.frame_names:
             yield self._depth(name), self.info["intrinsics"], self.info["poses"][name]
 
+    def frame_labelled(self, index: int) -> bool:
+        """Whether the frame has a label image (segm/), read without images."""
+        return (self.path / "segm" / f"{self.frame_names[index]}.segm.png").exists()
+
     def _masks(self, name: str) -> dict[str, np.ndarray] | None:
         path = self.path / "segm" / f"{name}.segm.png"
         if not path.exists():

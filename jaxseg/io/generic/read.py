@@ -228,6 +228,11 @@ class GenericDataset:
         folder = check_inside(self.path / FRAMES_DIR / self.frame_names[index], self.path)
         return read_candidates(folder)
 
+    def frame_labelled(self, index: int) -> bool:
+        """Whether the frame has labels (its frame.json names masks), read without images."""
+        folder = check_inside(self.path / FRAMES_DIR / self.frame_names[index], self.path)
+        return _read_json(folder / FRAME_FILE).get("masks") is not None
+
     def __getitem__(self, index: int) -> Frame:
         """The frame, its bin pose as the files give it (``pose_is_estimate`` says whether it
         is only an estimate; the shelf stage refines it)."""
