@@ -4,8 +4,9 @@ object per frame, the camera's pose in the bin frame per frame, and the bin's me
 
     python experiments/make_own_frames_example.py OUT [--frames 0-14]
 
-Writes OUT/color/, OUT/depth/, OUT/labels/, OUT/camera_info.json, OUT/camera_poses.json and
-OUT/bin_box.txt (width,height,depth in metres), then prints the ``jaxseg import`` command.
+Writes OUT/color/, OUT/depth/, OUT/labels/, OUT/camera_info.json, OUT/camera_poses.json (the
+camera's pose in the bin frame per frame) and OUT/bin.json (the bin's measured width, height and
+depth in metres with those poses), then prints the ``jaxseg import`` command.
 """
 
 from __future__ import annotations
@@ -47,9 +48,12 @@ def user_files(frames, out: Path) -> str:
     }
     write_text(out / "camera_info.json", json.dumps(camera_info, indent=1))
     write_text(out / "camera_poses.json", json.dumps(poses, indent=1))
-    sizes = f"{box.left - box.right:.3f},{box.ceiling - box.floor:.3f},{box.depth:.3f}"
-    write_text(out / "bin_box.txt", sizes + "\n")
-    return sizes
+    sizes = [
+        round(value, 3) for value in (box.left - box.right, box.ceiling - box.floor, box.depth)
+    ]
+    measured = dict(zip(("width", "height", "depth"), sizes))
+    write_text(out / "bin.json", json.dumps({"box": measured, "camera_in_bin": poses}, indent=1))
+    return ",".join(map(str, sizes))
 
 
 def main() -> None:
@@ -65,7 +69,7 @@ def main() -> None:
     print(
         f"jaxseg import own-data --color {out}/color --depth {out}/depth --depth-scale 0.001 "
         f"--intrinsics {out}/camera_info.json --labels '{out}/labels/{{frame}}_{{object}}.png' "
-        f"--bin-box {sizes} --camera-pose {out}/camera_poses.json"
+        f"--bin {out}/bin.json  (or --bin-box {sizes} --camera-pose {out}/camera_poses.json)"
     )
 
 

@@ -157,6 +157,11 @@ def frame_warnings(frame: Frame) -> tuple[str, ...]:
         found.append(
             "no valid depth (no pixel has a depth value): the 3D features are missing there"
         )
+    if not frame.has_geometry and not frame.precomputed:
+        found.append(
+            "no 3D information (no intrinsics, poses and bin box, nor precomputed 3D "
+            "features): dist2shelf, height3d and height2d are missing there"
+        )
     pixels = frame.color.reshape(-1, 3)
     if np.all(pixels == pixels[:, :1]):
         found.append(

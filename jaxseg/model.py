@@ -76,6 +76,13 @@ class Model:
         """The objects the model knows, for messages: "a, b, c"."""
         return ", ".join(name for name in self.objects if name != SHELF)
 
+    @property
+    def features_without_data(self) -> tuple[str, ...]:
+        """The features in use that no training pixel had a value of (frames without 3D
+        information, say): their tables are uniform, so they cannot change a posterior."""
+        empty = ~np.any(self.counts > 0, axis=(0, 2))
+        return tuple(name for name, none in zip(FEATURES, empty) if none and name in self.features)
+
     def rows(self, candidates: Sequence[str]) -> list[int]:
         """Table rows for a frame's slots: the shelf, then its candidates."""
         unknown = [name for name in candidates if name not in self.objects]

@@ -255,7 +255,7 @@ def test_frames_with_unknown_objects_are_refused_before_any_is_segmented(
     assert main(["-q", *segment, "--force", "--frames", "0"]) == 0
 
 
-def test_evaluate_names_the_unlabelled_frames_it_does_not_score(
+def test_evaluate_refuses_unlabelled_frames_before_segmenting(
     tmp_path, capsys, synthetic_frames, synthetic_model
 ):
     from jaxseg import save_model
@@ -265,9 +265,9 @@ def test_evaluate_names_the_unlabelled_frames_it_does_not_score(
     data = write_generic_dataset([synthetic_frames[0], blind], tmp_path / "two")
     model = tmp_path / "model.json"
     save_model(synthetic_model, model)
-    assert main(["-q", "evaluate", str(model), str(data)]) == 0
+    assert main(["-q", "evaluate", str(model), str(data)]) == 2
     error = capsys.readouterr().err
-    assert f"note: 1 selected frame without labels not scored ({blind.name})" in error
+    assert f"1 frame of the 2 to score has no labels: {blind.name}; select labelled" in error
 
 
 def test_a_run_stopped_by_a_later_chunk_keeps_the_earlier_chunks_and_the_warnings(

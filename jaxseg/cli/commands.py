@@ -44,10 +44,22 @@ def command_fit(args) -> None:
         info=runs.training_info(args.data, args.frames),
     )
     save_model(model, output)
+    print_features_without_data(model)
     objects = [name for name in model.objects if name != SHELF]
     fitted = f"{counted(len(objects), 'object')} on {counted(len(prepared.frames), 'frame')}"
     print(f"fitted {fitted} -> {output}")
     print_objects(model)
+
+
+def print_features_without_data(model) -> None:
+    """A warning naming the model's features its training frames gave no value for."""
+    from .runtime import warn
+
+    if model.features_without_data:
+        warn(
+            f"features {','.join(model.features_without_data)} had no value in any training "
+            "pixel: the model does not use them (its tables for them are uniform)"
+        )
 
 
 def print_objects(model) -> None:
@@ -79,7 +91,13 @@ def command_info(args) -> None:
     model = load_model(args.model)
     against = load_model(args.against) if args.against else None
     objects = counted(len(model.objects) - 1, "object")
-    print(f"{args.model}: {objects}, features {','.join(model.features)}")
+    used = [name for name in model.features if name not in model.features_without_data]
+    print(f"{args.model}: {objects}, features {','.join(used)}")
+    if model.features_without_data:
+        print(
+            f"  not used: {','.join(model.features_without_data)} (no training pixel had a "
+            "value: the training frames lacked that information)"
+        )
     print_objects(model)
     print("made with:" if model.info else "made with: (not recorded)")
     for key, value in model.info.items():
@@ -143,6 +161,27 @@ def print_evaluation(evaluation) -> None:
     )
 
 
+def check_test_frames(args, model) -> None:
+    """Before any segmenting: refuse test frames without labels; warn about those the model was
+    fitted on."""
+    from .. import runs
+    from ..io import select_frames
+    from .runtime import warn
+
+    refine = getattr(args, "refine_shelf", None)
+    dataset = runs.open_data(args.data, shelf_models=args.shelf_models, refine_shelf=refine)
+    indices = select_frames(dataset, args.frames)
+    runs.check_labelled(dataset, indices)
+    trained = runs.training_overlap(model, args.data, dataset, indices)
+    if trained:
+        listed = ", ".join(trained[:3]) + (", ..." if len(trained) > 3 else "")
+        warn(
+            f"{counted(len(trained), 'test frame')} of {len(indices)} ({listed}) "
+            f"{'is a' if len(trained) == 1 else 'are'} training frame{'s' * (len(trained) > 1)} "
+            "of the model: the scores are not held out"
+        )
+
+
 def command_evaluate(args) -> None:
     from .. import runs
     from ..files import write_text
@@ -151,6 +190,7 @@ def command_evaluate(args) -> None:
     model = variant_model(args, load_model(args.model))
     if args.json:
         check_new_file(Path(args.json), args.force)
+    check_test_frames(args, model)
     evaluation, unlabelled = segment_selected(args, model, runs.evaluate_in_chunks)
     if unlabelled:
         shown = ", ".join(unlabelled[:3]) + (", ..." if len(unlabelled) > 3 else "")

@@ -24,10 +24,18 @@ def intrinsics_option(text: str | None):
 
 
 def bin_option(args):
-    """``--bin-box`` with ``--camera-pose`` or ``--bin-in-camera``; None without a box."""
-    from ..io.rig import parse_box_numbers, place_bin
+    """``--bin``, or ``--bin-box`` with ``--camera-pose`` or ``--bin-in-camera``; None without a
+    box."""
+    from ..io.rig import parse_box_numbers, place_bin, read_bin_file
 
     poses = args.camera_pose or args.bin_in_camera
+    if args.bin is not None:
+        if args.bin_box or poses:
+            raise JaxsegError("--bin holds the box and the pose: give it alone")
+        placement = read_bin_file(args.bin)
+        return placement._replace(
+            pose_is_estimate=placement.pose_is_estimate or args.pose_is_estimate
+        )
     if args.bin_box is None:
         if poses or args.pose_is_estimate:
             raise JaxsegError("a camera or bin pose needs --bin-box W,H,D (the bin's size)")

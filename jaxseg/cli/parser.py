@@ -213,6 +213,11 @@ def add_import_arguments(parser) -> None:
         "--objects", help="the objects in the bin, comma-separated (default: those labelled)"
     )
     parser.add_argument(
+        "--bin",
+        metavar="JSON",
+        help="the bin in one file: box (width, height, depth) and camera_in_bin or bin_in_camera",
+    )
+    parser.add_argument(
         "--bin-box", metavar="W,H,D", help="the bin's inside width, height, depth in metres"
     )
     parser.add_argument(

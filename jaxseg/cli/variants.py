@@ -33,9 +33,12 @@ def open_with_notes(args):
 
 
 def print_shelf_report(dataset) -> None:
-    """The shelf tracking's report line, where the data set's pose was refined."""
+    """The shelf tracking's report line, where the data set's pose was refined, and a warning
+    per frame whose refinement failed (it keeps the given pose)."""
     from .. import runs
 
+    for line in runs.shelf_warnings(dataset):
+        warn(line)
     report = runs.shelf_report(dataset)
     if report is not None:
         print(report)

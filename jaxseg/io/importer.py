@@ -214,8 +214,9 @@ def _check_shape(path: Path, image: np.ndarray, shape: tuple[int, int]) -> None:
 
 
 class Imported(NamedTuple):
-    """What ``import_frames`` wrote: the folder, its frame names, those with labels, and the
-    warnings (also the data set's notes, which every command prints)."""
+    """What ``import_frames`` wrote: the folder, its frame names, those with labels, and
+    warnings about what the frames lack (``fit``, ``segment`` and ``evaluate`` say it again, per
+    frame)."""
 
     folder: Path
     frames: tuple[str, ...]
@@ -294,7 +295,6 @@ def import_frames(
         dest,
         name=name,
         splits={split: members for split, members in splits.items() if members},
-        notes=notes,
         overwrite=overwrite,
         progress=progress,
     )

@@ -36,7 +36,8 @@ def parse_intrinsics_numbers(text: str, what: str = "intrinsics") -> np.ndarray:
     parts = [part.strip() for part in text.split(",")]
     if len(parts) != 4:
         raise DataError(f"{what}: give four numbers fx,fy,cx,cy (pixels), not {text!r}")
-    numbers = [finite_float(part, f"{what} {name}", text=True) for part, name in zip(parts, "ffcc")]
+    names = ("fx", "fy", "cx", "cy")
+    numbers = [finite_float(part, f"{what} {name}", text=True) for part, name in zip(parts, names)]
     return check_intrinsics(camera_matrix(*numbers), what)
 
 
@@ -160,7 +161,8 @@ def parse_box_numbers(text: str, what: str = "bin box") -> BinBox:
     parts = [part.strip() for part in text.split(",")]
     if len(parts) != 3:
         raise DataError(f"{what}: give three numbers width,height,depth (metres), not {text!r}")
-    numbers = [finite_float(p, f"{what} {n}", text=True) for p, n in zip(parts, ("w", "h", "d"))]
+    names = ("width", "height", "depth")
+    numbers = [finite_float(p, f"{what} {n}", text=True) for p, n in zip(parts, names)]
     return measured_box(*numbers, where=what)
 
 
@@ -262,6 +264,8 @@ def read_bin_file(path: str | Path, frame_name: Callable[[str], str] = str) -> B
         return BinPlacement(checked, np.linalg.inv(pose), {}, estimate)
     value = info["camera_in_bin"]
     if isinstance(value, dict):
+        if not value:
+            raise DataError(f"{path}: camera_in_bin must be a 4x4 or map frame names to 4x4s")
         per_frame = {
             frame_name(str(key)): _pose(pose, f"{path}: camera_in_bin {key}")
             for key, pose in value.items()

@@ -10,14 +10,17 @@ from .data import load_selected as load_selected
 from .data import open_data as open_data
 from .data import recorded_data as recorded_data
 from .data import shelf_report as shelf_report
+from .data import shelf_warnings as shelf_warnings
 from .data import training_info as training_info
 from .evaluation import Evaluation as Evaluation
 from .evaluation import Prepared as Prepared
+from .evaluation import check_labelled as check_labelled
 from .evaluation import evaluate as evaluate
 from .evaluation import prepare as prepare
 from .evaluation import score_results as score_results
 from .evaluation import scored as scored
 from .evaluation import segment_timed as segment_timed
+from .evaluation import training_overlap as training_overlap
 from .records import FRAME_SETTINGS as FRAME_SETTINGS
 from .records import check_frame_folder as check_frame_folder
 from .records import code_sha256 as code_sha256

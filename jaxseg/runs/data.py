@@ -27,6 +27,11 @@ def shelf_report(dataset: Dataset) -> str | None:
     return None if refinement is None else refinement.report.line()
 
 
+def shelf_warnings(dataset: Dataset) -> list[str]:
+    """One line per frame (or scene) whose shelf refinement failed and kept the given pose."""
+    return list(getattr(dataset, "shelf_fallbacks", {}).values())
+
+
 class FrameWarnings:
     """``frame_warnings`` collected over the frames of a run; ``lines`` gives one line per kind
     of lack, naming the first few frames."""

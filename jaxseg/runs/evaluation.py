@@ -4,10 +4,14 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable, Sequence
+from pathlib import Path
 from typing import NamedTuple
 
+from ..checks import counted
+from ..errors import DataError, JaxsegError
 from ..features import FeatureImages, compute_features
 from ..frame import SHELF, Frame
+from ..io import Dataset, frames_without_labels, resolve_data_path, select_frames
 from ..metrics import PairScore, Summary, score_pair, summarize, summarize_by
 from ..model import Model
 from ..pipeline import Segmented, Segmenter
@@ -123,3 +127,36 @@ def scored(
         feature_seconds_per_frame=feature_seconds_per_frame,
         results=list(results),
     )
+
+
+def check_labelled(dataset: Dataset, indices: Sequence[int]) -> None:
+    """Raise DataError, before any segmenting, listing the frames ``indices`` without labels
+    (an evaluation scores labelled frames only)."""
+    missing = frames_without_labels(dataset, indices)
+    if missing:
+        listed = ", ".join(missing[:10]) + (", ..." if len(missing) > 10 else "")
+        raise DataError(
+            f"{counted(len(missing), 'frame')} of the {len(indices)} to score "
+            f"{'has' if len(missing) == 1 else 'have'} no labels: {listed}; select labelled "
+            "frames only"
+        )
+
+
+def training_overlap(model: Model, data: str | Path, dataset: Dataset, indices) -> list[str]:
+    """The frames ``indices`` of ``dataset`` (opened from ``data``) that ``model`` was fitted on,
+    as its ``info`` records (data set folder and frame selection); [] where it records none."""
+    from .data import recorded_data
+
+    if "data" not in model.info:
+        return []
+    try:
+        same = resolve_data_path(recorded_data(model.info)).resolve() == (
+            resolve_data_path(data).resolve()
+        )
+        frames = model.info.get("frames")
+        trained = select_frames(dataset, None if frames in (None, "all") else str(frames))
+    except (JaxsegError, OSError):
+        return []
+    if not same:
+        return []
+    return [dataset.frame_names[index] for index in indices if index in set(trained)]

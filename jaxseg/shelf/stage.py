@@ -114,6 +114,15 @@ def _fit_scene(
     return refinement.world_from_bin(given), refinement.box, refinement
 
 
+def fallback_line(where: str, error: DataError) -> str:
+    """The warning for a refinement that failed and left the given pose.
+
+    >>> fallback_line("frame 'a'", DataError("only 87 points lie on the right wall"))[:46]
+    "frame 'a': shelf refinement failed (only 87 po"
+    """
+    return f"{where}: shelf refinement failed ({error}); it keeps the given bin pose"
+
+
 class TrackedDataset:
     """A data set with its shelf tracked: the reader's frame names and notes, its frames with the
     fitted box and pose. ``shelf_report`` is the ICP refinement (None when the pose was kept);
@@ -124,6 +133,7 @@ class TrackedDataset:
     def __init__(self, reader: Dataset, refine: bool | None):
         self.reader = reader
         self.refine = refine
+        self.shelf_fallbacks: dict[str, str] = {}
 
     @property
     def name(self) -> str:
@@ -185,7 +195,9 @@ class TrackedScene(TrackedDataset):
 class TrackedFrames(TrackedDataset):
     """A data set whose frames carry their own box: a frame's pose is refined by ICP against its
     box as it is read, when ``refine`` is True, or None and the frame marks its pose as an
-    estimate (``shelf_report`` stays None: each frame is refined on its own)."""
+    estimate (``shelf_report`` stays None: each frame is refined on its own). A frame whose
+    refinement fails keeps its given pose; ``shelf_fallbacks`` (frame name -> warning) says
+    why."""
 
     def __getitem__(self, index: int) -> Frame:
         frame = self.reader[index]
@@ -196,7 +208,11 @@ class TrackedFrames(TrackedDataset):
             raise DataError(
                 f"frame {frame.name!r} has no depth and poses: its shelf cannot be refined"
             )
-        return refine_frames([frame], reference_from_box(frame.bin_box))[0][0]
+        try:
+            return refine_frames([frame], reference_from_box(frame.bin_box))[0][0]
+        except DataError as error:
+            self.shelf_fallbacks[frame.name] = fallback_line(f"frame {frame.name!r}", error)
+            return frame
 
 
 def _tracked(dataset: Dataset, refine: bool | None) -> TrackedDataset:

@@ -1,0 +1,282 @@
+"""jaxseg import (a user's files -> a generic data set), and the degraded paths around it: frames
+without 3D information, a failed shelf refinement, evaluating unlabelled or training frames."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import shlex
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import jaxseg
+from jaxseg.cli import main
+from jaxseg.errors import DataError
+from jaxseg.features import compute_features
+from jaxseg.files import write_png
+from jaxseg.io.importer import (
+    NO_BIN_NOTE,
+    Labels,
+    frame_key,
+    import_frames,
+    pair_files,
+    read_label_values,
+)
+from jaxseg.io.rig import (
+    parse_box_numbers,
+    parse_intrinsics_numbers,
+    place_bin,
+    read_bin_file,
+    read_intrinsics,
+)
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def user_files(frames, folder: Path, *, instance: bool = False) -> dict:
+    """Frames as a user has them: colour PNGs, millimetre depth PNGs, label PNGs (per object,
+    or one instance PNG per frame with a name map), a camera_info JSON and the camera poses in
+    the bin frame (the synthetic bin's frame is the measured box's)."""
+    for sub in ("rgb", "depth", "labels"):
+        (folder / sub).mkdir(parents=True, exist_ok=True)
+    objects = sorted({obj for frame in frames for obj in frame.candidates})
+    poses = {}
+    for frame in frames:
+        write_png(folder / "rgb" / f"{frame.name}_rgb.png", frame.color)
+        depth = np.where(np.isfinite(frame.depth), np.round(frame.depth * 1000), 0)
+        write_png(folder / "depth" / f"{frame.name}_depth.png", depth.astype(np.uint16))
+        if instance:
+            labels = np.zeros(frame.shape, np.uint8)
+            for obj, mask in frame.masks.items():
+                labels[mask] = objects.index(obj) + 1
+            write_png(folder / "labels" / f"{frame.name}.png", labels)
+        else:
+            for obj, mask in frame.masks.items():
+                write_png(folder / "labels" / f"{frame.name}_{obj}.png", mask.astype(np.uint8) * 9)
+        poses[frame.name] = frame.bin_from_camera.tolist()
+    (folder / "camera_info.json").write_text(
+        json.dumps({"K": frames[0].intrinsics.ravel().tolist()})
+    )
+    (folder / "poses.json").write_text(json.dumps(poses))
+    (folder / "names.json").write_text(json.dumps({i + 1: o for i, o in enumerate(objects)}))
+    return {"objects": objects}
+
+
+def test_frame_names_and_pairing(tmp_path):
+    assert frame_key(Path("frame-000003.color.png")) == "frame-000003"
+    assert frame_key(Path("0007_depth.png")) == "0007"
+    assert frame_key(Path("rgb-12.png")) == "12"
+    colours = [Path("c/a_rgb.png"), Path("c/b_rgb.png")]
+    depths = [Path("d/a_depth.png"), Path("d/c_depth.png")]
+    with pytest.raises(DataError, match=r"colour without depth: c/b_rgb.png; depth without "):
+        pair_files(colours, depths)
+    assert [key for key, _, _ in pair_files(colours, depths, "order")] == ["a", "b"]
+    with pytest.raises(DataError, match="2 colour files but 1 depth file.*unpaired: c/b_rgb"):
+        pair_files(colours, depths[:1], "order")
+    with pytest.raises(DataError, match="make the same frame name 'a'"):
+        pair_files([Path("a.color.png"), Path("a.rgb.png")], None)
+
+
+def test_camera_and_bin_inputs(tmp_path):
+    assert parse_intrinsics_numbers("600,610,320,240")[1, 1] == 610
+    with pytest.raises(DataError, match="intrinsics fy must be a number"):
+        parse_intrinsics_numbers("600,x,320,240")
+    K = [500, 0, 320, 0, 500, 240, 0, 0, 1]
+    files = {
+        "info.json": {"K": K},
+        "calib.json": {"camera_matrix": {"rows": 3, "cols": 3, "data": K}},
+        "camera.json": {"fx": 500, "fy": 500, "cx": 320, "cy": 240, "depth_scale": 0.1},
+        "scene_camera.json": {"0": {"cam_K": K, "depth_scale": 0.1}},
+    }
+    for name, content in files.items():
+        (tmp_path / name).write_text(json.dumps(content))
+        read = read_intrinsics(tmp_path / name)
+        assert read.for_frame(0, name)[0, 2] == 320, name
+    assert read_intrinsics(tmp_path / "camera.json").depth_scale == pytest.approx(1e-4)
+    (tmp_path / "bad.json").write_text(json.dumps({"K": K[:8]}))
+    with pytest.raises(DataError, match="bad.json: K must be 9 numbers"):
+        read_intrinsics(tmp_path / "bad.json")
+    box = parse_box_numbers("0.3,0.25,0.42")
+    assert (box.right, box.left, box.floor, box.ceiling, box.depth) == (-0.15, 0.15, 0, 0.25, 0.42)
+    with pytest.raises(DataError, match="bin box height must be positive"):
+        parse_box_numbers("0.3,-0.25,0.42")
+    pose = np.eye(4)
+    pose[:3, 3] = [0.1, 0.2, 0.3]
+    (tmp_path / "pose.json").write_text(json.dumps(pose.tolist()))
+    fixed = place_bin(box, bin_in_camera=tmp_path / "pose.json")
+    np.testing.assert_allclose(fixed.bin_from_camera("any")[:3, 3], [-0.1, -0.2, -0.3])
+    (tmp_path / "bin.json").write_text(json.dumps({"box": box._asdict(), "camera_in_bin": {}}))
+    with pytest.raises(DataError, match="bin.json: camera_in_bin must be a 4x4 or map"):
+        read_bin_file(tmp_path / "bin.json")
+    (tmp_path / "bin.json").write_text(json.dumps({"box": {"width": 1, "height": 1}}))
+    with pytest.raises(DataError, match="bin.json: box needs width, height, depth"):
+        read_bin_file(tmp_path / "bin.json")
+
+
+@pytest.mark.parametrize("instance", [False, True])
+def test_imported_frames_give_the_features_of_the_originals(tmp_path, synthetic_frames, instance):
+    frames = synthetic_frames[:3]
+    given = user_files(frames, tmp_path / "user", instance=instance)
+    user = tmp_path / "user"
+    labels = (
+        Labels(f"{user}/labels/{{frame}}.png", read_label_values(user / "names.json"))
+        if instance
+        else Labels(f"{user}/labels/{{frame}}_{{object}}.png")
+    )
+    imported = import_frames(
+        tmp_path / "data",
+        color=user / "rgb",
+        depth=f"{user}/depth/*.png",
+        depth_scale=0.001,
+        intrinsics=read_intrinsics(user / "camera_info.json"),
+        bin=place_bin(frames[0].bin_box, camera_in_bin=user / "poses.json"),
+        labels=labels,
+    )
+    assert imported.frames == tuple(frame.name for frame in frames) == imported.labelled
+    assert imported.notes == ()
+    data = jaxseg.open_dataset(imported.folder)
+    for original, index in zip(frames, range(len(frames))):
+        frame = data[index]
+        assert frame.candidates == tuple(given["objects"])  # every object named in the labels
+        for obj in original.candidates:
+            np.testing.assert_array_equal(frame.masks[obj], original.masks[obj])
+        ours, theirs = compute_features(frame), compute_features(original)
+        assert ours.crop == theirs.crop
+        np.testing.assert_array_equal(ours.codes[:3], theirs.codes[:3])  # colour, edge, miss3d
+        same = np.mean(ours.codes[3:] == theirs.codes[3:], axis=(1, 2))  # depth rounded to mm
+        assert np.all(same > 0.9), same
+
+
+def test_without_a_bin_the_frames_say_what_they_lack(tmp_path, synthetic_frames):
+    user_files(synthetic_frames[:2], tmp_path / "user")
+    imported = import_frames(
+        tmp_path / "data",
+        color=tmp_path / "user" / "rgb",
+        objects=["red_cereal_box", "white_cards", "blue_can", "orange_duck", "green_sponge"],
+    )
+    assert imported.notes == (NO_BIN_NOTE,) and imported.labelled == ()
+    frame = jaxseg.open_dataset(imported.folder)[0]
+    assert frame.bin_mask.all() and frame.depth is None and frame.masks is None
+    (warning,) = [w for w in jaxseg.frame.frame_warnings(frame) if "3D" in w]
+    assert "dist2shelf, height3d and height2d are missing" in warning
+    with pytest.raises(DataError, match="not among the objects named"):
+        import_frames(
+            tmp_path / "other",
+            color=tmp_path / "user" / "rgb",
+            labels=Labels(f"{tmp_path}/user/labels/{{frame}}_{{object}}.png"),
+            objects=["blue_can"],
+        )
+
+
+def test_bad_depth_scale_and_labels_are_named(tmp_path, synthetic_frames):
+    user_files(synthetic_frames[:1], tmp_path / "user")
+    user = tmp_path / "user"
+    common = {"color": user / "rgb", "depth": user / "depth", "objects": ["blue_can"]}
+    with pytest.raises(DataError, match=r"_depth.png: median depth .* m with depth scale 1 m"):
+        import_frames(tmp_path / "a", depth_scale=1, **common)
+    with pytest.raises(DataError, match="need a depth scale"):
+        import_frames(tmp_path / "a", **common)
+    with pytest.raises(DataError, match="matches no file of any frame"):
+        import_frames(
+            tmp_path / "a", depth_scale=0.001, labels=Labels("x/{frame}_{object}.png"), **common
+        )
+    (user / "names.json").write_text(json.dumps({"1": "blue_can"}))
+    pattern = f"{user}/labels/{synthetic_frames[0].name}_blue_can.png".replace(
+        synthetic_frames[0].name, "{frame}"
+    )
+    imported = import_frames(
+        tmp_path / "b", depth_scale=0.001, labels=Labels(pattern, {9: "blue_can"}), **common
+    )
+    assert imported.labelled == (synthetic_frames[0].name,)
+    with pytest.raises(DataError, match=r"blue_can.png: pixel value 9 is not in the name map"):
+        import_frames(
+            tmp_path / "c", depth_scale=0.001, labels=Labels(pattern, {1: "blue_can"}), **common
+        )
+
+
+def test_a_failed_shelf_refinement_keeps_the_given_pose_and_names_the_frame(synthetic_frames):
+    from jaxseg.shelf.stage import TrackedFrames
+
+    frame = synthetic_frames[0]
+    sparse = np.full(frame.shape, np.nan, np.float32)
+    sparse[::40, ::40] = frame.depth[::40, ::40]  # far too few points on the walls
+    frames = [dataclasses.replace(frame, depth=sparse, pose_is_estimate=True)]
+
+    class Reader:
+        name, format, notes, frame_names = "few", "test", (), (frame.name,)
+
+        def __len__(self):
+            return 1
+
+        def __getitem__(self, index):
+            return frames[index]
+
+    tracked = TrackedFrames(Reader(), None)
+    np.testing.assert_array_equal(tracked[0].bin_pose, frame.bin_pose)
+    (line,) = jaxseg.runs.shelf_warnings(tracked)
+    assert line.startswith(f"frame {frame.name!r}: shelf refinement failed (")
+    assert line.endswith("it keeps the given bin pose")
+
+
+def test_evaluate_refuses_unlabelled_frames_and_warns_about_training_frames(
+    tmp_path, capsys, synthetic_frames, synthetic_model
+):
+    from jaxseg.io import write_generic_dataset
+
+    blind = dataclasses.replace(synthetic_frames[1], masks=None)
+    data = write_generic_dataset([synthetic_frames[0], blind, synthetic_frames[2]], tmp_path / "d")
+    model = tmp_path / "model.json"
+    info = jaxseg.runs.training_info(data, "0-1")
+    jaxseg.save_model(dataclasses.replace(synthetic_model, info=info), model)
+    assert main(["-q", "evaluate", str(model), str(data)]) == 2
+    error = capsys.readouterr().err
+    assert f"error: 1 frame of the 3 to score has no labels: {blind.name}; select" in error
+    assert main(["-q", "evaluate", str(model), str(data), "--frames", "0,2"]) == 0
+    error = capsys.readouterr().err
+    assert f"warning: 1 test frame of 2 ({synthetic_frames[0].name}) is a training frame" in error
+
+
+def test_info_says_which_features_a_model_did_not_use(tmp_path, capsys, synthetic_model):
+    counts = synthetic_model.counts.copy()
+    counts[:, 3:] = 0  # as fitted on frames without 3D information
+    blind = dataclasses.replace(synthetic_model, counts=counts)
+    assert blind.features_without_data == ("dist2shelf", "height3d", "height2d")
+    assert synthetic_model.features_without_data == ()
+    jaxseg.save_model(blind, tmp_path / "m.json")
+    assert main(["info", str(tmp_path / "m.json")]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    assert lines[0].endswith("features color,edge,miss3d")
+    assert lines[1].startswith("  not used: dist2shelf,height3d,height2d (no training pixel")
+
+
+def readme_commands() -> list[list[str]]:
+    """The commands of the README's "Your own frames" example."""
+    text = (ROOT / "README.md").read_text()
+    section = text.split("## Your own frames", 1)[1].split("\n## ", 1)[0]
+    block = section.split("```bash\n", 1)[1].split("```", 1)[0]
+    return [shlex.split(line) for line in block.replace("\\\n", " ").splitlines() if line]
+
+
+@pytest.mark.slow
+@pytest.mark.real_data
+def test_the_readme_own_frames_example_runs(tmp_path, monkeypatch):
+    from tests.conftest import BIN_B, shared_path
+
+    shared_path(BIN_B)
+    monkeypatch.chdir(tmp_path)
+    commands = readme_commands()
+    assert [c[0] for c in commands] == ["python", "jaxseg", "jaxseg", "jaxseg", "jaxseg"]
+    assert commands[0][1] == "experiments/make_own_frames_example.py"
+    commands[0] = [sys.executable, str(ROOT / commands[0][1]), *commands[0][2:], "--frames", "0-4"]
+    for command in commands[1:]:  # a few frames: fit on 0-2, segment and score 3-4
+        if "--frames" in command:
+            place = command.index("--frames") + 1
+            command[place] = "0-2" if command[place] == "0-7" else "3-4"
+    subprocess.run(commands[0], cwd=tmp_path, check=True, capture_output=True)
+    for command in commands[1:]:
+        assert main(["-q", *command[1:]]) == 0, command
+    assert (tmp_path / "own-segments" / "frame-000003" / "overlay.png").is_file()
