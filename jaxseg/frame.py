@@ -145,12 +145,13 @@ class Frame:
 
 def frame_warnings(frame: Frame) -> tuple[str, ...]:
     """What a frame lacks that the method needs, without being wrong: its depth has no valid
-    pixel, or its colour is grey (every pixel R = G = B). Each is what the frame has, to
-    follow "has" or "have".
+    pixel, it has no 3D information at all (neither geometry nor precomputed 3D features), or
+    its colour is grey (every pixel R = G = B). Each is what the frame has, to follow "has" or
+    "have".
 
     >>> grey = Frame("g", np.full((2, 2, 3), 90, np.uint8), ("duck",), bin_mask=np.ones((2, 2)))
-    >>> [warning.split(":")[0] for warning in frame_warnings(grey)]
-    ['a grey colour image (R = G = B everywhere)']
+    >>> [warning.split(" (")[0] for warning in frame_warnings(grey)]
+    ['no 3D information', 'a grey colour image']
     """
     found = []
     if frame.depth is not None and not np.isfinite(frame.depth).any():

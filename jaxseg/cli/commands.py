@@ -165,12 +165,11 @@ def check_test_frames(args, model) -> None:
     """Before any segmenting: refuse test frames without labels; warn about those the model was
     fitted on."""
     from .. import runs
-    from ..io import select_frames
     from .runtime import warn
 
     refine = getattr(args, "refine_shelf", None)
     dataset = runs.open_data(args.data, shelf_models=args.shelf_models, refine_shelf=refine)
-    indices = select_frames(dataset, args.frames)
+    indices, _ = runs.frames_to_segment(dataset, model, args.frames)  # unknown objects first
     runs.check_labelled(dataset, indices)
     trained = runs.training_overlap(model, args.data, dataset, indices)
     if trained:
