@@ -280,3 +280,19 @@ def test_the_readme_own_frames_example_runs(tmp_path, monkeypatch):
     for command in commands[1:]:
         assert main(["-q", *command[1:]]) == 0, command
     assert (tmp_path / "own-segments" / "frame-000003" / "overlay.png").is_file()
+
+
+def test_a_label_file_belongs_to_one_frame(tmp_path, synthetic_frames):
+    frame = synthetic_frames[0]
+    (tmp_path / "labels").mkdir()
+    for name in ("a", "a_b"):
+        write_png(tmp_path / f"{name}.png", frame.color)
+    write_png(tmp_path / "labels" / "a_cup.png", np.ones(frame.shape, np.uint8))
+    write_png(tmp_path / "labels" / "a_b_cup.png", np.ones(frame.shape, np.uint8))
+    imported = import_frames(
+        tmp_path / "data",
+        color=f"{tmp_path}/*.png",
+        labels=Labels(f"{tmp_path}/labels/{{frame}}_{{object}}.png"),
+    )
+    data = jaxseg.open_dataset(imported.folder)
+    assert [data.frame_candidates(i) for i in range(2)] == [("cup",), ("cup",)]

@@ -267,7 +267,7 @@ def import_frames(
     if bin is not None and intrinsics is None:
         raise DataError("a bin box needs the camera's intrinsics")
     labels = None if labels is None else check_labels(labels)
-    found = {key: label_files(labels, key) for key, _, _ in pairs} if labels else {}
+    found = _disowned({key: label_files(labels, key) for key, _, _ in pairs}) if labels else {}
     if labels is not None and not any(found.values()):
         raise DataError(f"label pattern {labels.pattern!r} matches no file of any frame")
     candidates = _candidates(objects, found, labels)
@@ -299,6 +299,22 @@ def import_frames(
         progress=progress,
     )
     return Imported(folder, tuple(key for key, _, _ in pairs), labelled, notes)
+
+
+def _disowned(found: dict) -> dict:
+    """Each label file to one frame: with frames ``a`` and ``a_b``, ``labels/a_b_cup.png``
+    matches ``a``'s pattern too (object ``b_cup``); the longest frame name keeps it."""
+    owner: dict[Path, str] = {}
+    for key, files in found.items():
+        for path in files.values() if isinstance(files, dict) else ():
+            if path not in owner or len(key) > len(owner[path]):
+                owner[path] = key
+    kept = {}
+    for key, files in found.items():
+        if isinstance(files, dict):
+            files = {obj: path for obj, path in files.items() if owner[path] == key} or None
+        kept[key] = files
+    return kept
 
 
 def _candidates(objects, found: dict, labels: Labels | None) -> tuple[str, ...]:

@@ -188,12 +188,13 @@ class BinPlacement(NamedTuple):
     pose: np.ndarray | None
     per_frame: Mapping[str, np.ndarray]
     pose_is_estimate: bool = False
+    source: str = "the camera poses"
 
     def bin_from_camera(self, frame: str) -> np.ndarray:
         if self.pose is not None:
             return self.pose
         if frame not in self.per_frame:
-            raise DataError(f"the camera poses name no pose for frame {frame!r}")
+            raise DataError(f"{self.source} gives no pose for frame {frame!r}")
         return self.per_frame[frame]
 
 
@@ -225,7 +226,7 @@ def place_bin(
         )
     if camera_in_bin is not None:
         pose, per_frame = read_poses(camera_in_bin)
-        return BinPlacement(box, pose, per_frame, pose_is_estimate)
+        return BinPlacement(box, pose, per_frame, pose_is_estimate, str(camera_in_bin))
     pose, per_frame = read_poses(bin_in_camera)
     if pose is None:
         raise DataError(
@@ -270,5 +271,5 @@ def read_bin_file(path: str | Path, frame_name: Callable[[str], str] = str) -> B
             frame_name(str(key)): _pose(pose, f"{path}: camera_in_bin {key}")
             for key, pose in value.items()
         }
-        return BinPlacement(checked, None, per_frame, estimate)
+        return BinPlacement(checked, None, per_frame, estimate, str(path))
     return BinPlacement(checked, _pose(value, f"{path}: camera_in_bin"), {}, estimate)
