@@ -296,3 +296,34 @@ def test_a_label_file_belongs_to_one_frame(tmp_path, synthetic_frames):
     )
     data = jaxseg.open_dataset(imported.folder)
     assert [data.frame_candidates(i) for i in range(2)] == [("cup",), ("cup",)]
+
+
+@pytest.mark.real_data
+def test_a_scene_whose_refinement_fails_keeps_its_pose(monkeypatch):
+    from jaxseg.shelf import stage
+    from tests.conftest import BIN_B, shared_path
+
+    def fails(*args, **kwargs):
+        raise DataError("shelf refinement needs both side walls in view: only 87 depth points")
+
+    monkeypatch.setattr(stage, "refine_bin_pose", fails)
+    scene = jaxseg.open_dataset(shared_path(BIN_B), refine_shelf=True)
+    np.testing.assert_array_equal(scene.bin_pose, scene.reader.bin_pose)
+    assert scene.shelf_report is None
+    (line,) = jaxseg.runs.shelf_warnings(scene)
+    assert line.startswith(
+        "scene apc2016-mit-binB: shelf refinement failed (shelf refinement needs"
+    )
+
+
+def test_fit_warns_about_a_frame_whose_refinement_failed(tmp_path, capsys, synthetic_frames):
+    from jaxseg.io import write_generic_dataset
+
+    first, second = synthetic_frames[:2]
+    sparse = np.full(first.shape, np.nan, np.float32)
+    sparse[::40, ::40] = first.depth[::40, ::40]
+    few = dataclasses.replace(first, depth=sparse, pose_is_estimate=True)
+    data = write_generic_dataset([few, second], tmp_path / "data")
+    assert main(["-q", "fit", str(data), "-o", str(tmp_path / "m.json")]) == 0
+    error = capsys.readouterr().err
+    assert f"warning: frame {first.name!r}: shelf refinement failed (shelf refinement" in error

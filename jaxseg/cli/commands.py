@@ -117,6 +117,7 @@ def command_segment(args) -> None:
     from ..model_file import load_model
 
     model = variant_model(args, load_model(args.model))
+    print_features_without_data(model)
     output = Path(args.output)
     args = with_data_found(args)
     check_apart(Path(args.data), output, "-o")

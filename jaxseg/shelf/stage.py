@@ -168,11 +168,18 @@ class TrackedDataset:
 
 class TrackedScene(TrackedDataset):
     """A MIT-Princeton scene: one box and pose for all its frames, fitted (and, where ``refine``
-    is True, or None and ``pose_looks_estimated``, refined) once, when first needed."""
+    is True, or None and ``pose_looks_estimated``, refined) once, when first needed. A
+    refinement that fails keeps the given pose; ``shelf_fallbacks`` says why."""
 
     @cached_property
     def _shelf(self) -> tuple[np.ndarray, BinBox, Refinement | None]:
-        return _fit_scene(self.reader, self.refine)
+        try:
+            return _fit_scene(self.reader, self.refine)
+        except DataError as error:
+            if self.refine is False or "shelf refinement" not in str(error):
+                raise
+            self.shelf_fallbacks[self.name] = fallback_line(f"scene {self.name}", error)
+            return _fit_scene(self.reader, False)
 
     @property
     def bin_pose(self) -> np.ndarray:
