@@ -128,7 +128,7 @@ class BopScene:
     def frame_candidates(self, index: int) -> tuple[str, ...]:
         return tuple(sorted({self.names[obj] for obj in self._objects[self.ids[index]]}))
 
-    def _file(self, folder: str, stem: str, suffixes=(".png", ".jpg", ".tif")) -> Path | None:
+    def _file(self, folder: str, stem: str, suffixes=(".png", ".jpg")) -> Path | None:
         for suffix in suffixes:
             path = self.path / folder / f"{stem}{suffix}"
             if path.is_file():
@@ -170,7 +170,7 @@ class BopScene:
             read_image(color_path, cv2.IMREAD_COLOR, within=self.path), cv2.COLOR_BGR2RGB
         )
         shape = color.shape[:2]
-        depth_path = self._file("depth", name, (".png", ".tif"))
+        depth_path = self._file("depth", name, (".png",))
         depth = None
         if depth_path is not None:
             raw = read_image(depth_path, cv2.IMREAD_UNCHANGED, within=self.path)

@@ -20,8 +20,8 @@ from ..frame import Frame
 from .generic import write_generic_dataset
 from .rig import BinPlacement, Intrinsics, check_depth_scale
 
-IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".bmp", ".ppm", ".pgm", ".tif", ".tiff")
-DEPTH_SUFFIXES = (".png", ".npy", ".tif", ".tiff")
+IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".bmp", ".ppm", ".pgm")  # what files.read_image reads
+DEPTH_SUFFIXES = (".png", ".npy")
 ROLE_WORDS = ("color", "colour", "rgb", "image", "depth")  # dropped from file names
 _ROLE = re.compile(rf"(^|[._-])({'|'.join(ROLE_WORDS)})(?=$|[._-])", re.IGNORECASE)
 DEPTH_RANGE_M = (0.05, 20.0)  # a median depth outside: the depth scale is wrong
@@ -106,7 +106,7 @@ def _check_keys(keys: Sequence[str], colors: Sequence[Path]) -> None:
 
 
 def read_depth_file(path: Path, scale: float, shape: tuple[int, int]) -> np.ndarray:
-    """Depth in metres (NaN = none) from a 16-bit PNG/TIFF or a .npy of ``scale`` metres per
+    """Depth in metres (NaN = none) from a 16-bit PNG or a .npy of ``scale`` metres per
     unit; 0 or less = none. A median depth outside ``DEPTH_RANGE_M`` is a wrong scale."""
     if path.suffix.lower() == ".npy":
         raw = read_npy(path)
@@ -271,6 +271,8 @@ def import_frames(
     if labels is not None and not any(found.values()):
         raise DataError(f"label pattern {labels.pattern!r} matches no file of any frame")
     candidates = _candidates(objects, found, labels)
+    for key, _, _ in pairs if bin is not None else ():
+        bin.bin_from_camera(key)  # every frame has its pose, before anything is written
     notes = () if bin is not None else (NO_BIN_NOTE,)
 
     def frames() -> Iterator[Frame]:
