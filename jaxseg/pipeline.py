@@ -107,10 +107,13 @@ def canvas_batches(
 
 
 class Segmented(NamedTuple):
-    """The result for one frame: crop-sized segments per candidate (and "shelf")."""
+    """The result for one frame: crop-sized segments per candidate (and "shelf"); where the
+    segmenter keeps them, the smoothed posteriors (O, h, w), crop-sized, slot 0 the shelf, then
+    the candidates in order."""
 
     segments: dict[str, np.ndarray]
     features: FeatureImages
+    smoothed: np.ndarray | None = None
 
     def full_masks(self) -> dict[str, np.ndarray]:
         return {name: self.features.uncrop(mask) for name, mask in self.segments.items()}
@@ -148,13 +151,19 @@ class Segmenter:
     """
 
     def __init__(
-        self, model: Model, config: SegmentConfig = SegmentConfig(), *, batch_size: int = BATCH_SIZE
+        self,
+        model: Model,
+        config: SegmentConfig = SegmentConfig(),
+        *,
+        batch_size: int = BATCH_SIZE,
+        keep_posteriors: bool = False,
     ):
         if isinstance(batch_size, bool) or not isinstance(batch_size, Integral) or batch_size < 1:
             raise JaxsegError(f"batch_size must be a whole number >= 1, got {batch_size!r}")
         self.model = model
         self.config = config.check()
         self.batch_size = batch_size
+        self.keep_posteriors = keep_posteriors  # results carry their smoothed posteriors
         self.counts = jnp.asarray(model.counts, jnp.float32)
         self.weights = jnp.asarray(model.feature_weights)
         self.sigma = float(constrain(model.params).posterior_sigma)
@@ -259,7 +268,8 @@ class Segmenter:
                 self.config,
                 grid=grid,
             )
-            results[index] = Segmented(dict(zip((SHELF, *names), segments)), features[index])
+            kept = smoothed if self.keep_posteriors else None
+            results[index] = Segmented(dict(zip((SHELF, *names), segments)), features[index], kept)
             if progress is not None:
                 progress(1)
         return results

@@ -23,7 +23,7 @@ from .output import (
 from .runtime import progress_bar
 from .variants import load_selected, parse_features, segment_selected, variant_model
 
-IGNORED = {"verb", "quiet", "force", "resume", "output", "model", "data"}  # not in settings.json
+IGNORED = {"verb", "quiet", "force", "resume", "output", "model", "data", "coco"}  # not recorded
 
 
 def command_fit(args) -> None:
@@ -95,25 +95,38 @@ def command_info(args) -> None:
 def command_segment(args) -> None:
     """Masks and overlays, written chunk by chunk: the frames done are on disk if a run stops."""
     from .. import runs
+    from ..coco import CocoCollector
+    from ..files import write_text
     from ..model_file import load_model
+    from ..overlay import object_colors
 
     model = variant_model(args, load_model(args.model))
     output = Path(args.output)
     args = with_data_found(args)
     check_apart(Path(args.data), output, "-o")
+    check_coco_file(args)
     options = {key: value for key, value in vars(args).items() if key not in IGNORED}
     settings = runs.segment_settings(args.model, args.data, options)
-    written = []
+    written, coco = [], []  # coco: the COCO collector, made once the data set is open
+    extras = {"colors": object_colors(model.objects), "error_map": args.error_map}
 
     def write(prepared, results) -> None:
         for frame, result in zip(prepared.frames, results, strict=True):
-            runs.write_segments(output, [frame], [result], settings)
+            runs.write_segments(
+                output, [frame], [result], settings, posteriors=args.posteriors, **extras
+            )
             written.append(frame.name)
+            for collector in coco:
+                collector.add_segments(frame, result)
+
+    def work(dataset, indices, segmenter, **options):
+        segmenter.keep_posteriors = bool(args.coco or args.posteriors)
+        coco.extend([CocoCollector.for_dataset(dataset, model.objects)] if args.coco else [])
+        return runs.segment_in_chunks(dataset, indices, segmenter, handle=write, **options)
 
     try:
         with output_folder(output, args.force, resuming=args.resume):
             skip = frames_to_skip(output, settings, args.resume, args.force)
-            work = functools.partial(runs.segment_in_chunks, handle=write)
             timing = segment_selected(args, model, work, skip)
     except KeyboardInterrupt:
         if written:
@@ -125,6 +138,20 @@ def command_segment(args) -> None:
         raise
     per_frame = f" ({timing.segmentation * 1000:.1f} ms per frame)" if timing.frames else ""
     print(f"segmented {counted(timing.frames, 'frame')}{per_frame} -> {output}")
+    for collector in coco:
+        write_text(Path(args.coco), json.dumps(collector.results()))
+        print(f"{counted(len(collector.segments), 'segment')} as COCO results -> {args.coco}")
+
+
+def check_coco_file(args) -> None:
+    """Refuse a ``--coco`` file that is not new (without --force), lies in the data set, or
+    goes with --resume (the file holds the frames of one whole run)."""
+    if not args.coco:
+        return
+    if args.resume:
+        raise JaxsegError("--coco writes the segments of one whole run: drop --resume or --coco")
+    check_new_file(Path(args.coco), args.force)
+    check_apart(Path(args.data), Path(args.coco), "--coco")
 
 
 def print_evaluation(evaluation) -> None:
@@ -136,6 +163,12 @@ def print_evaluation(evaluation) -> None:
         f"{'ALL (F0.5 of mean P, mean R)':<36} {total.precision:6.3f} {total.recall:6.3f} "
         f"{total.f05:6.3f} {total.n_pairs:5d}"
     )
+    if evaluation.coco is not None:
+        coco = evaluation.coco
+        print(
+            f"COCO mask AP {coco.ap:.3f}, AP50 {coco.ap50:.3f}, AP75 {coco.ap75:.3f} "
+            f"({coco.n_segments} segments, {coco.n_truth} true instances)"
+        )
     print(
         f"segmentation {evaluation.seconds_per_frame * 1000:.1f} ms per frame (all targets, after "
         f"compilation); features {evaluation.feature_seconds_per_frame * 1000:.1f} ms per frame"
@@ -146,11 +179,15 @@ def command_evaluate(args) -> None:
     from .. import runs
     from ..files import write_text
     from ..model_file import load_model
+    from ..report import FrameViews, build_report
 
     model = variant_model(args, load_model(args.model))
-    if args.json:
-        check_new_file(Path(args.json), args.force)
-    evaluation, unlabelled = segment_selected(args, model, runs.evaluate_in_chunks)
+    for path in (args.json, args.report):
+        if path:
+            check_new_file(Path(path), args.force)
+    views = FrameViews(model.objects) if args.report else None
+    work = functools.partial(runs.evaluate_in_chunks, also=views and views.add)
+    evaluation, unlabelled = segment_selected(args, model, work)
     if unlabelled:
         shown = ", ".join(unlabelled[:3]) + (", ..." if len(unlabelled) > 3 else "")
         print(
@@ -161,6 +198,10 @@ def command_evaluate(args) -> None:
     print_evaluation(evaluation)
     if args.json:
         write_text(Path(args.json), json.dumps(evaluation.to_json(), indent=1))
+    if args.report:
+        summary = {"data set": args.data, "model": args.model, "frames": args.frames or "all"}
+        write_text(Path(args.report), build_report(evaluation, views, summary=summary))
+        print(f"report -> {args.report}")
 
 
 def command_demo(args) -> None:
@@ -202,6 +243,8 @@ def command_convert(args) -> None:
 
     dest = Path(args.dest)
     check_apart(resolve_data_path(args.data), dest, "DEST")
+    if args.to == "coco":
+        return convert_to_coco(args)
     check_dataset_folder(dest, args.force)
     dataset = open_with_notes(args)
     indices = select_frames(dataset, args.frames)
@@ -216,6 +259,33 @@ def command_convert(args) -> None:
         )
     converted = f"{counted(len(indices), 'frame')} of {describe_dataset(dataset)}"
     print(f"converted {converted} -> {path} (generic)")
+
+
+def convert_to_coco(args) -> None:
+    """``convert --to coco``: the labelled frames' ground truth as one COCO file."""
+    from ..coco import CocoCollector
+    from ..files import write_text
+    from ..io import select_frames
+    from .variants import open_with_notes
+
+    check_new_file(Path(args.dest), args.force)
+    dataset = open_with_notes(args)
+    indices = select_frames(dataset, args.frames)
+    coco, unlabelled = CocoCollector.for_dataset(dataset), 0
+    with progress_bar(len(indices), f"converting {dataset.name}", args.quiet) as step:
+        for index in indices:
+            frame = dataset[index]
+            if frame.masks is None:
+                unlabelled += 1
+            else:
+                coco.add_truth(frame)
+            step(1)
+    write_text(Path(args.dest), json.dumps(coco.ground_truth()))
+    left = f", {counted(unlabelled, 'frame')} without labels left out" if unlabelled else ""
+    print(
+        f"converted {counted(len(coco.images), 'frame')} ({counted(len(coco.truth), 'instance')}, "
+        f"{len(coco.categories)} categories{left}) -> {args.dest} (COCO)"
+    )
 
 
 def command_show(args) -> None:

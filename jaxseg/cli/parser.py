@@ -208,6 +208,19 @@ def build_parser() -> argparse.ArgumentParser:
         "the same jaxseg version, model, data and options (the --frames selection counts only "
         "with --extra-candidates)",
     )
+    segment.add_argument(
+        "--coco", metavar="FILE", help="also write the segments as COCO instance results (JSON)"
+    )
+    segment.add_argument(
+        "--posteriors",
+        action="store_true",
+        help="also write each frame's smoothed posteriors (<frame>/posteriors.npz)",
+    )
+    segment.add_argument(
+        "--error-map",
+        action="store_true",
+        help="labelled frames' overlays also show where the segments are wrong",
+    )
     add_variant_arguments(segment)
 
     evaluation = verbs.add_parser(
@@ -216,7 +229,10 @@ def build_parser() -> argparse.ArgumentParser:
     evaluation.add_argument("model", help="a model file written by fit or learn")
     add_data_arguments(evaluation, "test frames, e.g. 8-14 (default: all)")
     evaluation.add_argument("--json", metavar="FILE", help="also write the scores as JSON")
-    evaluation.add_argument("--force", action="store_true", help="overwrite the JSON file")
+    evaluation.add_argument(
+        "--report", metavar="FILE", help="also write a self-contained HTML report (.html)"
+    )
+    evaluation.add_argument("--force", action="store_true", help="overwrite the JSON / HTML file")
     add_variant_arguments(evaluation)
 
     demo = verbs.add_parser(
@@ -247,8 +263,16 @@ def build_parser() -> argparse.ArgumentParser:
         "convert", parents=[quiet], help="write a data set in the generic format"
     )
     add_data_arguments(convert, "frames to convert, e.g. 0-1 (default: all)")
-    convert.add_argument("dest", metavar="DEST", help="the generic data set folder to write")
-    convert.add_argument("--force", action="store_true", help="replace DEST's data set")
+    convert.add_argument(
+        "dest", metavar="DEST", help="the generic data set folder (or COCO file) to write"
+    )
+    convert.add_argument(
+        "--to",
+        choices=("generic", "coco"),
+        default="generic",
+        help="generic: a data set folder (default); coco: the labels as a COCO ground-truth file",
+    )
+    convert.add_argument("--force", action="store_true", help="replace DEST")
 
     show = verbs.add_parser(
         "show", parents=[quiet], help="draw each frame's inputs and six feature images"

@@ -2,10 +2,12 @@
 
 from __future__ import annotations
 
+import contextlib
 import time
 from collections.abc import Callable, Sequence
 from typing import NamedTuple
 
+from ..coco import CocoCollector, CocoScores
 from ..features import FeatureImages, compute_features
 from ..frame import SHELF, Frame
 from ..metrics import PairScore, Summary, score_pair, summarize, summarize_by
@@ -47,6 +49,7 @@ class Evaluation(NamedTuple):
     seconds_per_frame: float
     feature_seconds_per_frame: float
     results: list[Segmented]  # empty where a run did not keep them (``jaxseg evaluate``)
+    coco: CocoScores | None = None  # COCO mask AP of the segments (jaxseg.coco)
 
     def to_json(self) -> dict:
         def table(summaries):
@@ -59,6 +62,7 @@ class Evaluation(NamedTuple):
             "objects": table(self.per_object),
             "frames": table(self.per_frame),
             "pairs": [pair._asdict() for pair in self.pairs],
+            **({"coco": self.coco._asdict()} if self.coco is not None else {}),
         }
 
 
@@ -100,11 +104,28 @@ def evaluate(
     segmenter: Segmenter | None = None,
 ) -> Evaluation:
     """Segment and score labelled frames (with ``segmenter`` if given, e.g. a
-    ``jaxseg.forest.ForestSegmenter``; else ``Segmenter(model, config)``)."""
+    ``jaxseg.forest.ForestSegmenter``; else ``Segmenter(model, config)``), with COCO mask AP
+    (the segments' scores need the posteriors: kept while it runs, not in ``results``)."""
     segmenter = segmenter if segmenter is not None else Segmenter(model, config)
-    results, seconds = segment_timed(segmenter, prepared, progress)
+    with posteriors_kept(segmenter):
+        results, seconds = segment_timed(segmenter, prepared, progress)
+    coco = CocoCollector.for_frames(prepared.frames)
+    coco.add(prepared.frames, results)
+    results = [result._replace(smoothed=None) for result in results]
     pairs = score_results(prepared.frames, results)
-    return scored(pairs, seconds, prepared.feature_seconds_per_frame, results)
+    evaluation = scored(pairs, seconds, prepared.feature_seconds_per_frame, results)
+    return evaluation._replace(coco=coco.scores())
+
+
+@contextlib.contextmanager
+def posteriors_kept(segmenter: Segmenter):
+    """``segmenter`` keeping its posteriors in its results while the block runs."""
+    kept = segmenter.keep_posteriors
+    segmenter.keep_posteriors = True
+    try:
+        yield segmenter
+    finally:
+        segmenter.keep_posteriors = kept
 
 
 def scored(

@@ -4,21 +4,26 @@ and which frames a folder already holds complete (what a resumed run skips)."""
 from __future__ import annotations
 
 import hashlib
+import io
 import json
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 
+import numpy as np
+
 from ..checks import OVERLAY, SAFE_NAME
 from ..errors import JaxsegError
-from ..files import JSON, MODEL, read_bytes, read_json, write_png, write_text
-from ..frame import Frame
+from ..files import JSON, MODEL, read_bytes, read_json, write_bytes, write_png, write_text
+from ..frame import SHELF, Frame
 from ..io import resolve_data_path
-from ..overlay import overlay_image
+from ..overlay import error_image, overlay_image
 from ..pipeline import Segmented
 from ..version import __version__
 
 FRAME_SETTINGS = "settings.json"  # in a frame's output folder, written last: what made it
 RECORDED_FILES = "files"  # the key of FRAME_SETTINGS that lists the files written
+POSTERIORS = "posteriors.npz"  # a frame's smoothed posteriors (segment --posteriors)
+POSTERIOR_SCALE = 65535  # posteriors are stored as round(p * POSTERIOR_SCALE) in uint16
 
 
 def write_segments(
@@ -26,15 +31,24 @@ def write_segments(
     frames: Sequence[Frame],
     results: Sequence[Segmented],
     settings: dict | None = None,
+    *,
+    colors: Mapping[str, tuple[int, int, int]] | None = None,
+    error_map: bool = False,
+    posteriors: bool = False,
 ) -> None:
-    """Per frame, a mask PNG per object and shelf and an overlay, in ``output/<frame>/``; last,
-    where given, the ``settings`` that made them and the files written (``FRAME_SETTINGS``:
-    the frame is complete). The files an earlier record lists and this frame does not write
-    again (masks of other candidates) are removed: a frame's folder holds one run's output."""
+    """Per frame, a mask PNG per object and shelf and an overlay with its legend, in
+    ``output/<frame>/``; last, where given, the ``settings`` that made them and the files
+    written (``FRAME_SETTINGS``: the frame is complete). The files an earlier record lists and
+    this frame does not write again (masks of other candidates) are removed: a frame's folder
+    holds one run's output. ``colors``: object -> RGB in the overlays (``object_colors`` of the
+    model's objects: the same in every frame); ``error_map``: the overlay of a labelled frame
+    also shows its error map; ``posteriors``: also write ``POSTERIORS`` (results that kept
+    their posteriors)."""
     for frame, result in zip(frames, results, strict=True):
         folder = check_frame_folder(Path(output) / frame.name)
         masks = result.full_masks()
         files = [f"{name}.png" for name in masks] + [f"{OVERLAY}.png"]
+        files += [POSTERIORS] if posteriors else []
         earlier = recorded_files(recorded_settings(folder))
         try:
             folder.mkdir(exist_ok=True)
@@ -45,10 +59,42 @@ def write_segments(
             raise JaxsegError(f"cannot write {error.filename}: {error.strerror}") from None
         for name, mask in masks.items():
             write_png(folder / f"{name}.png", mask.astype("uint8") * 255)
-        write_png(folder / f"{OVERLAY}.png", overlay_image(frame.color, masks, frame.masks))
+        picture = frame_overlay(frame, masks, colors=colors, error_map=error_map)
+        write_png(folder / f"{OVERLAY}.png", picture)
+        if posteriors:
+            write_bytes(folder / POSTERIORS, posterior_file(result))
         if settings is not None:
             record = {**settings, RECORDED_FILES: files}
             write_text(folder / FRAME_SETTINGS, json.dumps(record, indent=1))
+
+
+def frame_overlay(frame: Frame, masks, *, colors=None, error_map: bool = False) -> np.ndarray:
+    """The overlay of a frame's full-size ``masks`` with its legend; with ``error_map`` and
+    labels, its error map beside it."""
+    picture = overlay_image(frame.color, masks, frame.masks, colors=colors, legend=True)
+    if not error_map or frame.masks is None:
+        return picture
+    errors = error_image(frame.color, masks, frame.masks, legend=True)
+    height = max(picture.shape[0], errors.shape[0])
+    pad = [np.pad(p, ((0, height - p.shape[0]), (0, 0), (0, 0))) for p in (picture, errors)]
+    return np.concatenate(pad, axis=1)
+
+
+def posterior_file(result: Segmented) -> bytes:
+    """A compressed ``.npz``: per object (the shelf first, then the candidates) its smoothed
+    posterior, frame-sized uint16, ``round(p * POSTERIOR_SCALE)``; outside the bin's crop the
+    shelf's is 1 and the objects' 0."""
+    if result.smoothed is None:
+        raise JaxsegError("writing posteriors needs a Segmenter(keep_posteriors=True)")
+    top, left, bottom, right = result.features.crop
+    arrays = {}
+    for name, plane in zip(result.segments, result.smoothed, strict=True):
+        full = np.full(result.features.frame_shape, 1.0 if name == SHELF else 0.0, np.float32)
+        full[top:bottom, left:right] = plane
+        arrays[name] = np.round(np.clip(full, 0, 1) * POSTERIOR_SCALE).astype(np.uint16)
+    buffer = io.BytesIO()
+    np.savez_compressed(buffer, **arrays)
+    return buffer.getvalue()
 
 
 def check_frame_folder(folder: Path) -> Path:
@@ -128,7 +174,8 @@ def recorded_files(record: dict | None) -> list[str]:
     return [
         name
         for name in files
-        if isinstance(name, str) and name.endswith(".png") and SAFE_NAME.match(name[:-4])
+        if isinstance(name, str)
+        and (name == POSTERIORS or name.endswith(".png") and SAFE_NAME.fullmatch(name[:-4]))
     ]
 
 

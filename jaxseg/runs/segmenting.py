@@ -7,6 +7,7 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import NamedTuple
 
+from ..coco import CocoCollector
 from ..errors import JaxsegError
 from ..frame import Frame
 from ..io import Dataset, select_frames
@@ -17,6 +18,7 @@ from .evaluation import (
     Evaluation,
     Prepared,
     Progress,
+    posteriors_kept,
     prepare,
     score_results,
     scored,
@@ -145,18 +147,31 @@ def segment_into(
 
 
 def evaluate_in_chunks(
-    dataset: Dataset, indices: Sequence[int], segmenter: Segmenter, **options
+    dataset: Dataset,
+    indices: Sequence[int],
+    segmenter: Segmenter,
+    *,
+    also: Callable[[Prepared, list[Segmented]], None] | None = None,
+    **options,
 ) -> tuple[Evaluation, list[str]]:
     """Segment and score the frames ``indices`` as ``segment_in_chunks`` does (``options``:
-    its keyword arguments); returns the evaluation (without the segments) and the names of the
-    frames without labels, not scored. Refuses frames that have no labelled objects at all."""
+    its keyword arguments; ``also``: called with each chunk too, e.g. a report's
+    ``FrameViews.add``); returns the evaluation (without the segments, with COCO mask AP) and
+    the names of the frames without labels, not scored. Refuses frames that have no labelled
+    objects at all."""
     pairs, unlabelled = [], []
+    coco = CocoCollector.for_dataset(dataset, segmenter.model.objects)
 
     def score(prepared: Prepared, results: list[Segmented]) -> None:
         pairs.extend(score_results(prepared.frames, results))
         unlabelled.extend(frame.name for frame in prepared.frames if frame.masks is None)
+        coco.add(prepared.frames, results)
+        if also is not None:
+            also(prepared, results)
 
-    timing = segment_in_chunks(dataset, indices, segmenter, score, **options)
+    with posteriors_kept(segmenter):
+        timing = segment_in_chunks(dataset, indices, segmenter, score, **options)
     if not pairs:
         raise JaxsegError("the selected frames have no labelled objects to score")
-    return scored(pairs, timing.segmentation, timing.features), unlabelled
+    evaluation = scored(pairs, timing.segmentation, timing.features)
+    return evaluation._replace(coco=coco.scores()), unlabelled
