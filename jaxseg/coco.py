@@ -11,6 +11,7 @@ from __future__ import annotations
 import contextlib
 import copy
 import io
+import warnings
 from collections.abc import Iterable, Mapping, Sequence
 from typing import NamedTuple
 
@@ -48,7 +49,19 @@ def decode_mask(rle: dict) -> np.ndarray:
     """The bool mask of an RLE (``encode_mask``'s or any COCO tool's compressed RLE)."""
     counts = rle["counts"]
     counts = counts.encode("ascii") if isinstance(counts, str) else counts
-    return rle_masks.decode({"size": list(rle["size"]), "counts": counts}).astype(bool)
+    with _numpy_2_quiet():
+        return rle_masks.decode({"size": list(rle["size"]), "counts": counts}).astype(bool)
+
+
+@contextlib.contextmanager
+def _numpy_2_quiet():
+    """Silence pycocotools' (2.0.11) DeprecationWarning under NumPy 2 about ``__array__``'s
+    copy keyword (its decoder works; the warning is about how it calls NumPy)."""
+    with warnings.catch_warnings():
+        warnings.filterwarnings(
+            "ignore", message="__array__ implementation", category=DeprecationWarning
+        )
+        yield
 
 
 def dataset_categories(dataset, extra: Iterable[str] = ()) -> list[str]:

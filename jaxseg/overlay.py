@@ -167,7 +167,7 @@ def legend_lines(segments, truth, colors) -> list[tuple[str, tuple[int, int, int
         if name in pairs:
             pair = pairs[name]
             scores = f"P {pair.precision:.2f} R {pair.recall:.2f}"
-            lines.append((f"  {scores} {pair.predicted}/{pair.true} px", None))
+            lines.append((f"  {scores}  {pair.predicted} px, truth {pair.true}", None))
         elif truth is not None:
             lines.append(("  not in view" if name in truth else "  not labelled", None))
     lines.append(("fill, solid line: segment", None))

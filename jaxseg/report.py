@@ -15,9 +15,16 @@ import numpy as np
 from .errors import JaxsegError
 from .frame import SHELF
 from .metrics import f_beta
-from .overlay import error_image, object_colors, overlay_image
+from .overlay import (
+    CORRECT,
+    FALSE_NEGATIVE,
+    FALSE_POSITIVE,
+    error_image,
+    object_colors,
+    overlay_image,
+)
 
-THUMBNAIL_WIDTH = 960  # pixels: a frame's overlay and error map side by side, downscaled
+THUMBNAIL_WIDTH = 1000  # pixels: a frame's overlay and error map side by side, downscaled
 JPEG_QUALITY = 80
 MAX_FRAMES = 60  # frames shown (the worst); the page stays a few MB however many were scored
 
@@ -43,13 +50,10 @@ class FrameViews:
             self.confusion.update(confusion_counts(masks, frame.masks, bin_mask))
 
     def picture(self, frame, masks) -> bytes:
-        overlay = overlay_image(frame.color, masks, frame.masks, colors=self.colors, legend=True)
-        errors = error_image(frame.color, masks, frame.masks, legend=True)
-        height = max(overlay.shape[0], errors.shape[0])
-        both = np.concatenate(
-            [np.pad(p, ((0, height - p.shape[0]), (0, 0), (0, 0))) for p in (overlay, errors)],
-            axis=1,
-        )
+        overlay = overlay_image(frame.color, masks, frame.masks, colors=self.colors)
+        errors = error_image(frame.color, masks, frame.masks)
+        gap = np.full((overlay.shape[0], 8, 3), 255, np.uint8)
+        both = np.concatenate([overlay, gap, errors], axis=1)
         scale = min(1.0, self.width / both.shape[1])
         size = (round(both.shape[1] * scale), round(both.shape[0] * scale))
         small = cv2.resize(both, size, interpolation=cv2.INTER_AREA)
@@ -142,7 +146,7 @@ def _swatch(name: str, colors) -> str:
 def _table(header: Sequence[str] | None, rows, css: str = "") -> str:
     head = "".join(f"<th>{cell}</th>" for cell in header or ())
     lines = [
-        "<tr>" + "".join(c if c.startswith("<th") else f"<td>{c}</td>" for c in row) + "</tr>"
+        "<tr>" + "".join(c if c.startswith("<t") else f"<td>{c}</td>" for c in row) + "</tr>"
         for row in rows
     ]
     head = f"<thead><tr>{head}</tr></thead>" if header else ""
@@ -204,6 +208,7 @@ def _frames(evaluation, views: FrameViews, max_frames: int) -> list[str]:
             parts.append(
                 f'<img alt="overlay of {html.escape(name)}" src="data:image/jpeg;base64,{data}">'
             )
+            parts.append(KEY)
         rows = [
             [
                 _swatch(pair.target, views.colors),
@@ -221,16 +226,35 @@ def _frames(evaluation, views: FrameViews, max_frames: int) -> list[str]:
     return parts
 
 
+KEY = (
+    '<p class="key">Left: the segments (tinted, solid outline) and the ground truth (dashed '
+    "outline), in the objects' colours. Right: "
+    + ", ".join(
+        f'<span class="swatch" style="background:rgb{rgb}"></span>{text}'
+        for rgb, text in (
+            (CORRECT, "correct"),
+            (FALSE_POSITIVE, "false positive (segment, not true)"),
+            (FALSE_NEGATIVE, "false negative (true, not segmented)"),
+        )
+    )
+    + ".</p>"
+)
+
 PAGE = """<!DOCTYPE html>
 <html lang="en"><head><meta charset="utf-8"><title>jaxseg evaluation</title>
 <style>
-body {{ font-family: system-ui, sans-serif; margin: 2em auto; max-width: 1000px; color: #222; }}
+body {{ font-family: system-ui, sans-serif; margin: 2em auto; max-width: 1000px; color: #222;
+  padding: 0 1em; }}
 table {{ border-collapse: collapse; margin: 0.5em 0 1.5em; }}
 th, td {{ border: 1px solid #ccc; padding: 3px 8px; text-align: right; }}
 th:first-child, td:first-child {{ text-align: left; }}
 table.summary th {{ background: #f4f4f4; }}
 thead th {{ background: #eee; }}
 td.diagonal {{ outline: 2px solid #222; outline-offset: -2px; }}
+tbody th, td:first-child {{ white-space: nowrap; }}
+table.confusion thead th {{ font-size: 0.8em; font-weight: normal; overflow-wrap: anywhere;
+  vertical-align: bottom; max-width: 9em; }}
+p.key {{ font-size: 0.9em; color: #444; }}
 .swatch {{ display: inline-block; width: 0.9em; height: 0.9em; margin-right: 0.4em;
   vertical-align: -0.1em; border: 1px solid #555; }}
 section.frame {{ border-top: 1px solid #ccc; margin-top: 1.5em; }}
