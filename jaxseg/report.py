@@ -26,6 +26,7 @@ from .overlay import (
 
 THUMBNAIL_WIDTH = 1000  # pixels: a frame's overlay and error map side by side, downscaled
 JPEG_QUALITY = 80
+SEVERAL = "several segments"  # the confusion matrix's column of pixels two segments claim
 MAX_FRAMES = 60  # frames shown (the worst); the page stays a few MB however many were scored
 
 
@@ -68,32 +69,29 @@ class FrameViews:
 def confusion_counts(
     segments: Mapping[str, np.ndarray], truth: Mapping[str, np.ndarray], within: np.ndarray
 ) -> Counter:
-    """Pixels of ``within`` (the bin) by (true object, segment): "shelf" for a pixel in no
-    true object / no object segment; a pixel two masks claim counts in both.
+    """Pixels of ``within`` (the bin) by (true object, segment): "shelf" for a pixel in no true
+    object / no object segment, ``SEVERAL`` for one in two segments or more (so a row adds up
+    to the object's true pixels); a pixel of two true objects counts in both rows.
 
     >>> a = np.array([1, 1, 0, 0], bool); b = np.array([0, 1, 1, 0], bool)
     >>> sorted(confusion_counts({"x": a}, {"x": b}, np.ones(4, bool)).items())
     [(('shelf', 'shelf'), 1), (('shelf', 'x'), 1), (('x', 'shelf'), 1), (('x', 'x'), 1)]
     """
     within = np.asarray(within, bool)
-
-    def planes(masks):
-        names = [name for name in masks if name != SHELF]
-        stack = [np.asarray(masks[name], bool)[within] for name in names]
-        rest = ~np.logical_or.reduce(stack) if stack else np.ones(int(within.sum()), bool)
-        return [*names, SHELF], np.array([*stack, rest], np.float64)
-
-    true_names, true_planes = planes(truth)
-    segment_names, segment_planes = planes(segments)
-    counts = true_planes @ segment_planes.T
-    return Counter(
-        {
-            (t, s): int(counts[i, j])
-            for i, t in enumerate(true_names)
-            for j, s in enumerate(segment_names)
-            if counts[i, j]
-        }
-    )
+    names = [name for name in segments if name != SHELF]
+    stack = np.array([np.asarray(segments[name], bool)[within] for name in names])
+    stack = stack.reshape(len(names), int(within.sum()))
+    claims = stack.sum(axis=0)
+    labels = np.array([*names, SHELF, SEVERAL])
+    segment = np.where(claims == 1, stack.argmax(axis=0), len(names) + (claims > 1))
+    true_names = [name for name in truth if name != SHELF]
+    true_stack = [np.asarray(truth[name], bool)[within] for name in true_names]
+    nowhere = ~np.logical_or.reduce(true_stack) if true_stack else np.ones(claims.shape, bool)
+    counts = Counter()
+    for name, inside in zip([*true_names, SHELF], [*true_stack, nowhere]):
+        found = np.bincount(segment[inside], minlength=len(labels))
+        counts.update({(name, str(labels[i])): int(n) for i, n in enumerate(found) if n})
+    return counts
 
 
 def build_report(
@@ -168,12 +166,14 @@ def _object_table(evaluation, colors) -> str:
 
 
 def _confusion_table(confusion: Counter, colors) -> str:
-    names = sorted({name for pair in confusion for name in pair} - {SHELF}) + [SHELF]
+    seen = {name for pair in confusion for name in pair}
+    names = sorted(seen - {SHELF, SEVERAL}) + [SHELF]
+    columns = names + ([SEVERAL] if SEVERAL in seen else [])
     rows = []
     for truth in names:
-        total = sum(confusion[truth, segment] for segment in names)
+        total = sum(confusion[truth, segment] for segment in columns)
         cells = [f"<th>{_swatch(truth, colors)}</th>"]
-        for segment in names:
+        for segment in columns:
             count = confusion[truth, segment]
             share = count / total if total else 0.0
             style = f"background:rgba(0,114,178,{share:.2f})" + (
@@ -185,7 +185,7 @@ def _confusion_table(confusion: Counter, colors) -> str:
             )
         cells.append(f"<td>{total}</td>")
         rows.append(cells)
-    header = ["truth \\ segment", *(_swatch(name, colors) for name in names), "pixels"]
+    header = ["truth \\ segment", *(_swatch(name, colors) for name in columns), "pixels"]
     return _table(header, rows, "confusion")
 
 
