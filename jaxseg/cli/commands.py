@@ -209,6 +209,7 @@ def command_demo(args) -> None:
     from ..files import write_text
     from ..model import fit_model
     from ..model_file import save_model
+    from ..overlay import object_colors
     from ..synthetic import DEMO_CATALOGUE, generate_frames
 
     start = time.perf_counter()
@@ -229,7 +230,8 @@ def command_demo(args) -> None:
             f"{len(frames) - half}"
         )
         print_evaluation(evaluation)
-        runs.write_segments(output, test.frames, evaluation.results)
+        colors = object_colors(model.objects)
+        runs.write_segments(output, test.frames, evaluation.results, colors=colors)
         write_text(output / "evaluation.json", json.dumps(evaluation.to_json(), indent=1))
         print(
             f"overlays, masks, model.json and evaluation.json in {output}/ "

@@ -12,6 +12,7 @@ from ..errors import JaxsegError
 from ..frame import Frame
 from ..io import Dataset, select_frames
 from ..model import Model
+from ..overlay import object_colors
 from ..pipeline import Segmented, Segmenter
 from .data import FrameWarnings
 from .evaluation import (
@@ -139,9 +140,9 @@ def segment_into(
         positions=positions,
         progress=progress,
     )
-    written = []
+    written, colors = [], object_colors(segmenter.model.objects)
     for frame, result in zip(prepared.frames, results, strict=True):
-        write_segments(Path(output), [frame], [result], settings)
+        write_segments(Path(output), [frame], [result], settings, colors=colors)
         written.append(frame.name)
     return written
 
