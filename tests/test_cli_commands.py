@@ -26,7 +26,8 @@ def test_demo_writes_overlays_and_scores_well(tmp_path, capsys):
     scores = json.loads((out / "evaluation.json").read_text())
     assert scores["n_pairs"] > 5 and scores["f05"] > 0.6, printed
     overlays = sorted(out.glob("*/overlay.png"))
-    assert len(overlays) == 6 and cv2.imread(str(overlays[0])).shape == (240, 320, 3)
+    height, width, _ = cv2.imread(str(overlays[0])).shape
+    assert len(overlays) == 6 and height >= 240 and width > 320  # the frame and its legend
     assert (
         main(["-q", "demo", "-o", str(out), "--frames", "12", "--seed", "6"]) == 0
     )  # its own folder
