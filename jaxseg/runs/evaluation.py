@@ -120,7 +120,7 @@ def evaluate(
 @contextlib.contextmanager
 def posteriors_kept(segmenter: Segmenter):
     """``segmenter`` keeping its posteriors in its results while the block runs."""
-    kept = segmenter.keep_posteriors
+    kept = getattr(segmenter, "keep_posteriors", False)
     segmenter.keep_posteriors = True
     try:
         yield segmenter
