@@ -149,8 +149,11 @@ class CocoCollector:
         return image_id
 
     def _category(self, name: str) -> int:
+        """The id of ``name``; an object no frame names as a candidate (labelled only) gets the
+        next id."""
         if name not in self.category_ids:
-            raise DataError(f"object {name!r} is not among the COCO categories {self.categories}")
+            self.categories.append(name)
+            self.category_ids[name] = len(self.categories)
         return self.category_ids[name]
 
     def add_truth(self, frame: Frame) -> None:

@@ -163,3 +163,13 @@ def test_segment_and_convert_write_coco_files_that_match(
         frame.name for frame in synthetic_frames[6:]
     ]
     assert json.loads(evaluation.read_text())["coco"]["ap"] == pytest.approx(check.stats[0])
+
+
+def test_an_object_only_the_labels_name_gets_the_next_category(synthetic_frames):
+    frame = synthetic_frames[0]
+    visible = [name for name, mask in frame.masks.items() if mask.any()]
+    coco = CocoCollector([visible[0]], {frame.name: 7})
+    coco.add_truth(frame)
+    assert len(visible) > 1 and coco.categories == visible  # in the labels' order
+    assert {entry["image_id"] for entry in coco.truth} == {7}
+    assert [c["id"] for c in coco.ground_truth()["categories"]] == list(range(1, len(visible) + 1))
