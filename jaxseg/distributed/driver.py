@@ -1,0 +1,221 @@
+"""The driver of a run on a Dask cluster: frames go out as tasks, a bounded number at a time;
+each frame's files come back and are written here, the record last, and its task is released
+at once (a worker lost later then costs no finished frame). The folders and records are those
+of a local run, so either kind of run resumes the other."""
+
+from __future__ import annotations
+
+import uuid
+from collections.abc import Callable, Iterable, Sequence
+from pathlib import Path
+
+from distributed import Future, as_completed
+
+from ..checks import counted
+from ..console import deferred_stop
+from ..errors import JaxsegError
+from ..files import write_bytes
+from ..io import Dataset
+from ..pipeline import Segmenter
+from ..runs.data import FrameWarnings
+from ..runs.evaluation import Evaluation, Progress, scored
+from ..runs.records import FRAME_SETTINGS, check_frame_folder, recorded_files, recorded_settings
+from ..runs.segmenting import Timing
+from .cluster import Cluster
+from .tasks import CodeMismatch, FrameDone, FrameJob, run_frame, segmenter_on_worker, worker_code
+
+SHOWN_FAILURES = 5  # failed frames named in the error line
+
+
+class FramesFailed(JaxsegError):
+    """Some frames could not be segmented (their data is bad); the others were."""
+
+    def __init__(self, failed: Sequence[tuple[str, str]], total: int):
+        self.failed = list(failed)
+        shown = "; ".join(f"{name}: {error}" for name, error in self.failed[:SHOWN_FAILURES])
+        more = ", ..." if len(self.failed) > SHOWN_FAILURES else ""
+        super().__init__(
+            f"{counted(len(self.failed), 'frame')} of {total} failed ({shown}{more}); the "
+            "others are done"
+        )
+
+
+def segment_on_cluster(
+    cluster: Cluster,
+    dataset: Dataset,
+    indices: Sequence[int],
+    segmenter: Segmenter,
+    output: Path,
+    settings: dict,
+    *,
+    positions: Sequence[int] | None = None,
+    extra_candidates: int = 0,
+    seed: int = 0,
+    progress: Progress | None = None,
+    warnings: FrameWarnings | None = None,
+    written: Callable[[str], None] | None = None,
+    in_flight: int | None = None,
+) -> Timing:
+    """Segment the frames ``indices`` of ``dataset`` on ``cluster`` into ``output`` (which
+    exists), each frame's folder and ``settings`` record as ``jaxseg.runs.segment_in_chunks``
+    with ``write_segments`` makes them (the keyword arguments are its own; ``written(name)``
+    is called per frame written). Frames whose data is bad fail alone: the others are written,
+    then ``FramesFailed`` names them."""
+
+    def write(done: FrameDone) -> None:
+        write_frame_files(Path(output), done.name, done.files)
+        if written is not None:
+            written(done.name)
+
+    jobs = _jobs(dataset, indices, positions, extra_candidates, seed, settings)
+    done = _finished(run_frames(cluster, jobs, segmenter, write, progress, in_flight), warnings)
+    return _timing(done)
+
+
+def evaluate_on_cluster(
+    cluster: Cluster,
+    dataset: Dataset,
+    indices: Sequence[int],
+    segmenter: Segmenter,
+    *,
+    positions: Sequence[int] | None = None,
+    extra_candidates: int = 0,
+    seed: int = 0,
+    progress: Progress | None = None,
+    warnings: FrameWarnings | None = None,
+    in_flight: int | None = None,
+) -> tuple[Evaluation, list[str]]:
+    """``jaxseg.runs.evaluate_in_chunks`` on ``cluster``: the same evaluation (the pairs in the
+    selection's order) and the frames without labels."""
+    jobs = _jobs(dataset, indices, positions, extra_candidates, seed, None)
+    ran = run_frames(cluster, jobs, segmenter, lambda _: None, progress, in_flight)
+    done = _finished(ran, warnings)
+    pairs = [pair for frame in done for pair in frame.pairs]
+    if not pairs:
+        raise JaxsegError("the selected frames have no labelled objects to score")
+    timing = _timing(done)
+    unlabelled = [frame.name for frame in done if not frame.labelled]
+    return scored(pairs, timing.segmentation, timing.features), unlabelled
+
+
+def _jobs(dataset, indices, positions, extra_candidates, seed, settings) -> list[FrameJob]:
+    positions = list(range(len(indices)) if positions is None else positions)
+    code = worker_code()
+    return [
+        FrameJob(dataset, index, position, extra_candidates, seed, settings, code)
+        for index, position in zip(indices, positions, strict=True)
+    ]
+
+
+def run_frames(
+    cluster: Cluster,
+    jobs: Iterable[FrameJob],
+    segmenter: Segmenter,
+    handle: Callable[[FrameDone], None],
+    progress: Progress | None = None,
+    in_flight: int | None = None,
+) -> tuple[list[FrameDone], list[tuple[str, str]], int]:
+    """Run ``jobs`` on the cluster, at most ``in_flight`` at once (default: two per worker
+    thread), ``handle`` each frame done as it comes, then release its task. Returns the frames
+    done in the selection's order, the (name, error) of those that failed, and the number of
+    frames. An interrupt (or any error here) cancels the cluster's remaining work."""
+    client = cluster.client
+    jobs = list(jobs)
+    limit = in_flight or 2 * cluster.threads
+    run = uuid.uuid4().hex[:8]
+    held = client.submit(segmenter_on_worker, segmenter, key=f"jaxseg-segmenter-{run}", pure=False)
+    queue, pending = iter(jobs), as_completed(loop=client.loop)
+    names: dict[str, str] = {}
+    done, failed = [], []
+
+    def submit() -> None:
+        job = next(queue, None)
+        if job is not None:
+            name = job.dataset.frame_names[job.index]
+            key = f"jaxseg-frame-{run}-{job.position}"
+            names[key] = name
+            pending.add(client.submit(run_frame, job, held, key=key, pure=False))
+
+    try:
+        for _ in range(min(limit, len(jobs))):
+            submit()
+        for future in pending:
+            outcome = _outcome(future, names[future.key])
+            if outcome.error is None:
+                with deferred_stop():  # a frame's files are written whole
+                    handle(outcome)
+                done.append(outcome)
+            else:
+                failed.append((outcome.name, outcome.error))
+            future.release()
+            del future
+            if progress is not None:
+                progress(1)
+            submit()
+    except BaseException:
+        client.cancel([*pending.futures, held], force=True)
+        raise
+    finally:
+        held.release()
+    return sorted(done, key=lambda outcome: outcome.position), sorted(failed), len(jobs)
+
+
+def _finished(ran, warnings: FrameWarnings | None) -> list[FrameDone]:
+    """The frames done (their warnings added to ``warnings``), or ``FramesFailed``."""
+    done, failed, total = ran
+    _add_warnings(warnings, done)
+    if failed:
+        raise FramesFailed(failed, total)
+    return done
+
+
+def _outcome(future: Future, name: str) -> FrameDone:
+    """The frame ``future`` computed; an error of the task (but a worker running other code)
+    is the frame's failure."""
+    try:
+        return future.result()
+    except CodeMismatch as error:
+        from .cluster import ClusterError
+
+        raise ClusterError(f"a worker that joined during the run {error}") from None
+    except Exception as error:  # a worker crashing on this frame again and again, a bug
+        return FrameDone(name, -1, {}, [], False, (), 0.0, 0.0, f"{type(error).__name__}: {error}")
+
+
+def write_frame_files(output: Path, name: str, files: dict[str, bytes]) -> None:
+    """Write a frame's files into ``output/<name>/`` as ``write_segments`` does: first the old
+    record goes (the frame is incomplete until the new one is in) with the files it listed
+    that this run does not write, then the masks and the overlay, the record last."""
+    folder = check_frame_folder(Path(output) / name)
+    images = {file: data for file, data in files.items() if file != FRAME_SETTINGS}
+    earlier = recorded_files(recorded_settings(folder))
+    try:
+        folder.mkdir(exist_ok=True)
+        (folder / FRAME_SETTINGS).unlink(missing_ok=True)
+        for file in set(earlier) - set(images):
+            (folder / file).unlink(missing_ok=True)
+    except OSError as error:
+        raise JaxsegError(f"cannot write {error.filename}: {error.strerror}") from None
+    for file, data in images.items():
+        write_bytes(folder / file, data)
+    if FRAME_SETTINGS in files:
+        write_bytes(folder / FRAME_SETTINGS, files[FRAME_SETTINGS])
+
+
+def _add_warnings(warnings: FrameWarnings | None, done: Sequence[FrameDone]) -> None:
+    """The frames' warnings, in the selection's order, as a local run collects them."""
+    if warnings is None:
+        return
+    warnings.frames += len(done)
+    for frame in done:
+        for warning in frame.warnings:
+            warnings.lacking[warning].append(frame.name)
+
+
+def _timing(done: Sequence[FrameDone]) -> Timing:
+    count = max(len(done), 1)
+    return Timing(
+        len(done),
+        sum(frame.seconds for frame in done) / count,
+        sum(frame.feature_seconds for frame in done) / count,
+    )

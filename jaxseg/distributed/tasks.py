@@ -1,0 +1,129 @@
+"""What a Dask worker runs for one frame: read it from the data set that travels with the task,
+segment it with the segmenter the worker holds, and hand back its output files (or its scores)
+for the driver to write. Runs on the workers; imports no Dask."""
+
+from __future__ import annotations
+
+import os
+import tempfile
+import time
+from pathlib import Path
+from typing import Any, NamedTuple
+
+from ..errors import JaxsegError
+from ..files import IMAGE, JSON, read_bytes
+from ..frame import frame_warnings
+from ..io import Dataset
+from ..pipeline import Segmenter
+from ..runs.evaluation import score_results
+from ..runs.records import FRAME_SETTINGS, code_sha256, write_segments
+from ..runs.segmenting import segment_chunk
+
+COUNT_ENV = "JAXSEG_COUNT_FRAMES"  # tests only: a folder where each finished task notes its frame
+_CODE: list[str] = []  # this process's jaxseg code hash, computed once
+
+
+class FrameJob(NamedTuple):
+    """One frame's task: the opened data set (its shelf fitted: it pickles to a few KB), the
+    frame's index in it and its place in the selection (extra candidates are drawn by it), the
+    options that change its masks, and the record to write (None: score the frame instead)."""
+
+    dataset: Dataset
+    index: int
+    position: int
+    extra_candidates: int
+    seed: int
+    settings: dict | None
+    code: str  # the driver's jaxseg code hash: a worker running other code refuses the task
+
+
+class FrameDone(NamedTuple):
+    """A frame's outcome: its name, place, output files (name -> bytes, the record among them)
+    or score pairs, its warnings, seconds of segmentation and features, and the error that
+    failed it (None: it was segmented)."""
+
+    name: str
+    position: int
+    files: dict[str, bytes]
+    pairs: list
+    labelled: bool
+    warnings: tuple[str, ...]
+    seconds: float
+    feature_seconds: float
+    error: str | None = None
+
+
+class CodeMismatch(JaxsegError):
+    """A worker runs other jaxseg code than the driver."""
+
+
+def worker_code() -> str:
+    """This process's ``code_sha256``, computed once."""
+    if not _CODE:
+        _CODE.append(code_sha256())
+    return _CODE[0]
+
+
+def run_frame(job: FrameJob, segmenter: Segmenter) -> FrameDone:
+    """Segment the frame of ``job`` (the worker's ``segmenter`` is compiled once, for its first
+    frame of each canvas shape). Bad data fails this frame only: the outcome names the error."""
+    if worker_code() != job.code:
+        raise CodeMismatch(f"runs jaxseg code {worker_code()[:12]}, the driver {job.code[:12]}")
+    name = job.dataset.frame_names[job.index]
+    try:
+        done = _segmented(job, segmenter)
+    except JaxsegError as error:
+        return FrameDone(name, job.position, {}, [], False, (), 0.0, 0.0, str(error))
+    _count(done.name)
+    return done
+
+
+def _segmented(job: FrameJob, segmenter: Segmenter) -> FrameDone:
+    frame = job.dataset[job.index]
+    prepared, results, seconds = segment_chunk(
+        segmenter,
+        [frame],
+        extra_candidates=job.extra_candidates,
+        seed=job.seed,
+        positions=[job.position],
+    )
+    made, result = prepared.frames[0], results[0]
+    files = frame_files(made, result, job.settings) if job.settings is not None else {}
+    pairs = [] if job.settings is not None else score_results(prepared.frames, results)
+    return FrameDone(
+        name=made.name,
+        position=job.position,
+        files=files,
+        pairs=pairs,
+        labelled=made.masks is not None,
+        warnings=frame_warnings(frame),
+        seconds=seconds,
+        feature_seconds=prepared.feature_seconds_per_frame,
+    )
+
+
+def frame_files(frame, result, settings: dict) -> dict[str, bytes]:
+    """The files a local run writes for this frame, by name: ``write_segments`` (the function
+    a local run calls) writes them into a scratch folder, and they are read back."""
+    with tempfile.TemporaryDirectory(prefix="jaxseg-frame-") as scratch:
+        write_segments(Path(scratch), [frame], [result], settings)
+        folder = Path(scratch) / frame.name
+        return {
+            path.name: read_bytes(path, JSON if path.name == FRAME_SETTINGS else IMAGE)
+            for path in sorted(folder.iterdir())
+        }
+
+
+def _count(name: str) -> None:
+    """Tests only: where ``COUNT_ENV`` names a folder, note one finished execution of frame
+    ``name`` there (one file per execution: the tests count them)."""
+    folder = os.environ.get(COUNT_ENV)
+    if folder:
+        marker = Path(folder) / f"{name}.{os.getpid()}.{time.monotonic_ns()}"
+        marker.write_bytes(b"")
+
+
+def segmenter_on_worker(segmenter: Any) -> Any:
+    """The task that puts the driver's segmenter on a worker (held there for every frame; if
+    every worker holding it is lost, Dask runs this again)."""
+    return segmenter
