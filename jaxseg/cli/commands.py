@@ -11,6 +11,7 @@ from pathlib import Path
 
 from ..checks import counted, printable
 from ..errors import JaxsegError
+from .cluster import cluster_segment, cluster_work, on_cluster, with_absolute_paths
 from .learning import command_learn, print_parameters
 from .output import (
     check_apart,
@@ -23,7 +24,8 @@ from .output import (
 from .runtime import progress_bar
 from .variants import load_selected, parse_features, segment_selected, variant_model
 
-IGNORED = {"verb", "quiet", "force", "resume", "output", "model", "data"}  # not in settings.json
+IGNORED = {"verb", "quiet", "force", "resume", "output", "model", "data", "workers", "scheduler"}
+# not in settings.json: where and how a run goes does not change its masks
 
 
 def command_fit(args) -> None:
@@ -99,7 +101,7 @@ def command_segment(args) -> None:
 
     model = variant_model(args, load_model(args.model))
     output = Path(args.output)
-    args = with_data_found(args)
+    args = with_absolute_paths(args) if on_cluster(args) else with_data_found(args)
     check_apart(Path(args.data), output, "-o")
     options = {key: value for key, value in vars(args).items() if key not in IGNORED}
     settings = runs.segment_settings(args.model, args.data, options)
@@ -114,6 +116,8 @@ def command_segment(args) -> None:
         with output_folder(output, args.force, resuming=args.resume):
             skip = frames_to_skip(output, settings, args.resume, args.force)
             work = functools.partial(runs.segment_in_chunks, handle=write)
+            if on_cluster(args):
+                work = cluster_segment(args, output, settings, written)
             timing = segment_selected(args, model, work, skip)
     except KeyboardInterrupt:
         if written:
@@ -150,7 +154,10 @@ def command_evaluate(args) -> None:
     model = variant_model(args, load_model(args.model))
     if args.json:
         check_new_file(Path(args.json), args.force)
-    evaluation, unlabelled = segment_selected(args, model, runs.evaluate_in_chunks)
+    work = runs.evaluate_in_chunks
+    if on_cluster(args):
+        args, work = with_absolute_paths(args), cluster_work(args)
+    evaluation, unlabelled = segment_selected(args, model, work)
     if unlabelled:
         shown = ", ".join(unlabelled[:3]) + (", ..." if len(unlabelled) > 3 else "")
         print(

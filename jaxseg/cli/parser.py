@@ -27,6 +27,7 @@ from ..constants import (
 )
 from ..version import __version__
 
+MAX_LOCAL_WORKERS = 512  # worker processes --workers may start on one machine
 DESCRIPTION = (
     "The jaxseg command: fit, learn, segment, evaluate, demo, convert, show, info, benchmark."
 )
@@ -128,6 +129,25 @@ def add_variant_arguments(parser) -> None:
     add_seed(group, "extra candidates and random forests")
 
 
+def add_cluster_arguments(parser, verb: str) -> None:
+    """``--workers N`` or ``--scheduler ADDRESS``: run on a Dask cluster (docs/distributed.md)."""
+    group = parser.add_argument_group(
+        "on a Dask cluster (needs jaxseg[distributed]; docs/distributed.md)"
+    )
+    where = group.add_mutually_exclusive_group()
+    where.add_argument(
+        "--workers",
+        type=whole_number(1, MAX_LOCAL_WORKERS),
+        metavar="N",
+        help=f"{verb} on N single-threaded Dask worker processes started on this machine",
+    )
+    where.add_argument(
+        "--scheduler",
+        metavar="ADDRESS",
+        help=f"{verb} on the Dask cluster whose scheduler is at ADDRESS (e.g. tcp://host:8786)",
+    )
+
+
 def add_learning_arguments(learning) -> None:
     add_data_arguments(learning, "training frames, e.g. 0-7 (default: all)")
     learning.add_argument("--val-frames", help="validation frames for early stopping, e.g. 6-7")
@@ -209,6 +229,7 @@ def build_parser() -> argparse.ArgumentParser:
         "with --extra-candidates)",
     )
     add_variant_arguments(segment)
+    add_cluster_arguments(segment, "segment")
 
     evaluation = verbs.add_parser(
         "evaluate", parents=[quiet], help="score against ground truth (precision, recall, F0.5)"
@@ -218,6 +239,7 @@ def build_parser() -> argparse.ArgumentParser:
     evaluation.add_argument("--json", metavar="FILE", help="also write the scores as JSON")
     evaluation.add_argument("--force", action="store_true", help="overwrite the JSON file")
     add_variant_arguments(evaluation)
+    add_cluster_arguments(evaluation, "evaluate")
 
     demo = verbs.add_parser(
         "demo", parents=[quiet], help="generate synthetic frames, fit, segment, evaluate"

@@ -99,8 +99,12 @@ def evaluate_on_cluster(
 
 
 def _jobs(dataset, indices, positions, extra_candidates, seed, settings) -> list[FrameJob]:
+    """One job per frame, each carrying the data set with its shelf fitted here, once (a
+    scene's box fit and ICP are not repeated per frame)."""
     positions = list(range(len(indices)) if positions is None else positions)
     code = worker_code()
+    if indices:
+        getattr(dataset, "shelf_report", None)  # runs a scene's shelf stage now
     return [
         FrameJob(dataset, index, position, extra_candidates, seed, settings, code)
         for index, position in zip(indices, positions, strict=True)
@@ -119,8 +123,10 @@ def run_frames(
     thread), ``handle`` each frame done as it comes, then release its task. Returns the frames
     done in the selection's order, the (name, error) of those that failed, and the number of
     frames. An interrupt (or any error here) cancels the cluster's remaining work."""
-    client = cluster.client
     jobs = list(jobs)
+    if not jobs:
+        return [], [], 0
+    client = cluster.client
     limit = in_flight or 2 * cluster.threads
     run = uuid.uuid4().hex[:8]
     held = client.submit(segmenter_on_worker, segmenter, key=f"jaxseg-segmenter-{run}", pure=False)

@@ -1,0 +1,81 @@
+"""``segment`` and ``evaluate`` on a Dask cluster (``--workers N``, ``--scheduler ADDRESS``):
+the work function the commands run instead of the local one. Dask is imported only here, and
+only when one of the two options is given."""
+
+from __future__ import annotations
+
+import argparse
+import os
+from collections.abc import Callable
+
+from ..errors import JaxsegError
+from .runtime import warn
+
+
+def on_cluster(args) -> bool:
+    """Whether the command runs on a Dask cluster."""
+    return args.workers is not None or args.scheduler is not None
+
+
+def with_absolute_paths(args) -> argparse.Namespace:
+    """``args`` with the data set and bin models as absolute paths: workers of a cluster read
+    them where they are, whatever their working folder (the records are the same: they hold
+    the resolved paths anyway)."""
+    from pathlib import Path
+
+    from ..io import resolve_data_path
+
+    found = {"data": str(resolve_data_path(args.data).resolve())}
+    if args.shelf_models:
+        found["shelf_models"] = str(Path(args.shelf_models).resolve())
+    return argparse.Namespace(**{**vars(args), **found})
+
+
+def distributed():
+    """``jaxseg.distributed``, or one line saying how to install Dask."""
+    try:
+        from .. import distributed
+    except ImportError as error:  # a broken install of Dask itself
+        raise JaxsegError(
+            f"cannot import Dask ({error}): pip install 'jaxseg[distributed]'"
+        ) from None
+    return distributed
+
+
+def cluster_work(args, segment: Callable | None = None) -> Callable:
+    """The work function (as ``jaxseg.runs.segment_in_chunks``'s or ``evaluate_in_chunks``'
+    arguments) that runs the frames on the cluster ``args`` name: ``segment``, a function of
+    (cluster, dataset, indices, segmenter, **options), else the evaluation."""
+    from ..console import compilation_cache_dir
+
+    engine = distributed()
+    run = segment or engine.evaluate_on_cluster
+    cache = None  # an existing cluster's workers: each its own default
+    if args.workers is not None:  # this machine's workers: this machine's cache
+        cache = compilation_cache_dir(os.environ) or "off"
+
+    def work(dataset, indices, segmenter, **options):
+        if not indices:  # a resumed run with every frame done
+            return run(None, dataset, indices, segmenter, **options)
+        with engine.open_cluster(
+            workers=args.workers, scheduler=args.scheduler, cache=cache
+        ) as cluster:
+            for note in cluster.notes:
+                warn(note)
+            return run(cluster, dataset, indices, segmenter, **options)
+
+    return work
+
+
+def cluster_segment(args, output, settings: dict, written: list[str]) -> Callable:
+    """``cluster_work`` writing the frames into ``output`` with their ``settings`` record,
+    each frame's name appended to ``written``."""
+    engine = distributed()
+
+    def segment(cluster, dataset, indices, segmenter, **options):
+        return engine.segment_on_cluster(
+            cluster, dataset, indices, segmenter, output, settings, written=written.append,
+            **options,
+        )
+
+    return cluster_work(args, segment)

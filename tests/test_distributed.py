@@ -1,0 +1,259 @@
+"""Segmenting on a Dask cluster (jaxseg.distributed): one local cluster of two worker processes
+for the module. The folders and records equal a local run's; a worker killed mid-run costs no
+frame; a worker running other jaxseg code is refused; a bad frame fails alone, by name; an
+interrupt cancels the cluster's work, and either kind of run resumes the other."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import pytest
+
+from jaxseg import console, save_model
+from jaxseg.cli import main
+from jaxseg.io import write_generic_dataset
+from jaxseg.runs import FRAME_SETTINGS, complete, recorded_settings, records
+
+distributed = pytest.importorskip("distributed", reason="needs Dask (jaxseg[distributed])")
+jaxseg_distributed = pytest.importorskip("jaxseg.distributed")
+from jaxseg.distributed import driver, tasks  # noqa: E402
+
+pytestmark = pytest.mark.slow
+REPO = Path(__file__).resolve().parents[1]
+THREE_CANDIDATES = (1, 5, 7)  # of the synthetic frames
+OPTIONS = ["--extra-candidates", "1"]  # drawn per place in the selection: the task carries it
+
+
+@pytest.fixture(scope="module")
+def cluster(tmp_path_factory):
+    """Two single-threaded worker processes; each finished task notes its frame in
+    ``counts`` (``tasks.COUNT_ENV``)."""
+    counts = tmp_path_factory.mktemp("counts")
+    cache = tmp_path_factory.mktemp("cache")
+    with pytest.MonkeyPatch.context() as patch:  # what the worker processes start with
+        patch.setenv(tasks.COUNT_ENV, str(counts))
+        patch.setenv(console.CACHE_ENV, str(cache))
+        local = jaxseg_distributed.cluster.local_cluster(2)
+    with local, distributed.Client(local, set_as_default=False) as client:
+        yield local.scheduler_address, client, counts
+
+
+@pytest.fixture(scope="module")
+def files(tmp_path_factory, synthetic_frames, synthetic_model):
+    """A generic data set of 9 synthetic frames (those of ``THREE_CANDIDATES``, three times
+    under other names: one canvas shape to compile) and a model file."""
+    folder = tmp_path_factory.mktemp("files")
+    frames = [
+        dataclasses.replace(synthetic_frames[index], name=f"copy{copy}-{index}")
+        for copy in range(3)
+        for index in THREE_CANDIDATES
+    ]
+    data = write_generic_dataset(frames, folder / "data")
+    model = folder / "model.json"
+    save_model(synthetic_model, model)
+    return data, model
+
+
+@pytest.fixture(scope="module")
+def local_run(files, tmp_path_factory):
+    """A local ``jaxseg segment`` of the data set, in a process of its own that then says
+    whether it imported Dask."""
+    data, model = files
+    output = tmp_path_factory.mktemp("local") / "masks"
+    code = (
+        "import sys\n"
+        "from jaxseg.cli import main\n"
+        f"status = main(['-q', 'segment', {str(model)!r}, {str(data)!r}, '-o', {str(output)!r},"
+        f" *{OPTIONS!r}])\n"
+        "print(status, sorted({'dask', 'distributed'} & set(sys.modules)))\n"
+    )
+    environ = {**os.environ, "PYTHONPATH": str(REPO), console.CACHE_ENV: "off"}
+    done = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, env=environ, timeout=300
+    )
+    assert done.stdout.splitlines()[-1:] == ["0 []"], done.stdout + done.stderr  # no Dask
+    return output
+
+
+def tree(folder: Path) -> dict[str, bytes]:
+    """Every file under ``folder`` by relative path, with its bytes."""
+    return {
+        path.relative_to(folder).as_posix(): path.read_bytes()
+        for path in sorted(folder.rglob("*"))
+        if path.is_file()
+    }
+
+
+def segment(files, output: Path, scheduler: str, *more: str) -> int:
+    data, model = files
+    arguments = ["-q", "segment", str(model), str(data), "-o", str(output), *OPTIONS]
+    return main([*arguments, "--scheduler", scheduler, *more])
+
+
+def test_a_cluster_writes_what_a_local_run_writes(cluster, files, local_run, tmp_path, capsys):
+    scheduler, _, _ = cluster
+    output = tmp_path / "masks"
+    assert segment(files, output, scheduler) == 0
+    assert "segmented 9 frames" in capsys.readouterr().out
+    made, expected = tree(output), tree(local_run)
+    assert len(expected) > 9 * 3 and made == expected  # masks, overlays, records: bytes
+    data, model = files
+    scores = {}
+    for where in ([], ["--scheduler", scheduler]):
+        report = tmp_path / f"scores{len(where)}.json"
+        arguments = ["-q", "evaluate", str(model), str(data), "--json", str(report), *OPTIONS]
+        assert main([*arguments, *where]) == 0
+        scores[len(where)] = json.loads(report.read_text())
+        for key in ("seconds_per_frame", "feature_seconds_per_frame"):
+            scores[len(where)].pop(key)
+    assert scores[0] == scores[2] and scores[0]["n_pairs"] > 10
+
+
+def test_a_worker_killed_mid_run_costs_no_frame(cluster, files, local_run, tmp_path, monkeypatch):
+    scheduler, client, counts = cluster
+    for marker in counts.iterdir():
+        marker.unlink()
+    writes = []
+    write = driver.write_frame_files
+
+    def counted_write(output, name, files):
+        writes.append(name)
+        write(output, name, files)
+
+    monkeypatch.setattr(driver, "write_frame_files", counted_write)
+    victim = sorted(client.run(os.getpid).values())[0]
+    killed = []
+
+    def kill_after_the_first_frame():
+        deadline = time.monotonic() + 120
+        while not any(counts.iterdir()) and time.monotonic() < deadline:
+            time.sleep(0.005)
+        os.kill(victim, signal.SIGKILL)
+        killed.append(len(list(counts.iterdir())))
+
+    killer = threading.Thread(target=kill_after_the_first_frame)
+    killer.start()
+    output = tmp_path / "masks"
+    assert segment(files, output, scheduler) == 0
+    killer.join()
+    executions = {}
+    for marker in counts.iterdir():
+        name = marker.name.split(".")[0]
+        executions[name] = executions.get(name, 0) + 1
+    names = sorted({path.split("/")[0] for path in tree(local_run) if "/" in path})
+    print(f"killed a worker after {killed[0]} frames; executions per frame: {executions}")
+    assert killed and killed[0] < len(names)  # the kill came mid-run
+    assert sorted(writes) == names  # every frame written exactly once
+    assert tree(output) == tree(local_run)
+    assert set(executions) == set(names) and max(executions.values()) <= 2
+
+
+def test_a_worker_running_other_jaxseg_code_is_refused(files, tmp_path, capsys):
+    copy = tmp_path / "other"
+    (copy / "jaxseg").mkdir(parents=True)
+    for path in (REPO / "jaxseg").rglob("*.py"):
+        target = copy / "jaxseg" / path.relative_to(REPO / "jaxseg")
+        target.parent.mkdir(parents=True, exist_ok=True)
+        target.write_bytes(path.read_bytes())
+    edited = copy / "jaxseg" / "segment.py"
+    edited.write_text(edited.read_text() + "\n# an edit: other masks, maybe\n")
+    with distributed.LocalCluster(
+        n_workers=0, dashboard_address=":0", silence_logs=50
+    ) as scheduler:
+        environ = {**os.environ, "PYTHONPATH": str(copy), console.CACHE_ENV: "off"}
+        worker = subprocess.Popen(
+            [sys.executable, "-m", "distributed.cli.dask_worker", scheduler.scheduler_address,
+             "--nthreads", "1", "--no-nanny", "--no-dashboard"],
+            env=environ, cwd=copy, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+        )  # fmt: skip (its working folder first on sys.path: jaxseg from the copy)
+        try:
+            output = tmp_path / "masks"
+            assert segment(files, output, scheduler.scheduler_address) == 2
+        finally:
+            worker.terminate()
+            worker.wait(30)
+    error = capsys.readouterr().err.strip().splitlines()
+    assert len(error) == 1 and "runs other jaxseg code than this driver" in error[0], error
+    assert error[0].startswith("jaxseg: error: worker tcp://")
+    assert not output.exists()  # refused before anything was written
+
+
+def test_a_bad_frame_fails_alone_by_name(cluster, files, synthetic_frames, tmp_path, capsys):
+    scheduler, _, _ = cluster
+    data, model = files
+    broken = tmp_path / "broken"
+    frames = [synthetic_frames[index] for index in THREE_CANDIDATES]
+    bad = frames[1].name
+    write_generic_dataset(frames, broken)
+    folder = broken / "frames" / bad
+    colour = folder / json.loads((folder / "frame.json").read_text())["color"]
+    colour.write_bytes(b"not a PNG")
+    output = tmp_path / "masks"
+    assert segment((broken, model), output, scheduler) == 2
+    error = capsys.readouterr().err
+    assert f"1 frame of 3 failed ({bad}: cannot decode image {colour}" in error, error
+    for frame in frames:
+        folder = output / frame.name
+        assert complete(folder, recorded_settings(folder), recorded_settings(folder)) == (
+            frame.name != bad
+        )
+
+
+def test_an_interrupt_cancels_the_work_and_either_run_resumes_the_other(
+    cluster, files, local_run, tmp_path, monkeypatch, capsys
+):
+    scheduler, client, _ = cluster
+    write, stopped = driver.write_frame_files, []
+
+    def stop_after_two_frames(output, name, files):
+        write(output, name, files)
+        stopped.append(name)
+        if len(stopped) == 2:
+            console.STOP_SIGNALS.append(signal.SIGINT)  # Ctrl-C, as the handler notes it
+
+    monkeypatch.setattr(driver, "write_frame_files", stop_after_two_frames)
+    monkeypatch.setattr(console, "STOP_SIGNALS", [])
+    output = tmp_path / "masks"
+    assert segment(files, output, scheduler) == console.INTERRUPTED
+    assert "note: 2 frames of this run are in" in capsys.readouterr().err
+    monkeypatch.setattr(console, "STOP_SIGNALS", [])
+    made = sorted(path.parent.name for path in output.glob(f"*/{FRAME_SETTINGS}"))
+    assert made == sorted(stopped) and len(list(output.glob("*/"))) == 2  # whole frames only
+
+    def frame_tasks(dask_scheduler):
+        return [key for key in dask_scheduler.tasks if "jaxseg-frame" in str(key)]
+
+    deadline = time.monotonic() + 20
+    while client.run_on_scheduler(frame_tasks) and time.monotonic() < deadline:
+        time.sleep(0.1)
+    assert client.run_on_scheduler(frame_tasks) == []  # the cluster's work was cancelled
+
+    data, model = files
+    local = ["-q", "segment", str(model), str(data), "-o", str(output), *OPTIONS, "--resume"]
+    assert main(local) == 0  # resumed here
+    assert tree(output) == tree(local_run)
+
+    write_png, overlays = records.write_png, []
+
+    def stop_at_the_third_overlay(path, image):
+        if path.name == "overlay.png":
+            overlays.append(path)
+            if len(overlays) == 3:
+                raise KeyboardInterrupt
+        write_png(path, image)
+
+    again = tmp_path / "again"
+    monkeypatch.setattr(records, "write_png", stop_at_the_third_overlay)
+    local[5] = str(again)
+    assert main(local) == console.INTERRUPTED  # stopped here
+    monkeypatch.setattr(records, "write_png", write_png)
+    assert segment(files, again, scheduler, "--resume") == 0  # resumed on the cluster
+    assert tree(again) == tree(local_run)
