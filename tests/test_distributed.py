@@ -11,7 +11,6 @@ import os
 import signal
 import subprocess
 import sys
-import threading
 import time
 from pathlib import Path
 
@@ -20,7 +19,7 @@ import pytest
 from jaxseg import console, save_model
 from jaxseg.cli import main
 from jaxseg.io import write_generic_dataset
-from jaxseg.runs import FRAME_SETTINGS, complete, recorded_settings, records
+from jaxseg.runs import FRAME_SETTINGS, records
 
 distributed = pytest.importorskip("distributed", reason="needs Dask (jaxseg[distributed])")
 jaxseg_distributed = pytest.importorskip("jaxseg.distributed")
@@ -64,15 +63,17 @@ def files(tmp_path_factory, synthetic_frames, synthetic_model):
 
 @pytest.fixture(scope="module")
 def local_run(files, tmp_path_factory):
-    """A local ``jaxseg segment`` of the data set, in a process of its own that then says
-    whether it imported Dask."""
+    """A local ``jaxseg segment`` and ``jaxseg evaluate --json`` of the data set, in a process
+    of its own that then says whether it imported Dask; (the output folder, the scores)."""
     data, model = files
-    output = tmp_path_factory.mktemp("local") / "masks"
+    folder = tmp_path_factory.mktemp("local")
+    output, scores = folder / "masks", folder / "scores.json"
+    common = f"{str(model)!r}, {str(data)!r}, *{OPTIONS!r}"
     code = (
         "import sys\n"
         "from jaxseg.cli import main\n"
-        f"status = main(['-q', 'segment', {str(model)!r}, {str(data)!r}, '-o', {str(output)!r},"
-        f" *{OPTIONS!r}])\n"
+        f"status = main(['-q', 'segment', {common}, '-o', {str(output)!r}])\n"
+        f"status += main(['-q', 'evaluate', {common}, '--json', {str(scores)!r}])\n"
         "print(status, sorted({'dask', 'distributed'} & set(sys.modules)))\n"
     )
     environ = {**os.environ, "PYTHONPATH": str(REPO), console.CACHE_ENV: "off"}
@@ -80,7 +81,12 @@ def local_run(files, tmp_path_factory):
         [sys.executable, "-c", code], capture_output=True, text=True, env=environ, timeout=300
     )
     assert done.stdout.splitlines()[-1:] == ["0 []"], done.stdout + done.stderr  # no Dask
-    return output
+    return output, timeless(json.loads(scores.read_text()))
+
+
+def timeless(scores: dict) -> dict:
+    """An evaluation's JSON without its timings."""
+    return {key: value for key, value in scores.items() if "seconds" not in key}
 
 
 def tree(folder: Path) -> dict[str, bytes]:
@@ -103,57 +109,47 @@ def test_a_cluster_writes_what_a_local_run_writes(cluster, files, local_run, tmp
     output = tmp_path / "masks"
     assert segment(files, output, scheduler) == 0
     assert "segmented 9 frames" in capsys.readouterr().out
-    made, expected = tree(output), tree(local_run)
+    made, expected = tree(output), tree(local_run[0])
     assert len(expected) > 9 * 3 and made == expected  # masks, overlays, records: bytes
     data, model = files
-    scores = {}
-    for where in ([], ["--scheduler", scheduler]):
-        report = tmp_path / f"scores{len(where)}.json"
-        arguments = ["-q", "evaluate", str(model), str(data), "--json", str(report), *OPTIONS]
-        assert main([*arguments, *where]) == 0
-        scores[len(where)] = json.loads(report.read_text())
-        for key in ("seconds_per_frame", "feature_seconds_per_frame"):
-            scores[len(where)].pop(key)
-    assert scores[0] == scores[2] and scores[0]["n_pairs"] > 10
+    report = tmp_path / "scores.json"
+    arguments = ["-q", "evaluate", str(model), str(data), "--json", str(report), *OPTIONS]
+    assert main([*arguments, "--scheduler", scheduler]) == 0
+    scores = timeless(json.loads(report.read_text()))
+    assert scores == local_run[1] and scores["n_pairs"] > 10
 
 
 def test_a_worker_killed_mid_run_costs_no_frame(cluster, files, local_run, tmp_path, monkeypatch):
+    """SIGKILL of a worker after the driver wrote three frames: every frame is written once,
+    as a local run writes it, and no frame written before the kill runs again (its task was
+    released). A frame whose result was still on the killed worker runs twice."""
     scheduler, client, counts = cluster
     for marker in counts.iterdir():
         marker.unlink()
-    writes = []
-    write = driver.write_frame_files
-
-    def counted_write(output, name, files):
-        writes.append(name)
-        write(output, name, files)
-
-    monkeypatch.setattr(driver, "write_frame_files", counted_write)
     victim = sorted(client.run(os.getpid).values())[0]
-    killed = []
+    write, writes, before = driver.write_frame_files, [], []
 
-    def kill_after_the_first_frame():
-        deadline = time.monotonic() + 120
-        while not any(counts.iterdir()) and time.monotonic() < deadline:
-            time.sleep(0.005)
-        os.kill(victim, signal.SIGKILL)
-        killed.append(len(list(counts.iterdir())))
+    def write_then_kill(output, name, files):
+        write(output, name, files)
+        writes.append(name)
+        if len(writes) == 3:
+            os.kill(victim, signal.SIGKILL)
+            before.extend(writes)
 
-    killer = threading.Thread(target=kill_after_the_first_frame)
-    killer.start()
+    monkeypatch.setattr(driver, "write_frame_files", write_then_kill)
     output = tmp_path / "masks"
     assert segment(files, output, scheduler) == 0
-    killer.join()
     executions = {}
     for marker in counts.iterdir():
         name = marker.name.split(".")[0]
         executions[name] = executions.get(name, 0) + 1
-    names = sorted({path.split("/")[0] for path in tree(local_run) if "/" in path})
-    print(f"killed a worker after {killed[0]} frames; executions per frame: {executions}")
-    assert killed and killed[0] < len(names)  # the kill came mid-run
+    names = sorted({path.split("/")[0] for path in tree(local_run[0]) if "/" in path})
+    print(f"killed a worker after {before}; executions per frame: {executions}")
+    assert len(before) == 3 and len(names) == 9  # the kill came mid-run
     assert sorted(writes) == names  # every frame written exactly once
-    assert tree(output) == tree(local_run)
+    assert tree(output) == tree(local_run[0])
     assert set(executions) == set(names) and max(executions.values()) <= 2
+    assert all(executions[name] == 1 for name in before)  # released: never run again
 
 
 def test_a_worker_running_other_jaxseg_code_is_refused(files, tmp_path, capsys):
@@ -170,9 +166,20 @@ def test_a_worker_running_other_jaxseg_code_is_refused(files, tmp_path, capsys):
     ) as scheduler:
         environ = {**os.environ, "PYTHONPATH": str(copy), console.CACHE_ENV: "off"}
         worker = subprocess.Popen(
-            [sys.executable, "-m", "distributed.cli.dask_worker", scheduler.scheduler_address,
-             "--nthreads", "1", "--no-nanny", "--no-dashboard"],
-            env=environ, cwd=copy, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+            [
+                sys.executable,
+                "-m",
+                "distributed.cli.dask_worker",
+                scheduler.scheduler_address,
+                "--nthreads",
+                "1",
+                "--no-nanny",
+                "--no-dashboard",
+            ],
+            env=environ,
+            cwd=copy,
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.DEVNULL,
         )  # fmt: skip (its working folder first on sys.path: jaxseg from the copy)
         try:
             output = tmp_path / "masks"
@@ -200,11 +207,9 @@ def test_a_bad_frame_fails_alone_by_name(cluster, files, synthetic_frames, tmp_p
     assert segment((broken, model), output, scheduler) == 2
     error = capsys.readouterr().err
     assert f"1 frame of 3 failed ({bad}: cannot decode image {colour}" in error, error
-    for frame in frames:
-        folder = output / frame.name
-        assert complete(folder, recorded_settings(folder), recorded_settings(folder)) == (
-            frame.name != bad
-        )
+    written = sorted(path.parent.name for path in output.glob(f"*/{FRAME_SETTINGS}"))
+    assert written == sorted(frame.name for frame in frames if frame.name != bad)
+    assert not (output / bad).exists()
 
 
 def test_an_interrupt_cancels_the_work_and_either_run_resumes_the_other(
@@ -239,7 +244,7 @@ def test_an_interrupt_cancels_the_work_and_either_run_resumes_the_other(
     data, model = files
     local = ["-q", "segment", str(model), str(data), "-o", str(output), *OPTIONS, "--resume"]
     assert main(local) == 0  # resumed here
-    assert tree(output) == tree(local_run)
+    assert tree(output) == tree(local_run[0])
 
     write_png, overlays = records.write_png, []
 
@@ -256,4 +261,4 @@ def test_an_interrupt_cancels_the_work_and_either_run_resumes_the_other(
     assert main(local) == console.INTERRUPTED  # stopped here
     monkeypatch.setattr(records, "write_png", write_png)
     assert segment(files, again, scheduler, "--resume") == 0  # resumed on the cluster
-    assert tree(again) == tree(local_run)
+    assert tree(again) == tree(local_run[0])

@@ -74,7 +74,13 @@ def cluster_segment(args, output, settings: dict, written: list[str]) -> Callabl
 
     def segment(cluster, dataset, indices, segmenter, **options):
         return engine.segment_on_cluster(
-            cluster, dataset, indices, segmenter, output, settings, written=written.append,
+            cluster,
+            dataset,
+            indices,
+            segmenter,
+            output,
+            settings,
+            written=written.append,
             **options,
         )
 

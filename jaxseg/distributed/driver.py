@@ -21,7 +21,7 @@ from ..runs.data import FrameWarnings
 from ..runs.evaluation import Evaluation, Progress, scored
 from ..runs.records import FRAME_SETTINGS, check_frame_folder, recorded_files, recorded_settings
 from ..runs.segmenting import Timing
-from .cluster import Cluster
+from .cluster import Cluster, ClusterError
 from .tasks import CodeMismatch, FrameDone, FrameJob, run_frame, segmenter_on_worker, worker_code
 
 SHOWN_FAILURES = 5  # failed frames named in the error line
@@ -180,10 +180,8 @@ def _outcome(future: Future, name: str) -> FrameDone:
     is the frame's failure."""
     try:
         return future.result()
-    except CodeMismatch as error:
-        from .cluster import ClusterError
-
-        raise ClusterError(f"a worker that joined during the run {error}") from None
+    except CodeMismatch as error:  # a worker that joined after the cluster was checked
+        raise ClusterError(str(error)) from None
     except Exception as error:  # a worker crashing on this frame again and again, a bug
         return FrameDone(name, -1, {}, [], False, (), 0.0, 0.0, f"{type(error).__name__}: {error}")
 

@@ -68,7 +68,13 @@ def run_frame(job: FrameJob, segmenter: Segmenter) -> FrameDone:
     """Segment the frame of ``job`` (the worker's ``segmenter`` is compiled once, for its first
     frame of each canvas shape). Bad data fails this frame only: the outcome names the error."""
     if worker_code() != job.code:
-        raise CodeMismatch(f"runs jaxseg code {worker_code()[:12]}, the driver {job.code[:12]}")
+        from distributed import get_worker  # only ever run by a Dask worker
+
+        raise CodeMismatch(
+            f"worker {get_worker().address} runs other jaxseg code than the driver (code "
+            f"{worker_code()[:10]}, the driver's {job.code[:10]}): install the same jaxseg on "
+            "every worker"
+        )
     name = job.dataset.frame_names[job.index]
     try:
         done = _segmented(job, segmenter)
