@@ -64,6 +64,9 @@ _HOMES = {  # public name -> the module that defines it, imported on first use (
     "fit_shelf": "shelf",
     "read_dataset": "io",
     "SettingError": "errors",
+    "open_cluster": "distributed",
+    "segment_on_cluster": "distributed",
+    "evaluate_on_cluster": "distributed",
 }
 
 __all__ = [
@@ -74,6 +77,7 @@ __all__ = [
     "data_root",
     "DataError",
     "evaluate",
+    "evaluate_on_cluster",
     "Evaluation",
     "f_beta",
     "FeatureImages",
@@ -92,6 +96,7 @@ __all__ = [
     "make_params",
     "Model",
     "ModelFileError",
+    "open_cluster",
     "open_dataset",
     "overlay_image",
     "paper_params",
@@ -107,6 +112,7 @@ __all__ = [
     "refine_frames",
     "save_model",
     "score_pair",
+    "segment_on_cluster",
     "SegmentConfig",
     "Segmenter",
     "select_frames",

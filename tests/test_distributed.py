@@ -16,6 +16,7 @@ from pathlib import Path
 
 import pytest
 
+import jaxseg
 from jaxseg import console, save_model
 from jaxseg.cli import main
 from jaxseg.io import write_generic_dataset
@@ -212,10 +213,39 @@ def test_a_bad_frame_fails_alone_by_name(cluster, files, synthetic_frames, tmp_p
     assert not (output / bad).exists()
 
 
-def test_an_interrupt_cancels_the_work_and_either_run_resumes_the_other(
+def test_an_interrupt_cancels_the_cluster_work_of_the_run(cluster, files, tmp_path):
+    scheduler, client, _ = cluster
+    data, model = files
+    dataset = jaxseg.open_dataset(data)
+    segmenter = jaxseg.Segmenter(jaxseg.load_model(model))
+    steps = []
+
+    def interrupt_at_the_second_frame(count):
+        steps.append(count)
+        if len(steps) == 2:
+            raise KeyboardInterrupt
+
+    here = jaxseg_distributed.Cluster(client, {}, ())  # a client that stays connected
+    with pytest.raises(KeyboardInterrupt):
+        jaxseg_distributed.segment_on_cluster(
+            here, dataset, range(9), segmenter, tmp_path, {"made": "here"},
+            progress=interrupt_at_the_second_frame,
+        )  # fmt: skip
+
+    def jaxseg_tasks(dask_scheduler):
+        return [key for key in dask_scheduler.tasks if str(key).startswith("jaxseg-")]
+
+    deadline = time.monotonic() + 20
+    while client.run_on_scheduler(jaxseg_tasks) and time.monotonic() < deadline:
+        time.sleep(0.1)
+    assert client.run_on_scheduler(jaxseg_tasks) == []  # cancelled, the client still there
+    assert len(list(tmp_path.glob(f"*/{FRAME_SETTINGS}"))) == 2
+
+
+def test_a_stopped_run_resumes_across_modes(
     cluster, files, local_run, tmp_path, monkeypatch, capsys
 ):
-    scheduler, client, _ = cluster
+    scheduler, _, _ = cluster
     write, stopped = driver.write_frame_files, []
 
     def stop_after_two_frames(output, name, files):
@@ -232,15 +262,6 @@ def test_an_interrupt_cancels_the_work_and_either_run_resumes_the_other(
     monkeypatch.setattr(console, "STOP_SIGNALS", [])
     made = sorted(path.parent.name for path in output.glob(f"*/{FRAME_SETTINGS}"))
     assert made == sorted(stopped) and len(list(output.glob("*/"))) == 2  # whole frames only
-
-    def frame_tasks(dask_scheduler):
-        return [key for key in dask_scheduler.tasks if "jaxseg-frame" in str(key)]
-
-    deadline = time.monotonic() + 20
-    while client.run_on_scheduler(frame_tasks) and time.monotonic() < deadline:
-        time.sleep(0.1)
-    assert client.run_on_scheduler(frame_tasks) == []  # the cluster's work was cancelled
-
     data, model = files
     local = ["-q", "segment", str(model), str(data), "-o", str(output), *OPTIONS, "--resume"]
     assert main(local) == 0  # resumed here
@@ -262,3 +283,17 @@ def test_an_interrupt_cancels_the_work_and_either_run_resumes_the_other(
     monkeypatch.setattr(records, "write_png", write_png)
     assert segment(files, again, scheduler, "--resume") == 0  # resumed on the cluster
     assert tree(again) == tree(local_run[0])
+
+
+def test_without_dask_the_options_end_with_the_install_line(files, tmp_path, monkeypatch, capsys):
+    monkeypatch.setitem(sys.modules, "distributed", None)  # import distributed fails
+    for name in [name for name in sys.modules if name.startswith("jaxseg.distributed")]:
+        monkeypatch.delitem(sys.modules, name)
+    monkeypatch.delattr(jaxseg, "distributed")
+    output = tmp_path / "masks"
+    assert segment(files, output, "tcp://127.0.0.1:1") == 2
+    error = capsys.readouterr().err.strip()
+    assert error == (
+        "jaxseg: error: running on a Dask cluster needs Dask: pip install 'jaxseg[distributed]'"
+    )
+    assert not output.exists()

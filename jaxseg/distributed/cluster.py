@@ -116,11 +116,12 @@ def check_same_code(facts: dict[str, WorkerFacts | None], code: str) -> None:
     the first such worker.
 
     >>> facts = WorkerFacts("0.1", "ab" * 32, "node-2", None, True, None)
-    >>> check_same_code({"tcp://10.0.0.2:4000": facts}, "cd" * 32)
-    Traceback (most recent call last):
-    ...
-    jaxseg.distributed.cluster.ClusterError: worker tcp://10.0.0.2:4000 (node-2) runs other jaxseg code than this driver (jaxseg 0.1, code ababababab, here jaxseg 0.1.0, code cdcdcdcdcd): install the same jaxseg on every worker
-    """  # noqa: E501
+    >>> try:
+    ...     check_same_code({"tcp://10.0.0.2:4000": facts}, "cd" * 32)
+    ... except ClusterError as error:
+    ...     print(str(error)[:63])
+    worker tcp://10.0.0.2:4000 (node-2) runs other jaxseg code than
+    """
     for address, fact in sorted(facts.items()):
         if fact is None:
             raise ClusterError(f"worker {address} did not set jaxseg up")

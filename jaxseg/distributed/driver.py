@@ -11,7 +11,7 @@ from pathlib import Path
 
 from distributed import Future, as_completed
 
-from ..checks import counted
+from ..checks import SAFE_NAME, counted
 from ..console import deferred_stop
 from ..errors import JaxsegError
 from ..files import write_bytes
@@ -192,6 +192,11 @@ def write_frame_files(output: Path, name: str, files: dict[str, bytes]) -> None:
     that this run does not write, then the masks and the overlay, the record last."""
     folder = check_frame_folder(Path(output) / name)
     images = {file: data for file, data in files.items() if file != FRAME_SETTINGS}
+    strange = [
+        file for file in images if not (file.endswith(".png") and SAFE_NAME.fullmatch(file[:-4]))
+    ]
+    if strange:  # never a path: a frame's files go into its folder only
+        raise JaxsegError(f"a worker sent a file named {strange[0]!r} for frame {name}")
     earlier = recorded_files(recorded_settings(folder))
     try:
         folder.mkdir(exist_ok=True)
