@@ -9,6 +9,7 @@ import dataclasses
 import json
 import os
 import signal
+import socket
 import subprocess
 import sys
 import time
@@ -24,7 +25,7 @@ from jaxseg.runs import FRAME_SETTINGS, records
 
 distributed = pytest.importorskip("distributed", reason="needs Dask (jaxseg[distributed])")
 jaxseg_distributed = pytest.importorskip("jaxseg.distributed")
-from jaxseg.distributed import driver, tasks  # noqa: E402
+from jaxseg.distributed import driver, plugin, tasks  # noqa: E402
 
 pytestmark = pytest.mark.slow
 REPO = Path(__file__).resolve().parents[1]
@@ -33,11 +34,18 @@ OPTIONS = ["--extra-candidates", "1"]  # drawn per place in the selection: the t
 
 
 @pytest.fixture(scope="module")
-def cluster(tmp_path_factory):
-    """Two single-threaded worker processes; each finished task notes its frame in
-    ``counts`` (``tasks.COUNT_ENV``)."""
+def cache(tmp_path_factory):
+    """The compilation cache of the module's processes: the local run compiles, the workers
+    find its programs (the same XLA settings, the same host)."""
+    return tmp_path_factory.mktemp("cache")
+
+
+@pytest.fixture(scope="module")
+def cluster(tmp_path_factory, cache, local_run):
+    """Two single-threaded worker processes (started after the local run has filled the
+    compilation cache); each finished task notes its frame in ``counts``
+    (``tasks.COUNT_ENV``)."""
     counts = tmp_path_factory.mktemp("counts")
-    cache = tmp_path_factory.mktemp("cache")
     with pytest.MonkeyPatch.context() as patch:  # what the worker processes start with
         patch.setenv(tasks.COUNT_ENV, str(counts))
         patch.setenv(console.CACHE_ENV, str(cache))
@@ -63,7 +71,7 @@ def files(tmp_path_factory, synthetic_frames, synthetic_model):
 
 
 @pytest.fixture(scope="module")
-def local_run(files, tmp_path_factory):
+def local_run(files, cache, tmp_path_factory):
     """A local ``jaxseg segment`` and ``jaxseg evaluate --json`` of the data set, in a process
     of its own that then says whether it imported Dask; (the output folder, the scores)."""
     data, model = files
@@ -77,7 +85,12 @@ def local_run(files, tmp_path_factory):
         f"status += main(['-q', 'evaluate', {common}, '--json', {str(scores)!r}])\n"
         "print(status, sorted({'dask', 'distributed'} & set(sys.modules)))\n"
     )
-    environ = {**os.environ, "PYTHONPATH": str(REPO), console.CACHE_ENV: "off"}
+    environ = {
+        **os.environ,
+        "PYTHONPATH": str(REPO),
+        console.CACHE_ENV: str(plugin.host_cache_dir(cache, socket.gethostname())),
+        "XLA_FLAGS": plugin.local_worker_environ()["XLA_FLAGS"],
+    }
     done = subprocess.run(
         [sys.executable, "-c", code], capture_output=True, text=True, env=environ, timeout=300
     )
