@@ -73,6 +73,9 @@ _HOMES = {  # public name -> the module that defines it, imported on first use (
     "object_colors": "overlay",
     "FrameViews": "report",
     "build_report": "report",
+    "open_cluster": "distributed",
+    "segment_on_cluster": "distributed",
+    "evaluate_on_cluster": "distributed",
 }
 
 __all__ = [
@@ -89,6 +92,7 @@ __all__ = [
     "encode_mask",
     "error_image",
     "evaluate",
+    "evaluate_on_cluster",
     "Evaluation",
     "f_beta",
     "FeatureImages",
@@ -110,6 +114,7 @@ __all__ = [
     "Model",
     "ModelFileError",
     "object_colors",
+    "open_cluster",
     "open_dataset",
     "overlay_image",
     "paper_params",
@@ -125,6 +130,7 @@ __all__ = [
     "refine_frames",
     "save_model",
     "score_pair",
+    "segment_on_cluster",
     "SegmentConfig",
     "Segmenter",
     "select_frames",

@@ -11,6 +11,13 @@ from pathlib import Path
 
 from ..checks import counted, printable
 from ..errors import JaxsegError
+from .cluster import (
+    check_local_only,
+    cluster_segment,
+    cluster_work,
+    on_cluster,
+    with_absolute_paths,
+)
 from .importing import command_import
 from .learning import command_learn, print_parameters
 from .output import (
@@ -24,7 +31,8 @@ from .output import (
 from .runtime import progress_bar
 from .variants import load_selected, parse_features, segment_selected, variant_model
 
-IGNORED = {"verb", "quiet", "force", "resume", "output", "model", "data", "coco"}  # not recorded
+IGNORED = {"verb", "quiet", "force", "resume", "output", "model", "data", "coco", "workers"}
+IGNORED |= {"scheduler"}  # not in settings.json: where a run goes does not change its masks
 
 
 def command_fit(args) -> None:
@@ -122,9 +130,10 @@ def command_segment(args) -> None:
     model = variant_model(args, load_model(args.model))
     print_features_without_data(model)
     output = Path(args.output)
-    args = with_data_found(args)
+    args = with_absolute_paths(args) if on_cluster(args) else with_data_found(args)
     check_apart(Path(args.data), output, "-o")
     check_coco_file(args)
+    check_local_only(args, "coco")
     options = {key: value for key, value in vars(args).items() if key not in IGNORED}
     settings = runs.segment_settings(args.model, args.data, options)
     written, coco = [], []  # coco: the COCO collector, made once the data set is open
@@ -147,6 +156,9 @@ def command_segment(args) -> None:
     try:
         with output_folder(output, args.force, resuming=args.resume):
             skip = frames_to_skip(output, settings, args.resume, args.force)
+            if on_cluster(args):
+                write_options = {**extras, "posteriors": args.posteriors}
+                work = cluster_segment(args, output, settings, written, write_options)
             timing = segment_selected(args, model, work, skip)
     except KeyboardInterrupt:
         if written:
@@ -222,12 +234,15 @@ def command_evaluate(args) -> None:
     from ..report import FrameViews, build_report
 
     model = variant_model(args, load_model(args.model))
+    check_local_only(args, "report")
     for path in (args.json, args.report):
         if path:
             check_new_file(Path(path), args.force)
     check_test_frames(args, model)
     views = FrameViews(model.objects) if args.report else None
     work = functools.partial(runs.evaluate_in_chunks, also=views and views.add)
+    if on_cluster(args):
+        args, work = with_absolute_paths(args), cluster_work(args)
     evaluation, unlabelled = segment_selected(args, model, work)
     if unlabelled:
         shown = ", ".join(unlabelled[:3]) + (", ..." if len(unlabelled) > 3 else "")
