@@ -137,6 +137,18 @@ class CocoCollector:
                 self.add_truth(frame)
                 self.add_segments(frame, result, labelled_only=True)
 
+    def merge(self, other: CocoCollector) -> None:
+        """Add what ``other`` gathered (frames of the same data set: the same image ids) as if
+        it had been added here: categories matched by name, truth numbered on."""
+        names = {category: name for name, category in other.category_ids.items()}
+        self.images.update(other.images)
+        for annotation in other.truth:
+            category = self._category(names[annotation["category_id"]])
+            self.truth.append({**annotation, "category_id": category, "id": len(self.truth) + 1})
+        for annotation in other.segments:
+            category = self._category(names[annotation["category_id"]])
+            self.segments.append({**annotation, "category_id": category})
+
     def _image(self, frame: Frame) -> int:
         image_id = self.ids[frame.name]
         height, width = frame.color.shape[:2]

@@ -310,3 +310,28 @@ def test_without_dask_the_options_end_with_the_install_line(files, tmp_path, mon
         "jaxseg: error: running on a Dask cluster needs Dask: pip install 'jaxseg[distributed]'"
     )
     assert not output.exists()
+
+
+def test_posteriors_and_error_maps_on_a_cluster_equal_a_local_run(cluster, files, tmp_path):
+    scheduler, _, _ = cluster
+    data, model = files
+    more = ["--frames", "0-2", "--posteriors", "--error-map"]
+    local = ["-q", "segment", str(model), str(data), *OPTIONS, *more]
+    assert main([*local, "-o", str(tmp_path / "local")]) == 0
+    assert segment(files, tmp_path / "cluster", scheduler, *more) == 0
+    made, expected = tree(tmp_path / "cluster"), tree(tmp_path / "local")
+    assert any(name.endswith(records.POSTERIORS) for name in expected)
+    assert made == expected
+
+
+@pytest.mark.parametrize("option", ["--report", "--coco"])
+def test_what_needs_every_result_on_one_machine_is_refused_on_a_cluster(
+    files, tmp_path, capsys, option
+):
+    data, model = files
+    verb = "evaluate" if option == "--report" else "segment"
+    arguments = ["-q", verb, str(model), str(data), option, str(tmp_path / "out.x")]
+    arguments += ["-o", str(tmp_path / "masks")] if verb == "segment" else []
+    assert main([*arguments, "--workers", "2"]) == 2
+    assert f"{option} runs locally only" in capsys.readouterr().err
+    assert not (tmp_path / "out.x").exists()

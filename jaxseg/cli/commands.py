@@ -22,6 +22,7 @@ from .importing import command_import
 from .learning import command_learn, print_parameters
 from .output import (
     check_apart,
+    check_coco_file,
     check_dataset_folder,
     check_new_file,
     frames_to_skip,
@@ -173,17 +174,6 @@ def command_segment(args) -> None:
     for collector in coco:
         write_text(Path(args.coco), json.dumps(collector.results()))
         print(f"{counted(len(collector.segments), 'segment')} as COCO results -> {args.coco}")
-
-
-def check_coco_file(args) -> None:
-    """Refuse a ``--coco`` file that is not new (without --force), lies in the data set, or
-    goes with --resume (the file holds the frames of one whole run)."""
-    if not args.coco:
-        return
-    if args.resume:
-        raise JaxsegError("--coco writes the segments of one whole run: drop --resume or --coco")
-    check_new_file(Path(args.coco), args.force)
-    check_apart(Path(args.data), Path(args.coco), "--coco")
 
 
 def print_evaluation(evaluation) -> None:

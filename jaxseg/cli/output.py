@@ -138,3 +138,14 @@ def frames_to_skip(
         return done
 
     return skip
+
+
+def check_coco_file(args) -> None:
+    """Refuse a ``--coco`` file that is not new (without --force), lies in the data set, or
+    goes with --resume (the file holds the frames of one whole run)."""
+    if not args.coco:
+        return
+    if args.resume:
+        raise JaxsegError("--coco writes the segments of one whole run: drop --resume or --coco")
+    check_new_file(Path(args.coco), args.force)
+    check_apart(Path(args.data), Path(args.coco), "--coco")

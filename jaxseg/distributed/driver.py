@@ -12,14 +12,21 @@ from pathlib import Path
 from distributed import Future, as_completed
 
 from ..checks import SAFE_NAME, counted
+from ..coco import CocoCollector
 from ..console import deferred_stop
 from ..errors import JaxsegError
 from ..files import write_bytes
 from ..io import Dataset
 from ..pipeline import Segmenter
 from ..runs.data import FrameWarnings
-from ..runs.evaluation import Evaluation, Progress, scored
-from ..runs.records import FRAME_SETTINGS, check_frame_folder, recorded_files, recorded_settings
+from ..runs.evaluation import Evaluation, Progress, posteriors_kept, scored
+from ..runs.records import (
+    FRAME_SETTINGS,
+    POSTERIORS,
+    check_frame_folder,
+    recorded_files,
+    recorded_settings,
+)
 from ..runs.segmenting import Timing
 from .cluster import Cluster, ClusterError
 from .tasks import CodeMismatch, FrameDone, FrameJob, run_frame, segmenter_on_worker, worker_code
@@ -90,14 +97,19 @@ def evaluate_on_cluster(
     """``jaxseg.runs.evaluate_in_chunks`` on ``cluster``: the same evaluation (the pairs in the
     selection's order) and the frames without labels."""
     jobs = _jobs(dataset, indices, positions, extra_candidates, seed, None)
-    ran = run_frames(cluster, jobs, segmenter, lambda _: None, progress, in_flight)
+    with posteriors_kept(segmenter):  # for the segments' COCO scores
+        ran = run_frames(cluster, jobs, segmenter, lambda _: None, progress, in_flight)
     done = _finished(ran, warnings)
     pairs = [pair for frame in done for pair in frame.pairs]
     if not pairs:
         raise JaxsegError("the selected frames have no labelled objects to score")
     timing = _timing(done)
     unlabelled = [frame.name for frame in done if not frame.labelled]
-    return scored(pairs, timing.segmentation, timing.features), unlabelled
+    coco = CocoCollector.for_dataset(dataset, segmenter.model.objects)
+    for frame in done:  # in the selection's order, as a local run adds them
+        coco.merge(frame.coco)
+    evaluation = scored(pairs, timing.segmentation, timing.features)
+    return evaluation._replace(coco=coco.scores()), unlabelled
 
 
 def _jobs(
@@ -198,9 +210,7 @@ def write_frame_files(output: Path, name: str, files: dict[str, bytes]) -> None:
     that this run does not write, then the masks and the overlay, the record last."""
     folder = check_frame_folder(Path(output) / name)
     images = {file: data for file, data in files.items() if file != FRAME_SETTINGS}
-    strange = [
-        file for file in images if not (file.endswith(".png") and SAFE_NAME.fullmatch(file[:-4]))
-    ]
+    strange = [file for file in images if not _frame_file(file)]
     if strange:  # never a path: a frame's files go into its folder only
         raise JaxsegError(f"a worker sent a file named {strange[0]!r} for frame {name}")
     earlier = recorded_files(recorded_settings(folder))
@@ -215,6 +225,12 @@ def write_frame_files(output: Path, name: str, files: dict[str, bytes]) -> None:
         write_bytes(folder / file, data)
     if FRAME_SETTINGS in files:
         write_bytes(folder / FRAME_SETTINGS, files[FRAME_SETTINGS])
+
+
+def _frame_file(file: str) -> bool:
+    """Whether ``file`` is a name ``write_segments`` gives a frame's file: a PNG of a safe name
+    or the posteriors."""
+    return file == POSTERIORS or (file.endswith(".png") and bool(SAFE_NAME.fullmatch(file[:-4])))
 
 
 def _add_warnings(warnings: FrameWarnings | None, done: Sequence[FrameDone]) -> None:

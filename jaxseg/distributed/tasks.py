@@ -10,6 +10,7 @@ import time
 from pathlib import Path
 from typing import Any, NamedTuple
 
+from ..coco import CocoCollector
 from ..errors import JaxsegError
 from ..files import IMAGE, JSON, read_bytes
 from ..frame import frame_warnings
@@ -52,6 +53,7 @@ class FrameDone(NamedTuple):
     seconds: float
     feature_seconds: float
     error: str | None = None
+    coco: Any = None  # scoring: the frame's COCO truth and segments (a CocoCollector)
 
 
 class CodeMismatch(JaxsegError):
@@ -98,7 +100,11 @@ def _segmented(job: FrameJob, segmenter: Segmenter) -> FrameDone:
     files = {}
     if job.settings is not None:
         files = frame_files(made, result, job.settings, **job.write_options)
-    pairs = [] if job.settings is not None else score_results(prepared.frames, results)
+    pairs, coco = [], None
+    if job.settings is None:  # scoring
+        pairs = score_results(prepared.frames, results)
+        coco = CocoCollector.for_dataset(job.dataset, segmenter.model.objects)
+        coco.add(prepared.frames, results)
     return FrameDone(
         name=made.name,
         position=job.position,
@@ -108,6 +114,7 @@ def _segmented(job: FrameJob, segmenter: Segmenter) -> FrameDone:
         warnings=frame_warnings(frame),
         seconds=seconds,
         feature_seconds=prepared.feature_seconds_per_frame,
+        coco=coco,
     )
 
 
