@@ -1,0 +1,331 @@
+"""Where a frame's time goes: every stage and sub-step of reading, features, segmentation and
+writing, on real frames, optionally side by side with another checkout of jaxseg.
+
+    python experiments/profile_segmentation.py [DATA] [--train 0-7] [--test 8-14] [--repeats 7]
+        [--baseline-repo PATH] [--out DIR]
+
+Each jaxseg (this checkout, and the one at ``--baseline-repo``, run with its own ``.venv``)
+runs in a worker process; the parent asks them for one round of every stage in turn, so the
+two are measured interleaved on the same machine. Figures are medians over the rounds, in ms
+per frame (all targets of a frame). Writes ``profile.json`` and ``profile.md`` to ``--out``
+(default experiments/results/benchmark).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from collections import defaultdict
+from pathlib import Path
+
+HERE = Path(__file__).resolve()
+ROWS = {  # key: label; sub-steps are indented
+    "read": "read a frame (colour, depth, labels)",
+    "read.color": "  colour PNG",
+    "read.depth": "  depth PNG",
+    "features": "features (all six)",
+    "features.crop": "  bin mask and crop",
+    "features.geometry": "  back-projection (3D features' input)",
+    "features.color": "  color",
+    "features.edge": "  edge",
+    "features.miss3d": "  miss3d",
+    "features.dist2shelf": "  dist2shelf",
+    "features.height3d": "  height3d",
+    "features.height2d": "  height2d",
+    "canvas": "canvas building",
+    "dense": "dense stage (JAX: tables, lookups, blur)",
+    "dense.tables": "  table folding",
+    "dense.lookups": "  per-pixel lookups (Bayes)",
+    "dense.blur": "  posterior smoothing",
+    "host": "host post-processing",
+    "host.labelling": "  labelling",
+    "host.selection": "  selection",
+    "host.hull": "  hull",
+    "host.shrinking": "  shrinking (lowering)",
+    "host.greedy": "  greedy (re-smoothing)",
+    "write": "writing",
+    "write.masks": "  mask PNGs",
+    "write.overlay": "  overlay (drawing and PNG)",
+    "segment": "segmentation, all targets (evaluate's seconds_per_frame)",
+    "all": "end to end: read + features + segmentation + writing",
+}
+
+
+# ---------------------------------------------------------------- the worker (any jaxseg)
+
+
+def worker(args) -> None:
+    """Answer each line "round" on stdin with one JSON line of stage seconds per frame."""
+    import cv2
+    import jax
+    import numpy as np
+
+    import jaxseg
+    from jaxseg import features as F
+    from jaxseg import pipeline, posterior, segment
+    from jaxseg.files import read_image, write_png
+    from jaxseg.overlay import overlay_image
+
+    dataset = jaxseg.open_dataset(args.data)
+    scene = dataset.scene if hasattr(dataset, "scene") else dataset
+
+    def frames(selection):
+        return [dataset[i] for i in jaxseg.select_frames(dataset, selection)]
+
+    train = jaxseg.prepare(frames(args.train))
+    model = jaxseg.fit_model(train.frames, train.features)
+    test_indices = list(jaxseg.select_frames(dataset, args.test))
+    test = jaxseg.prepare([dataset[i] for i in test_indices])
+    segmenter = jaxseg.Segmenter(model)
+    feats, cands = test.features, [f.candidates for f in test.frames]
+    segmenter.warm_up(feats, cands)
+    n = len(feats)
+    rows = [model.rows(names) for names in cands]
+    canvases = [
+        pipeline.build_canvas([f], [r], pipeline.canvas_shape(f.bin_mask.shape))
+        for f, r in zip(feats, rows)
+    ]
+    params, counts, weights = model.params, segmenter.counts, segmenter.weights
+
+    @jax.jit
+    def tables_only(canvas):
+        is_shelf = jax.numpy.arange(counts.shape[0]) == model.shelf_row
+        tables = posterior.likelihood_tables(params, counts, is_shelf)[canvas.candidates]
+        return posterior.batch_joint_tables(params, tables, weights, canvas.candidate_valid)
+
+    lookups = jax.jit(
+        lambda canvas: posterior.canvas_posteriors(params, counts, model.shelf_row, weights, canvas)
+    )
+    sigma = segmenter.sigma
+    blur = jax.jit(lambda p: posterior.smooth(p, sigma))
+    raw = [lookups(c) for c in canvases]
+    for c, p in zip(canvases, raw):
+        jax.block_until_ready((tables_only(c), blur(p)))
+    outputs = list(segmenter.posteriors(feats, cands))
+    geometry = [F.geometry_images(f) for f in test.frames]
+    names = [scene.frame_names[i] if hasattr(scene, "frame_names") else None for i in test_indices]
+    path = Path(getattr(scene, "path", "."))
+    out = Path(tempfile.mkdtemp(prefix="jaxseg-profile-"))
+    results = segmenter.segment(feats, cands)
+
+    # host sub-steps: time spent inside these functions while segment_frame runs
+    spent = defaultdict(float)
+    host_steps = {
+        "host.labelling": [(segment, "label_pixels"), (segment, "beats_others")],
+        "host.selection": [(segment, "select_region")],
+        "host.hull": [(segment, "convex_hull")],
+        "host.shrinking": [(segment._Posteriors, "lower")],
+        "host.greedy": [(segment._Posteriors, "keep_inside")],
+    }
+
+    def timed(key, function):
+        def wrapper(*a, **k):
+            start = time.perf_counter()
+            try:
+                return function(*a, **k)
+            finally:
+                spent[key] += time.perf_counter() - start
+
+        return wrapper
+
+    originals = {}
+    for key, places in host_steps.items():
+        for owner, name in places:
+            if hasattr(owner, name):
+                originals[owner, name] = getattr(owner, name)
+
+    def stage(function):
+        start = time.perf_counter()
+        function()
+        return (time.perf_counter() - start) / n
+
+    def block(x):
+        jax.block_until_ready(x)
+
+    def host_round():
+        spent.clear()
+        for (owner, name), function in originals.items():
+            key = next(k for k, places in host_steps.items() if (owner, name) in places)
+            setattr(owner, name, timed(key, function))
+        try:
+            start = time.perf_counter()
+            for index, p, s in outputs:
+                sizes = [None] + [model.size_stats(x) for x in cands[index]]
+                segment.segment_frame(p, s, feats[index].bin_mask, sizes, segmenter.smooth)
+            total = (time.perf_counter() - start) / n
+        finally:
+            for (owner, name), function in originals.items():
+                setattr(owner, name, function)
+        return {"host": total} | {key: value / n for key, value in spent.items()}
+
+    def write_masks():
+        for k, result in enumerate(results):
+            for name, mask in result.full_masks().items():
+                write_png(out / f"{k}-{name}.png", mask.astype(np.uint8) * 255)
+
+    def write_overlays():
+        for k, (frame, result) in enumerate(zip(test.frames, results)):
+            picture = overlay_image(frame.color, result.full_masks(), frame.masks)
+            write_png(out / f"{k}-overlay.png", picture)
+
+    def code(function, key):
+        return lambda: [function(np.asarray(g[key], np.float64)) for g in geometry]
+
+    def miss3d():
+        for f in test.frames:
+            (~np.isfinite(f.depth)).astype(np.int16)
+
+    def whole():
+        frames_read = [dataset[i] for i in test_indices]
+        prepared = jaxseg.prepare(frames_read)
+        done = segmenter.segment(prepared.features, [f.candidates for f in frames_read])
+        for k, (frame, result) in enumerate(zip(frames_read, done)):
+            masks = result.full_masks()
+            for name, mask in masks.items():
+                write_png(out / f"all-{k}-{name}.png", mask.astype(np.uint8) * 255)
+            write_png(out / f"all-{k}-overlay.png", overlay_image(frame.color, masks, frame.masks))
+
+    stages = {
+        "read": lambda: [dataset[i] for i in test_indices],
+        "read.color": lambda: [
+            read_image(path / f"{m}.color.png", cv2.IMREAD_COLOR) for m in names
+        ],
+        "read.depth": lambda: [
+            read_image(path / f"{m}.depth.png", cv2.IMREAD_UNCHANGED) for m in names
+        ],
+        "features": lambda: [F.compute_features(f) for f in test.frames],
+        "features.crop": lambda: [F.bin_mask_crop(g["bin_mask"]) for g in geometry],
+        "features.geometry": lambda: [F.geometry_images(f) for f in test.frames],
+        "features.color": lambda: [F.color_code(f.color) for f in test.frames],
+        "features.edge": lambda: [F.edge_code(f.color) for f in test.frames],
+        "features.miss3d": miss3d,
+        "features.dist2shelf": code(F.dist2shelf_code, "dist2shelf"),
+        "features.height3d": code(F.height_code, "height3d"),
+        "features.height2d": code(F.height_code, "height2d"),
+        "canvas": lambda: [
+            pipeline.build_canvas([f], [r], pipeline.canvas_shape(f.bin_mask.shape))
+            for f, r in zip(feats, rows)
+        ],
+        "dense": lambda: [block(segmenter._dispatch(c)) for c in canvases],
+        "dense.tables": lambda: [block(tables_only(c)) for c in canvases],
+        "dense.lookups": lambda: [block(lookups(c)) for c in canvases],
+        "dense.blur": lambda: [block(blur(p)) for p in raw],
+        "write.masks": write_masks,
+        "write.overlay": write_overlays,
+        "segment": lambda: segmenter.segment(feats, cands),
+        "all": whole,
+    }
+    print(json.dumps({"ready": n, "objects": len(cands[0])}), flush=True)
+    for line in sys.stdin:
+        if line.strip() != "round":
+            break
+        seconds = {key: stage(function) for key, function in stages.items()}
+        seconds |= host_round()
+        seconds["write"] = seconds["write.masks"] + seconds["write.overlay"]
+        print(json.dumps(seconds), flush=True)
+
+
+# ---------------------------------------------------------------- the parent
+
+
+def start_worker(repo: Path | None, args) -> subprocess.Popen:
+    python = sys.executable
+    env = dict(os.environ)
+    if repo is not None:
+        venv = repo / ".venv" / "bin" / "python"
+        python = str(venv) if venv.exists() else python
+        env["PYTHONPATH"] = str(repo)
+    command = [python, str(HERE), args.data, "--train", args.train, "--test", args.test]
+    process = subprocess.Popen(
+        [*command, "--worker"],
+        stdin=subprocess.PIPE,
+        stdout=subprocess.PIPE,
+        text=True,
+        env=env,
+        cwd=str(repo or HERE.parents[1]),
+    )
+    json.loads(process.stdout.readline())  # ready
+    return process
+
+
+def ask_round(process: subprocess.Popen) -> dict:
+    process.stdin.write("round\n")
+    process.stdin.flush()
+    line = process.stdout.readline()
+    if not line:
+        raise SystemExit("a worker ended early")
+    return json.loads(line)
+
+
+def medians(rounds: list[dict]) -> dict:
+    return {key: 1000 * statistics.median(r[key] for r in rounds) for key in rounds[0]}
+
+
+def table(columns: dict[str, dict]) -> str:
+    names = list(columns)
+    header = "| stage, ms per frame | " + " | ".join(names) + " |"
+    if len(names) == 2:
+        header += " speed-up |"
+    lines = [header, "|---" * (len(names) + 1 + (len(names) == 2)) + "|"]
+    for key, label in ROWS.items():
+        values = [columns[name].get(key) for name in names]
+        cells = ["-" if v is None else f"{v:.2f}" for v in values]
+        row = f"| {label.replace('  ', '&nbsp;&nbsp;')} | " + " | ".join(cells) + " |"
+        if len(names) == 2:
+            a, b = values
+            row += f" {a / b:.1f}x |" if a and b else " - |"
+        lines.append(row)
+    return "\n".join(lines)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("data", nargs="?", default="apc2016-mit-binB")
+    parser.add_argument("--train", default="0-7")
+    parser.add_argument("--test", default="8-14")
+    parser.add_argument("--repeats", type=int, default=7)
+    parser.add_argument("--baseline-repo", type=Path, help="another jaxseg checkout to compare")
+    parser.add_argument("--out", type=Path, default=HERE.parent / "results" / "benchmark")
+    parser.add_argument("--worker", action="store_true", help=argparse.SUPPRESS)
+    args = parser.parse_args()
+    if args.worker:
+        return worker(args)
+    workers = {}
+    if args.baseline_repo is not None:
+        workers["before"] = start_worker(args.baseline_repo.resolve(), args)
+    workers["after" if workers else "this checkout"] = start_worker(None, args)
+    rounds = defaultdict(list)
+    for _ in range(args.repeats):
+        for name, process in workers.items():
+            rounds[name].append(ask_round(process))
+    for process in workers.values():
+        process.stdin.close()
+        process.wait()
+    columns = {name: medians(r) for name, r in rounds.items()}
+    text = table(columns)
+    print(text)
+    report = {
+        "data": args.data,
+        "train": args.train,
+        "test": args.test,
+        "repeats": args.repeats,
+        "baseline_repo": str(args.baseline_repo) if args.baseline_repo else None,
+        "cpu_count": os.cpu_count(),
+        "load_average": os.getloadavg(),
+        "ms_per_frame": columns,
+    }
+    args.out.mkdir(parents=True, exist_ok=True)
+    (args.out / "profile.json").write_text(json.dumps(report, indent=1) + "\n")
+    title = f"{args.data} frames {args.test} (model fitted on {args.train}), "
+    title += f"medians of {args.repeats} interleaved rounds"
+    (args.out / "profile.md").write_text(f"{title}\n\n{text}\n")
+
+
+if __name__ == "__main__":
+    main()
