@@ -15,7 +15,14 @@ import numpy as np
 from .constants import FEATURES
 from .errors import DataError
 from .frame import Frame
-from .geometry import backproject_where, distance_to_shelf, front_plane_hits, transform_points
+from .geometry import (
+    BinBox,
+    backproject_where,
+    distance_to_shelf,
+    front_plane_hits,
+    ray_steps,
+    transform_points,
+)
 
 N_BINS = {"color": 183, "edge": 2, "miss3d": 2, "dist2shelf": 101, "height3d": 256, "height2d": 256}
 NO_VALUE = -1
@@ -62,19 +69,37 @@ def color_code(rgb: np.ndarray) -> np.ndarray:
     >>> color_code(np.array([[[255, 0, 0], [255, 255, 255], [30, 30, 30]]], np.uint8)).tolist()
     [[0, 180, 182]]
     """
-    hsv = cv2.cvtColor(rgb, cv2.COLOR_RGB2HSV)
+    return _color_from_hsv(cv2.cvtColor(rgb, cv2.COLOR_RGB2HSV))
+
+
+_GRAY_CODES = np.where(np.arange(256) > 200, WHITE, np.where(np.arange(256) >= 50, GRAY, BLACK))
+_GRAY_CODES = _GRAY_CODES.astype(np.int16)  # an unsaturated pixel's code, by its value
+
+
+def _color_from_hsv(hsv: np.ndarray) -> np.ndarray:
     hue, saturation, value = hsv[..., 0], hsv[..., 1], hsv[..., 2]
     unsaturated = (saturation < 90) | (value < 20)
-    gray_code = np.where(value > 200, WHITE, np.where(value >= 50, GRAY, BLACK))
-    return np.where(unsaturated, gray_code, hue).astype(np.int16)
+    return np.where(unsaturated, _GRAY_CODES[value], hue.astype(np.int16))
 
 
 def edge_code(rgb: np.ndarray) -> np.ndarray:
     """1 near edges of the HSV value channel (Canny 80/240, dilated by an 11x11 ellipse)."""
     value = cv2.cvtColor(rgb, cv2.COLOR_RGB2HSV)[..., 2]
-    edges = cv2.Canny(value, *CANNY_THRESHOLDS)
+    return _edges_in(value, (0, 0, *value.shape))
+
+
+def _edges_in(value: np.ndarray, crop) -> np.ndarray:
+    """``edge_code`` of the crop (top, left, bottom, right) of a whole frame's HSV value: Canny
+    on the whole frame, the dilation on the crop and the margin it reaches."""
+    edges = cv2.Canny(np.ascontiguousarray(value), *CANNY_THRESHOLDS)
+    top, left, bottom, right = crop
+    reach = EDGE_DILATION // 2
+    low, high = max(top - reach, 0), min(bottom + reach, value.shape[0])
+    first, last = max(left - reach, 0), min(right + reach, value.shape[1])
     kernel = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (EDGE_DILATION, EDGE_DILATION))
-    return (cv2.dilate(edges, kernel) > 0).astype(np.int16)
+    dilated = cv2.dilate(edges[low:high, first:last], kernel)
+    inner = dilated[top - low : bottom - low, left - first : right - first]
+    return (inner > 0).astype(np.int16)
 
 
 def height_code(height_m: np.ndarray) -> np.ndarray:
@@ -126,13 +151,18 @@ def geometry_images(frame: Frame) -> dict[str, np.ndarray]:
 
 
 def bin_mask_crop(bin_mask: np.ndarray) -> tuple[int, int, int, int]:
-    """Bounding box (top, left, bottom, right) of the largest connected region of a bin mask."""
-    count, labels, stats, _ = cv2.connectedComponentsWithStats(bin_mask.astype(np.uint8), 8)
-    if count < 2:
+    """Bounding box (top, left, bottom, right) of the largest connected region of a bin mask
+    (its regions found within the bounding box of all its pixels)."""
+    rows, columns = np.flatnonzero(bin_mask.any(axis=1)), np.flatnonzero(bin_mask.any(axis=0))
+    if rows.size == 0:
         raise DataError("the bin mask is empty: the bin's opening is not in view")
+    low, first = rows[0], columns[0]
+    inner = bin_mask[low : rows[-1] + 1, first : columns[-1] + 1].astype(np.uint8)
+    _, _, stats, _ = cv2.connectedComponentsWithStats(inner, 8)
     largest = 1 + int(np.argmax(stats[1:, cv2.CC_STAT_AREA]))
     left, top, width, height = stats[largest, :4]
-    return int(top), int(left), int(top + height), int(left + width)
+    top, left = int(top + low), int(left + first)
+    return top, left, top + int(height), left + int(width)
 
 
 def compute_features(frame: Frame) -> FeatureImages:
@@ -141,38 +171,119 @@ def compute_features(frame: Frame) -> FeatureImages:
     Geometry comes from the frame's poses and bin box when it has them, else from the
     ``precomputed`` images its data set ships; features neither can give are ``NO_VALUE``.
     miss3D comes from the depth image, or, for a frame without one, from where its precomputed
-    height3D is defined.
+    height3D is defined. Only the bin mask and the edges' Canny pass (its hysteresis is not
+    local) look at the whole frame; every other step works on the crop's pixels.
     """
-    geometry = geometry_images(frame) if frame.has_geometry else dict(frame.precomputed)
-    bin_mask = frame.bin_mask if frame.bin_mask is not None else geometry["bin_mask"]
+    if frame.has_geometry:
+        inside, front_height = front_plane_hits(
+            frame.bin_box, frame.intrinsics, frame.bin_from_camera, frame.shape
+        )
+    else:
+        inside = front_height = None
+    bin_mask = frame.bin_mask if frame.bin_mask is not None else inside
+    if bin_mask is None:
+        bin_mask = frame.precomputed["bin_mask"]
     try:
         crop = bin_mask_crop(bin_mask)
     except DataError as error:
         raise DataError(f"frame {frame.name!r}: {error}") from None
-    nothing = np.full(frame.shape, np.nan)
-    if frame.depth is not None:
-        miss3d = (~np.isfinite(frame.depth)).astype(np.int16)
-    elif "height3d" in frame.precomputed:  # no usable depth: 3D where the data set has 3D
-        miss3d = (~np.isfinite(np.asarray(frame.precomputed["height3d"]))).astype(np.int16)
-    else:
-        miss3d = np.full(frame.shape, NO_VALUE, np.int16)
-    codes = np.stack(
-        [
-            color_code(frame.color),
-            edge_code(frame.color),
-            miss3d,
-            dist2shelf_code(np.asarray(geometry.get("dist2shelf", nothing), np.float64)),
-            height_code(np.asarray(geometry.get("height3d", nothing), np.float64)),
-            height_code(np.asarray(geometry.get("height2d", nothing), np.float64)),
-        ]
-    )
     top, left, bottom, right = crop
+    window = (slice(top, bottom), slice(left, right))
+    hsv = cv2.cvtColor(frame.color, cv2.COLOR_RGB2HSV)
+    shape = (bottom - top, right - left)
+    precomputed = {k: np.asarray(v)[window] for k, v in frame.precomputed.items()}
+    if frame.depth is not None:
+        miss3d = (~np.isfinite(frame.depth[window])).astype(np.int16)
+    elif "height3d" in precomputed:  # no usable depth: 3D where the data set has 3D
+        miss3d = (~np.isfinite(precomputed["height3d"])).astype(np.int16)
+    else:
+        miss3d = np.full(shape, NO_VALUE, np.int16)
+    if frame.has_geometry:
+        geometry = _geometry_codes(frame, crop, front_height[window])
+    else:
+        nothing = np.full(shape, np.nan)
+        geometry = [
+            dist2shelf_code(np.asarray(precomputed.get("dist2shelf", nothing), np.float64)),
+            height_code(np.asarray(precomputed.get("height3d", nothing), np.float64)),
+            height_code(np.asarray(precomputed.get("height2d", nothing), np.float64)),
+        ]
+    color = _color_from_hsv(hsv[window])
+    codes = np.stack([color, _edges_in(hsv[..., 2], crop), miss3d, *geometry])
     return FeatureImages(
-        codes=np.ascontiguousarray(codes[:, top:bottom, left:right]),
-        bin_mask=np.ascontiguousarray(bin_mask[top:bottom, left:right]),
+        codes=codes,
+        bin_mask=np.ascontiguousarray(bin_mask[window]),
         crop=crop,
         frame_shape=frame.shape,
     )
+
+
+def _geometry_codes(frame: Frame, crop, front_height: np.ndarray) -> list[np.ndarray]:
+    """The dist2shelf, height3d and height2d codes of the crop (top, left, bottom, right), the
+    numbers of ``geometry_images`` computed for the crop's pixels only (3D ones where there is
+    depth, height2d where there is none)."""
+    top, left, bottom, right = crop
+    shape = (bottom - top, right - left)
+    if frame.depth is None:
+        return [np.full(shape, NO_VALUE, np.int16)] * 2 + [height_code(front_height)]
+    depth = frame.depth[top:bottom, left:right]
+    has_depth = np.isfinite(depth)
+    rows, columns = np.nonzero(has_depth)
+    across, down = ray_steps(frame.intrinsics, frame.shape)
+    z = depth[rows, columns]
+    camera = (across[left:right][columns] * z, down[top:bottom][rows] * z, z.astype(np.float64))
+    box = frame.bin_box
+    points = bin_points(frame.bin_from_camera, camera)
+    dist2shelf = np.full(shape, NO_VALUE, np.int16)
+    dist2shelf[rows, columns] = dist2shelf_code(1000.0 * shelf_distance(box, points))
+    height3d = np.full(shape, NO_VALUE, np.int16)
+    height3d[rows, columns] = height_code(points[2] - box.floor)
+    height2d = np.full(shape, NO_VALUE, np.int16)
+    height2d[~has_depth] = height_code(front_height[~has_depth])
+    return [dist2shelf, height3d, height2d]
+
+
+def bin_points(pose: np.ndarray, camera) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The bin-frame (x, y, z) of camera-frame points given as three (N,) coordinate arrays:
+    ``transform_points`` written out, without BLAS (whose threads cost 50 times the work on a
+    busy machine); the two agree to within a unit in the last place.
+
+    >>> [c.tolist() for c in bin_points(np.eye(4), (np.ones(1), np.zeros(1), np.ones(1)))]
+    [[1.0], [0.0], [1.0]]
+    """
+    rotation, origin = pose[:3, :3], pose[:3, 3]
+    x, y, z = camera
+    return tuple(
+        x * rotation[a, 0] + y * rotation[a, 1] + z * rotation[a, 2] + origin[a] for a in range(3)
+    )
+
+
+def shelf_distance(box: BinBox, points) -> np.ndarray:
+    """``geometry.distance_to_shelf`` (the same numbers) of points given as (x, y, z) arrays,
+    with fewer temporary arrays."""
+    x, y, z = points
+    along, across, vertical = (0.0, box.depth), (box.right, box.left), (box.floor, box.ceiling)
+    faces = [
+        (z, box.floor, ((x, along), (y, across))),
+        (z, box.ceiling, ((x, along), (y, across))),
+        (y, box.right, ((x, along), (z, vertical))),
+        (y, box.left, ((x, along), (z, vertical))),
+        (x, box.depth, ((y, across), (z, vertical))),
+    ]
+    nearest = None
+    for level_axis, level, extents in faces:
+        squared = level_axis - level
+        np.multiply(squared, squared, out=squared)
+        for values, (low, high) in extents:
+            outside = low - values
+            np.maximum(outside, values - high, out=outside)
+            np.maximum(outside, 0.0, out=outside)
+            np.multiply(outside, outside, out=outside)
+            squared += outside
+        nearest = squared if nearest is None else np.minimum(nearest, squared, out=nearest)
+    inside_opening = (y > box.right) & (y < box.left) & (z > box.floor) & (z < box.ceiling)
+    to_edge = np.minimum.reduce([y - box.right, box.left - y, z - box.floor, box.ceiling - z])
+    front = x**2 + np.where(inside_opening, np.maximum(to_edge, 0.0) ** 2, 0.0)
+    return np.sqrt(np.minimum(nearest, front, out=nearest))
 
 
 def check_features(features: FeatureImages) -> None:
