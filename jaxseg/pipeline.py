@@ -72,6 +72,40 @@ def build_canvas(
     )
 
 
+SIMD_COLUMNS = 64  # windows start and end where OpenCV's vector loops over a row do
+
+
+def blur_nonzero(image: np.ndarray, sigma: float) -> np.ndarray:
+    """``cv2.GaussianBlur`` (31 x 31, REFLECT_101) of a 2D float image, the same numbers, computed
+    on the window of its non-zero pixels grown by twice the kernel's radius: 0 beyond it.
+
+    The window's columns start at a multiple of ``SIMD_COLUMNS`` and span a multiple of it (or
+    reach the image's edge), so every output pixel is summed as in the whole image's blur.
+
+    >>> image = np.zeros((200, 300), np.float32); image[50:60, 100:120] = 1
+    >>> whole = cv2.GaussianBlur(image, (31, 31), 4.0, borderType=cv2.BORDER_REFLECT_101)
+    >>> bool(np.array_equal(blur_nonzero(image, 4.0), whole))
+    True
+    """
+    size, margin = 2 * RADIUS + 1, 2 * RADIUS
+    rows, columns = np.flatnonzero(image.any(axis=1)), np.flatnonzero(image.any(axis=0))
+    height, width = image.shape
+    if rows.size == 0:
+        return np.zeros_like(image)
+    top, bottom = max(rows[0] - margin, 0), min(rows[-1] + 1 + margin, height)
+    left = max(columns[0] - margin, 0) // SIMD_COLUMNS * SIMD_COLUMNS
+    right = columns[-1] + 1 + margin
+    right = min(left + -(-(right - left) // SIMD_COLUMNS) * SIMD_COLUMNS, width)
+    if (bottom - top) * (right - left) >= height * width // 2:
+        return cv2.GaussianBlur(image, (size, size), sigma, borderType=cv2.BORDER_REFLECT_101)
+    window = np.ascontiguousarray(image[top:bottom, left:right])
+    blurred = np.zeros_like(image)
+    blurred[top:bottom, left:right] = cv2.GaussianBlur(
+        window, (size, size), sigma, borderType=cv2.BORDER_REFLECT_101
+    )
+    return blurred
+
+
 class CanvasBatch(NamedTuple):
     """Frames on one canvas: ``indices`` of the frames (the first ``real``, then copies of the
     first to fill the batch), the canvas size (h, w) and the stacked ``Canvas``."""
@@ -162,8 +196,7 @@ class Segmenter:
 
     def smooth(self, image: np.ndarray) -> np.ndarray:
         """The posterior smoothing of one crop-sized image (OpenCV; equals the JAX blur)."""
-        size = 2 * RADIUS + 1
-        return cv2.GaussianBlur(image, (size, size), self.sigma, borderType=cv2.BORDER_REFLECT_101)
+        return blur_nonzero(image, self.sigma)
 
     def _batches(self, features, candidates) -> Iterator[tuple[list[int], Canvas]]:
         rows = [self.model.rows(names) for names in candidates]

@@ -55,10 +55,13 @@ def label_pixels(scores: Sequence[np.ndarray], bin_mask: np.ndarray) -> np.ndarr
     """
     labels = np.zeros(bin_mask.shape, np.int32)
     best = np.array(scores[0])
+    wins = np.empty(bin_mask.shape, bool)
     for slot in range(1, len(scores)):
-        labels = np.where(scores[slot] > best, np.int32(slot), labels)
+        np.greater(scores[slot], best, out=wins)
+        np.copyto(labels, np.int32(slot), where=wins)
         np.maximum(best, scores[slot], out=best)
-    return np.where(bin_mask, labels, np.int32(0))
+    np.copyto(labels, np.int32(0), where=~np.asarray(bin_mask, bool))
+    return labels
 
 
 def beats_others(scores: Sequence[np.ndarray], slot: int) -> tuple[np.ndarray, np.ndarray]:
@@ -139,10 +142,11 @@ class _Posteriors:
 
     def keep_inside(self, slot: int, segment: np.ndarray, factor: float) -> None:
         """Multiply the slot's posterior by ``factor`` outside ``segment``."""
-        inside = np.where(segment, self.raw[slot], np.float32(0))
+        raw, mask = np.ascontiguousarray(self.raw[slot]), _as_uint8(segment)
+        inside = cv2.copyTo(raw, mask, np.zeros_like(raw))  # raw in the segment, 0 elsewhere
         blurred = self.smooth(inside)
         self.smoothed[slot] = cv2.addWeighted(self.smoothed[slot], factor, blurred, 1 - factor, 0)
-        self.raw[slot] = np.where(segment, self.raw[slot], np.float32(factor) * self.raw[slot])
+        self.raw[slot] = cv2.copyTo(raw, mask, np.float32(factor) * raw)
 
     def scores(self, labelling: str) -> list[np.ndarray]:
         return self.smoothed if labelling == "max_smooth" else self.raw
@@ -300,7 +304,8 @@ def segment_frame(
     state = _Posteriors(posterior, smoothed, smooth)
     labeller = _labeller(state, bin_mask, config, grid)
     initial = labeller.initial()
-    pixels = {slot: np.count_nonzero(initial == slot) for slot in range(1, len(sizes))}
+    counts = np.bincount(initial.ravel(), minlength=len(sizes))
+    pixels = {slot: int(counts[slot]) for slot in range(1, len(sizes))}
     order = sorted(pixels, key=lambda slot: -pixels[slot])
     segments: list[np.ndarray | None] = [None] * len(sizes)
     for slot in order:
