@@ -53,6 +53,7 @@ ROWS = {  # key: label; sub-steps are indented
     "write.masks": "  mask PNGs",
     "write.overlay": "  overlay (drawing and PNG)",
     "segment": "segmentation, all targets (evaluate's seconds_per_frame)",
+    "segment.batch": "  the same, all test frames in one batch",
     "all": "end to end: read + features + segmentation + writing",
 }
 
@@ -86,9 +87,12 @@ def worker(args) -> None:
     feats, cands = test.features, [f.candidates for f in test.frames]
     segmenter.warm_up(feats, cands)
     n = len(feats)
+    batched = jaxseg.Segmenter(model, batch_size=n)
+    batched.warm_up(feats, cands)
     rows = [model.rows(names) for names in cands]
+    step = [pipeline.SEGMENT_CANVAS_STEP] if hasattr(pipeline, "SEGMENT_CANVAS_STEP") else []
     canvases = [
-        pipeline.build_canvas([f], [r], pipeline.canvas_shape(f.bin_mask.shape))
+        pipeline.build_canvas([f], [r], pipeline.canvas_shape(f.bin_mask.shape, *step))
         for f, r in zip(feats, rows)
     ]
     params, counts, weights = model.params, segmenter.counts, segmenter.weights
@@ -209,7 +213,7 @@ def worker(args) -> None:
         "features.height3d": code(F.height_code, "height3d"),
         "features.height2d": code(F.height_code, "height2d"),
         "canvas": lambda: [
-            pipeline.build_canvas([f], [r], pipeline.canvas_shape(f.bin_mask.shape))
+            pipeline.build_canvas([f], [r], pipeline.canvas_shape(f.bin_mask.shape, *step))
             for f, r in zip(feats, rows)
         ],
         "dense": lambda: [block(segmenter._dispatch(c)) for c in canvases],
@@ -219,6 +223,7 @@ def worker(args) -> None:
         "write.masks": write_masks,
         "write.overlay": write_overlays,
         "segment": lambda: segmenter.segment(feats, cands),
+        "segment.batch": lambda: batched.segment(feats, cands),
         "all": whole,
     }
     print(json.dumps({"ready": n, "objects": len(cands[0])}), flush=True)

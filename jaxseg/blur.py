@@ -69,9 +69,34 @@ def reflect_pad(
     >>> reflect_pad(np.arange(4).reshape(1, 4), 2)[0].tolist()
     [2, 1, 0, 1, 2, 3, 2, 1]
     """
-    for axis, target in zip((-2, -1), canvas or image.shape[-2:]):
-        size = image.shape[axis]
+    height, width = image.shape[-2:]
+    target = canvas or (height, width)
+    if min(height, width) > 1 and image.dtype.name in _CV_TYPES:
+        return _border_cv2(image, radius, target)
+    for axis, size in zip((-2, -1), target):
+        size_now = image.shape[axis]
         widths = [(0, 0)] * image.ndim
-        widths[axis] = (radius, target - size + radius)
-        image = np.pad(image, widths, mode="reflect" if size > 1 else "edge")
+        widths[axis] = (radius, size - size_now + radius)
+        image = np.pad(image, widths, mode="reflect" if size_now > 1 else "edge")
     return image
+
+
+_CV_TYPES = ("bool", "uint8", "int8", "uint16", "int16", "int32", "float32", "float64")
+
+
+def _border_cv2(image: np.ndarray, radius: int, target: tuple[int, int]) -> np.ndarray:
+    """``reflect_pad`` by ``cv2.copyMakeBorder`` (the same values, a few times faster)."""
+    import cv2
+
+    height, width = image.shape[-2:]
+    planes = np.ascontiguousarray(image).reshape(-1, height, width)
+    as_cv = planes.view(np.uint8) if image.dtype == bool else planes
+    below, right = target[0] - height + radius, target[1] - width + radius
+    padded = np.stack(
+        [
+            cv2.copyMakeBorder(plane, radius, below, radius, right, cv2.BORDER_REFLECT_101)
+            for plane in as_cv
+        ]
+    )
+    padded = padded.view(bool) if image.dtype == bool else padded
+    return padded.reshape(*image.shape[:-2], *padded.shape[-2:])

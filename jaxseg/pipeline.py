@@ -26,17 +26,18 @@ from .params import constrain
 from .posterior import HEIGHT2D_OFFSET, HEIGHT3D_CODES, Canvas, smoothed_posteriors
 from .segment import GRAPH_CUTS, SegmentConfig, segment_frame
 
-CANVAS_STEP = 160
-BATCH_SIZE = 1  # on 2 CPU cores: 26 ms/frame, 30 for batches of 2 (padding, less overlap)
+CANVAS_STEP = 160  # learning's batches: few shapes, each a costly compile
+SEGMENT_CANVAS_STEP = 64  # segmentation: less padding computed, a few more (cheap) compiles
+BATCH_SIZE = 1  # on CPU, one frame per call is fastest per frame (docs/performance.md)
 
 
-def canvas_shape(crop_shape: tuple[int, int]) -> tuple[int, int]:
-    """Crop (h, w) rounded up to multiples of ``CANVAS_STEP``.
+def canvas_shape(crop_shape: tuple[int, int], step: int = CANVAS_STEP) -> tuple[int, int]:
+    """Crop (h, w) rounded up to multiples of ``step``.
 
-    >>> canvas_shape((480, 495)), canvas_shape((100, 161))
-    ((480, 640), (160, 320))
+    >>> canvas_shape((480, 495)), canvas_shape((100, 161)), canvas_shape((345, 525), 64)
+    ((480, 640), (160, 320), (384, 576))
     """
-    return tuple(CANVAS_STEP * math.ceil(size / CANVAS_STEP) for size in crop_shape)
+    return tuple(step * math.ceil(size / step) for size in crop_shape)
 
 
 def joint_codes(features: FeatureImages) -> tuple[np.ndarray, np.ndarray]:
@@ -122,13 +123,15 @@ def canvas_batches(
     batch_size: int,
     *,
     slots: int | None = None,
+    step: int = CANVAS_STEP,
 ) -> Iterator[CanvasBatch]:
-    """Frames grouped by canvas (and, unless ``slots`` fixes it for all, by their number of
-    table ``rows``), in batches of ``batch_size``; a short batch is filled with copies of its
-    first frame, so the batch size never changes the compiled shape."""
+    """Frames grouped by canvas (crops rounded up to multiples of ``step``; and, unless
+    ``slots`` fixes it for all, by their number of table ``rows``), in batches of
+    ``batch_size``; a short batch is filled with copies of its first frame, so the batch size
+    never changes the compiled shape."""
     groups = defaultdict(list)
     for index, (f, frame_rows) in enumerate(zip(features, rows, strict=True)):
-        shape = canvas_shape(f.bin_mask.shape)
+        shape = canvas_shape(f.bin_mask.shape, step)
         groups[shape, slots or len(frame_rows)].append(index)
     for (shape, _), members in groups.items():
         for start in range(0, len(members), batch_size):
@@ -200,7 +203,7 @@ class Segmenter:
 
     def _batches(self, features, candidates) -> Iterator[tuple[list[int], Canvas]]:
         rows = [self.model.rows(names) for names in candidates]
-        for batch in canvas_batches(features, rows, self.batch_size):
+        for batch in canvas_batches(features, rows, self.batch_size, step=SEGMENT_CANVAS_STEP):
             yield batch.indices[: batch.real], batch.canvas
 
     def grid(self, features: FeatureImages, frame: Frame | None):
