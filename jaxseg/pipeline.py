@@ -192,6 +192,7 @@ class Segmenter:
         self.model = model
         self.config = config.check()
         self.batch_size = batch_size
+        self.canvas_step = SEGMENT_CANVAS_STEP  # crops padded to multiples of it
         self.counts = jnp.asarray(model.counts, jnp.float32)
         self.weights = jnp.asarray(model.feature_weights)
         self.sigma = float(constrain(model.params).posterior_sigma)
@@ -203,7 +204,7 @@ class Segmenter:
 
     def _batches(self, features, candidates) -> Iterator[tuple[list[int], Canvas]]:
         rows = [self.model.rows(names) for names in candidates]
-        for batch in canvas_batches(features, rows, self.batch_size, step=SEGMENT_CANVAS_STEP):
+        for batch in canvas_batches(features, rows, self.batch_size, step=self.canvas_step):
             yield batch.indices[: batch.real], batch.canvas
 
     def grid(self, features: FeatureImages, frame: Frame | None):

@@ -163,3 +163,32 @@ def segment_frame(posterior, bin_mask, sizes, sigma, label_image=None):
             posterior[slot] = np.where(seg, posterior[slot], 0.2 * posterior[slot])
     result[0] = labels() == 0
     return result
+
+
+def features_whole_frame(frame):
+    """The six feature codes computed on the whole frame, then cropped: every feature from
+    ``geometry_images`` and the plain ``color_code`` / ``edge_code`` (the fast path of
+    ``compute_features`` works on the crop only and must give the same codes)."""
+    from jaxseg import features as F
+
+    geometry = F.geometry_images(frame) if frame.has_geometry else dict(frame.precomputed)
+    bin_mask = frame.bin_mask if frame.bin_mask is not None else geometry["bin_mask"]
+    top, left, bottom, right = F.bin_mask_crop(bin_mask)
+    nothing = np.full(frame.shape, np.nan)
+    if frame.depth is not None:
+        miss3d = (~np.isfinite(frame.depth)).astype(np.int16)
+    elif "height3d" in frame.precomputed:
+        miss3d = (~np.isfinite(np.asarray(frame.precomputed["height3d"]))).astype(np.int16)
+    else:
+        miss3d = np.full(frame.shape, F.NO_VALUE, np.int16)
+    codes = np.stack(
+        [
+            F.color_code(frame.color),
+            F.edge_code(frame.color),
+            miss3d,
+            F.dist2shelf_code(np.asarray(geometry.get("dist2shelf", nothing), np.float64)),
+            F.height_code(np.asarray(geometry.get("height3d", nothing), np.float64)),
+            F.height_code(np.asarray(geometry.get("height2d", nothing), np.float64)),
+        ]
+    )
+    return codes[:, top:bottom, left:right], (top, left, bottom, right)

@@ -1,0 +1,102 @@
+"""The fast host paths equal their plain versions exactly: crop-only features, the windowed
+greedy blur, the REFLECT_101 padding, the slot-by-slot labelling, and the segmentation's finer
+canvases."""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+import pytest
+
+import jaxseg
+from jaxseg import features as F
+from jaxseg.blur import RADIUS, reflect_pad
+from jaxseg.geometry import transform_points
+from jaxseg.pipeline import CANVAS_STEP, SEGMENT_CANVAS_STEP, blur_nonzero
+from jaxseg.segment import label_pixels
+
+from . import reference
+
+
+def test_features_equal_the_whole_frame_transcription(bin_b):
+    for index in (0, 5, 9, 14):
+        frame = bin_b[index]
+        fast = F.compute_features(frame)
+        codes, crop = reference.features_whole_frame(frame)
+        assert fast.crop == crop
+        assert fast.codes.dtype == codes.dtype == np.int16
+        np.testing.assert_array_equal(fast.codes, codes)
+
+
+def test_bin_points_agree_with_transform_points_to_an_ulp():
+    rng = np.random.default_rng(0)
+    pose = np.eye(4)
+    pose[:3, :3] = cv2.Rodrigues(rng.normal(size=3))[0]
+    pose[:3, 3] = rng.normal(size=3)
+    points = rng.normal(size=(1000, 3))
+    fast = np.stack(F.bin_points(pose, tuple(points.T)), axis=1)
+    np.testing.assert_allclose(fast, transform_points(pose, points), rtol=0, atol=1e-15)
+
+
+def test_shelf_distance_equals_distance_to_shelf():
+    box = jaxseg.BinBox(depth=0.42, right=-0.15, left=0.15, floor=0.0, ceiling=0.24)
+    points = np.random.default_rng(1).uniform(-0.3, 0.6, size=(5000, 3))
+    np.testing.assert_array_equal(
+        F.shelf_distance(box, tuple(points.T)), jaxseg.geometry.distance_to_shelf(box, points)
+    )
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_blur_nonzero_equals_the_whole_blur(seed):
+    rng = np.random.default_rng(seed)
+    sigma = float(rng.uniform(2, 6))
+    for _ in range(20):
+        height, width = rng.integers(100, 480), rng.integers(100, 640)
+        image = np.zeros((height, width), np.float32)
+        top, left = rng.integers(0, height - 5), rng.integers(0, width - 5)
+        bottom, right = top + rng.integers(1, 200), left + rng.integers(1, 300)
+        patch = image[top:bottom, left:right]
+        patch[...] = rng.random(patch.shape) * (rng.random(patch.shape) > 0.3)
+        whole = cv2.GaussianBlur(image, (2 * RADIUS + 1,) * 2, sigma, borderType=4)
+        np.testing.assert_array_equal(blur_nonzero(image, sigma), whole)
+    assert not blur_nonzero(np.zeros((50, 60), np.float32), sigma).any()
+
+
+def test_reflect_pad_equals_numpy_reflect():
+    rng = np.random.default_rng(2)
+    for dtype in (np.int32, np.uint8, bool, np.float32, np.int64):
+        for _ in range(30):
+            height, width = rng.integers(1, 40, 2)
+            canvas = (height + rng.integers(0, 60), width + rng.integers(0, 60))
+            image = rng.integers(0, 3, (2, height, width)).astype(dtype)
+            expected = image
+            for axis, target in zip((-2, -1), canvas):
+                size = expected.shape[axis]
+                widths = [(0, 0)] * 3
+                widths[axis] = (RADIUS, target - size + RADIUS)
+                expected = np.pad(expected, widths, mode="reflect" if size > 1 else "edge")
+            padded = reflect_pad(image, RADIUS, canvas)
+            assert padded.dtype == image.dtype
+            np.testing.assert_array_equal(padded, expected)
+
+
+def test_label_pixels_is_argmax():
+    rng = np.random.default_rng(3)
+    scores = rng.integers(0, 4, (5, 30, 40)).astype(np.float32)  # many ties
+    mask = rng.random((30, 40)) > 0.2
+    expected = np.where(mask, np.argmax(scores, axis=0), 0)
+    np.testing.assert_array_equal(label_pixels(list(scores), mask), expected)
+
+
+def test_segmentation_canvases_give_the_same_posteriors(synthetic_prepared, synthetic_model):
+    """The Segmenter's finer canvases hold the crop's values of the learning's canvases."""
+    segmenter = jaxseg.Segmenter(synthetic_model)
+    features = synthetic_prepared.features[:1]
+    candidates = [frame.candidates for frame in synthetic_prepared.frames[:1]]
+    fine = list(segmenter.posteriors(features, candidates))
+    assert segmenter.canvas_step == SEGMENT_CANVAS_STEP < CANVAS_STEP
+    segmenter.canvas_step = CANVAS_STEP
+    coarse = list(segmenter.posteriors(features, candidates))
+    for (_, p1, s1), (_, p2, s2) in zip(fine, coarse):
+        np.testing.assert_array_equal(p1, p2)
+        np.testing.assert_array_equal(s1, s2)
