@@ -17,6 +17,7 @@ import argparse
 import dataclasses
 import json
 import os
+import shlex
 import shutil
 import subprocess
 import sys
@@ -26,6 +27,18 @@ import time
 from pathlib import Path
 
 HERE = Path(__file__).resolve()
+
+
+def header(started: float) -> str:
+    """The first line of a result table, as experiments/pages.py reads it."""
+    command = shlex.join(["python", f"experiments/{HERE.name}", *sys.argv[1:]])
+    seconds = time.perf_counter() - started
+    commit = subprocess.run(
+        ["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True, cwd=HERE.parent
+    ).stdout.strip()
+    return f"<!-- {command} ; {seconds:.0f} s ; commit {commit or 'unknown'} -->\n"
+
+
 SOURCE, FRAMES = "apc2016-mit-binB", range(8, 15)
 
 
@@ -89,6 +102,7 @@ def main() -> None:
     parser.add_argument("--work", type=Path, default=Path(tempfile.gettempdir()) / "jaxseg-e2e")
     parser.add_argument("--out", type=Path, default=HERE.parent / "results" / "benchmark")
     args = parser.parse_args()
+    started = time.perf_counter()
     counts = [int(count) for count in args.counts.split(",")]
     args.work.mkdir(parents=True, exist_ok=True)
     sets = build_sets(args.work, counts)
@@ -138,7 +152,7 @@ def main() -> None:
     }
     args.out.mkdir(parents=True, exist_ok=True)
     (args.out / "end_to_end.json").write_text(json.dumps(report, indent=1) + "\n")
-    (args.out / "end_to_end.md").write_text(text + "\n")
+    (args.out / "end_to_end.md").write_text(header(started) + text + "\n")
 
 
 if __name__ == "__main__":

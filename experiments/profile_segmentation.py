@@ -16,6 +16,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import shlex
 import statistics
 import subprocess
 import sys
@@ -25,6 +26,18 @@ from collections import defaultdict
 from pathlib import Path
 
 HERE = Path(__file__).resolve()
+
+
+def header(started: float) -> str:
+    """The first line of a result table, as experiments/pages.py reads it."""
+    command = shlex.join(["python", f"experiments/{HERE.name}", *sys.argv[1:]])
+    seconds = time.perf_counter() - started
+    commit = subprocess.run(
+        ["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True, cwd=HERE.parent
+    ).stdout.strip()
+    return f"<!-- {command} ; {seconds:.0f} s ; commit {commit or 'unknown'} -->\n"
+
+
 ROWS = {  # key: label; sub-steps are indented
     "read": "read a frame (colour, depth, labels)",
     "read.color": "  colour PNG",
@@ -299,6 +312,7 @@ def main() -> None:
     parser.add_argument("--out", type=Path, default=HERE.parent / "results" / "benchmark")
     parser.add_argument("--worker", action="store_true", help=argparse.SUPPRESS)
     args = parser.parse_args()
+    started = time.perf_counter()
     if args.worker:
         return worker(args)
     workers = {}
@@ -329,7 +343,7 @@ def main() -> None:
     (args.out / "profile.json").write_text(json.dumps(report, indent=1) + "\n")
     title = f"{args.data} frames {args.test} (model fitted on {args.train}), "
     title += f"medians of {args.repeats} interleaved rounds"
-    (args.out / "profile.md").write_text(f"{title}\n\n{text}\n")
+    (args.out / "profile.md").write_text(f"{header(started)}{title}\n\n{text}\n")
 
 
 if __name__ == "__main__":

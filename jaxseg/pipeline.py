@@ -42,12 +42,17 @@ def canvas_shape(crop_shape: tuple[int, int], step: int = CANVAS_STEP) -> tuple[
 
 def joint_codes(features: FeatureImages) -> tuple[np.ndarray, np.ndarray]:
     """The two joint codes of ``Canvas`` (crop-sized int32); 3D codes win over height2D."""
-    color, edge, miss3d, dist2shelf, height3d, height2d = (
-        plane.astype(np.int32) + 1 for plane in features.codes
-    )
-    shape3d = dist2shelf * HEIGHT3D_CODES + height3d
-    geometry = np.where(shape3d > 0, shape3d, HEIGHT2D_OFFSET + height2d)
-    return color * 9 + edge * 3 + miss3d, geometry
+    color, edge, miss3d, dist2shelf, height3d, height2d = features.codes
+    appearance = color.astype(np.int32)  # (color + 1) * 9 + (edge + 1) * 3 + (miss3d + 1)
+    appearance *= 9
+    appearance += 3 * edge + miss3d
+    appearance += 13
+    geometry = dist2shelf.astype(np.int32)  # (dist2shelf + 1) * 257 + height3d + 1
+    geometry *= HEIGHT3D_CODES
+    geometry += height3d
+    geometry += HEIGHT3D_CODES + 1
+    np.copyto(geometry, height2d + np.int32(HEIGHT2D_OFFSET + 1), where=geometry <= 0)
+    return appearance, geometry
 
 
 def build_canvas(

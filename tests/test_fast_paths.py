@@ -100,3 +100,21 @@ def test_segmentation_canvases_give_the_same_posteriors(synthetic_prepared, synt
     for (_, p1, s1), (_, p2, s2) in zip(fine, coarse):
         np.testing.assert_array_equal(p1, p2)
         np.testing.assert_array_equal(s1, s2)
+
+
+def test_joint_codes_follow_their_formula():
+    from jaxseg.features import FEATURES, N_BINS, FeatureImages
+    from jaxseg.pipeline import joint_codes
+    from jaxseg.posterior import HEIGHT2D_OFFSET, HEIGHT3D_CODES
+
+    rng = np.random.default_rng(4)
+    codes = np.stack([rng.integers(-1, N_BINS[n], (30, 40)) for n in FEATURES]).astype(np.int16)
+    features = FeatureImages(codes, np.ones((30, 40), bool), (0, 0, 30, 40), (30, 40))
+    color, edge, miss3d, dist2shelf, height3d, height2d = codes.astype(np.int64) + 1
+    shape3d = dist2shelf * HEIGHT3D_CODES + height3d
+    appearance, geometry = joint_codes(features)
+    assert appearance.dtype == geometry.dtype == np.int32
+    np.testing.assert_array_equal(appearance, color * 9 + edge * 3 + miss3d)
+    np.testing.assert_array_equal(
+        geometry, np.where(shape3d > 0, shape3d, HEIGHT2D_OFFSET + height2d)
+    )
