@@ -19,6 +19,7 @@ import json
 import os
 import shlex
 import shutil
+import statistics
 import subprocess
 import sys
 import tempfile
@@ -99,6 +100,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--counts", default="15,500")
     parser.add_argument("--baseline-repo", type=Path)
+    parser.add_argument("--evaluate-repeats", type=int, default=5)
     parser.add_argument("--work", type=Path, default=Path(tempfile.gettempdir()) / "jaxseg-e2e")
     parser.add_argument("--out", type=Path, default=HERE.parent / "results" / "benchmark")
     args = parser.parse_args()
@@ -114,22 +116,39 @@ def main() -> None:
         models[name] = args.work / f"model-{name.replace(' ', '-')}.json"
         fit = [*jaxseg_command(repo), "fit", SOURCE, "--frames", "0-7", "-o", str(models[name])]
         subprocess.run([*fit, "-q", "--force"], check=True, capture_output=True, cwd=repo or None)
+    evaluations = {name: [] for name in repos}
+    for _ in range(args.evaluate_repeats):
+        for name, repo in repos.items():
+            record = args.work / f"evaluate-{name.replace(' ', '-')}.json"
+            command = [*jaxseg_command(repo), "evaluate", str(models[name]), SOURCE]
+            command += ["--frames", "8-14", "--json", str(record), "-q"]
+            subprocess.run(command, check=True, capture_output=True, cwd=repo or None)
+            evaluations[name].append(json.loads(record.read_text()))
+    evaluate = {
+        name: {
+            key: 1000 * statistics.median(run[key] for run in runs)
+            for key in ("seconds_per_frame", "feature_seconds_per_frame")
+        }
+        for name, runs in evaluations.items()
+    }
+    for name, figures in evaluate.items():
+        print(f"jaxseg evaluate, {name}: ms per frame {figures}", flush=True)
     results = {name: {} for name in repos}
-    for count in counts:
-        for warm in (True, False):
-            for name, repo in repos.items():
-                output = args.work / f"out-{name.replace(' ', '-')}-{count}"
-                shutil.rmtree(output, ignore_errors=True)
-                command = [*jaxseg_command(repo), "segment", str(models[name]), str(sets[count])]
-                command += ["-o", str(output), "-q", "--no-refine-shelf"]
-                run = timed_run(command, output)
-                if not warm:
-                    results[name][count] = run | {
-                        "frames": count,
-                        "frames_per_second": count / run["wall_s"],
-                        "frames_per_cpu_second": count / run["cpu_s"],
-                    }
-                    print(name, count, json.dumps(results[name][count]), flush=True)
+    runs = [(min(counts), True)] + [(count, False) for count in counts]
+    for count, warm in runs:
+        for name, repo in repos.items():
+            output = args.work / f"out-{name.replace(' ', '-')}-{count}"
+            shutil.rmtree(output, ignore_errors=True)
+            command = [*jaxseg_command(repo), "segment", str(models[name]), str(sets[count])]
+            command += ["-o", str(output), "-q", "--no-refine-shelf"]
+            run = timed_run(command, output)
+            if not warm:
+                results[name][count] = run | {
+                    "frames": count,
+                    "frames_per_second": count / run["wall_s"],
+                    "frames_per_cpu_second": count / run["cpu_s"],
+                }
+                print(name, count, json.dumps(results[name][count]), flush=True)
     lines = [
         "| jaxseg segment | frames | wall s | frames/s | frames per CPU s | first frame s "
         "| peak MiB |",
@@ -142,6 +161,17 @@ def main() -> None:
                 f"{r['frames_per_cpu_second']:.1f} | {r['first_frame_s'] or float('nan'):.1f} | "
                 f"{r['peak_rss_mib']:.0f} |"
             )
+    lines += [
+        "",
+        "| jaxseg evaluate binB 8-14, median ms per frame | seconds_per_frame | "
+        "feature_seconds_per_frame |",
+        "|---|---|---|",
+    ]
+    for name, figures in evaluate.items():
+        lines.append(
+            f"| {name} | {figures['seconds_per_frame']:.1f} | "
+            f"{figures['feature_seconds_per_frame']:.1f} |"
+        )
     text = "\n".join(lines)
     print(text)
     report = {
