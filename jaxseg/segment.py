@@ -67,9 +67,17 @@ def label_pixels(scores: Sequence[np.ndarray], bin_mask: np.ndarray) -> np.ndarr
 def beats_others(scores: Sequence[np.ndarray], slot: int) -> tuple[np.ndarray, np.ndarray]:
     """The bars slot ``slot`` (>= 1) must clear to win a pixel, as np.argmax decides ties:
     strictly above every lower slot, at least equal to every higher one."""
-    lower = functools.reduce(np.maximum, scores[:slot])
+    lower = _maximum(scores[:slot])
     higher = scores[slot + 1 :]
-    return lower, functools.reduce(np.maximum, higher) if higher else np.full_like(lower, -np.inf)
+    return lower, _maximum(higher) if higher else np.full_like(lower, -np.inf)
+
+
+def _maximum(arrays: Sequence[np.ndarray]) -> np.ndarray:
+    """The elementwise maximum of equally shaped arrays, into one new array."""
+    best = np.array(arrays[0])
+    for array in arrays[1:]:
+        np.maximum(best, array, out=best)
+    return best
 
 
 def _as_uint8(mask: np.ndarray) -> np.ndarray:
@@ -168,7 +176,10 @@ class _ArgmaxLabels:
 
         def labelled():
             score = self.state.scores(self.labelling)[slot]
-            return (score > lower) & (score >= higher) & self.bin_mask
+            wins = np.greater(score, lower)
+            wins &= score >= higher
+            wins &= self.bin_mask
+            return wins
 
         return labelled
 

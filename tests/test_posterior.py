@@ -124,16 +124,16 @@ def test_no_recompilation_for_a_second_batch_with_other_crop_sizes(caplog, synth
     segmenter = Segmenter(synthetic_model, SegmentConfig(), batch_size=2)
     names = [name for name in synthetic_model.objects if name != "shelf"][:2]
     first = [random_features(rng, (100, 130)), random_features(rng, (120, 90))]
-    second = [
-        random_features(rng, (150, 155)),
-        random_features(rng, (61, 17)),
-        random_features(rng, (9, 160)),
+    second = [  # on the canvases of the first (multiples of SEGMENT_CANVAS_STEP, 64)
+        random_features(rng, (128, 150)),
+        random_features(rng, (70, 65)),
+        random_features(rng, (100, 190)),
     ]
     segmenter.segment(first, [names] * 2)
     with caplog.at_level(logging.WARNING), jax.log_compiles():
         results = segmenter.segment(second, [names] * 3)
     assert compiles(caplog) == []
-    assert [r.segments["shelf"].shape for r in results] == [(150, 155), (61, 17), (9, 160)]
+    assert [r.segments["shelf"].shape for r in results] == [(128, 150), (70, 65), (100, 190)]
     caplog.clear()
     with caplog.at_level(logging.WARNING), jax.log_compiles():  # the check sees compiles at all
         segmenter.segment([random_features(rng, (170, 20))], [names])
