@@ -121,7 +121,7 @@ def main() -> None:
         for name, repo in repos.items():
             record = args.work / f"evaluate-{name.replace(' ', '-')}.json"
             command = [*jaxseg_command(repo), "evaluate", str(models[name]), SOURCE]
-            command += ["--frames", "8-14", "--json", str(record), "-q"]
+            command += ["--frames", "8-14", "--json", str(record), "-q", "--force"]
             subprocess.run(command, check=True, capture_output=True, cwd=repo or None)
             evaluations[name].append(json.loads(record.read_text()))
     evaluate = {

@@ -44,7 +44,7 @@ ROWS = {  # key: label; sub-steps are indented
     "read.depth": "  depth PNG",
     "features": "features (all six)",
     "features.crop": "  bin mask and crop",
-    "features.geometry": "  back-projection (3D features' input)",
+    "features.geometry": "  back-projection (into the bin frame)",
     "features.color": "  color",
     "features.edge": "  edge",
     "features.miss3d": "  miss3d",
@@ -158,15 +158,16 @@ def worker(args) -> None:
                 originals[owner, name] = getattr(owner, name)
 
     def stage(function):
-        start = time.perf_counter()
+        start, cpu = time.perf_counter(), time.process_time()
         function()
-        return (time.perf_counter() - start) / n
+        return (time.perf_counter() - start) / n, (time.process_time() - cpu) / n
 
     def block(x):
         jax.block_until_ready(x)
 
     def host_round():
         spent.clear()
+        cpu = time.process_time()
         for (owner, name), function in originals.items():
             key = next(k for k, places in host_steps.items() if (owner, name) in places)
             setattr(owner, name, timed(key, function))
@@ -176,10 +177,14 @@ def worker(args) -> None:
                 sizes = [None] + [model.size_stats(x) for x in cands[index]]
                 segment.segment_frame(p, s, feats[index].bin_mask, sizes, segmenter.smooth)
             total = (time.perf_counter() - start) / n
+            total_cpu = (time.process_time() - cpu) / n
         finally:
             for (owner, name), function in originals.items():
                 setattr(owner, name, function)
-        return {"host": total} | {key: value / n for key, value in spent.items()}
+        share = total_cpu / max(total, 1e-9)  # the sub-steps' CPU time: their wall time's share
+        return {"host": (total, total_cpu)} | {
+            key: (value / n, share * value / n) for key, value in spent.items()
+        }
 
     def write_masks():
         for k, result in enumerate(results):
@@ -194,9 +199,62 @@ def worker(args) -> None:
     def code(function, key):
         return lambda: [function(np.asarray(g[key], np.float64)) for g in geometry]
 
+    crops = [F.bin_mask_crop(g["bin_mask"]) for g in geometry]
+    windows = [(slice(top, bottom), slice(left, right)) for top, left, bottom, right in crops]
+
     def miss3d():
-        for f in test.frames:
-            (~np.isfinite(f.depth)).astype(np.int16)
+        for f, window in zip(test.frames, windows):
+            (~np.isfinite(f.depth[window] if crop_only else f.depth)).astype(np.int16)
+
+    crop_only = hasattr(F, "_geometry_codes")  # features computed on the crop
+    if crop_only:  # the steps of compute_features, one by one
+        from jaxseg.geometry import front_plane_hits, ray_steps
+
+        def hits(f):
+            return front_plane_hits(f.bin_box, f.intrinsics, f.bin_from_camera, f.shape)
+
+        def camera_points(f, crop):
+            top, left, bottom, right = crop
+            depth = f.depth[top:bottom, left:right]
+            rows, columns = np.nonzero(np.isfinite(depth))
+            across, down = ray_steps(f.intrinsics, f.shape)
+            z = depth[rows, columns]
+            camera = (across[left:right][columns] * z, down[top:bottom][rows] * z, z.astype(float))
+            return F.bin_points(f.bin_from_camera, camera)
+
+        points = [camera_points(f, c) for f, c in zip(test.frames, crops)]
+        heights = [hits(f)[1][w] for f, w in zip(test.frames, windows)]
+        hsvs = [cv2.cvtColor(f.color, cv2.COLOR_RGB2HSV) for f in test.frames]
+        feature_steps = {
+            "features.crop": lambda: [F.bin_mask_crop(hits(f)[0]) for f in test.frames],
+            "features.geometry": lambda: [camera_points(f, c) for f, c in zip(test.frames, crops)],
+            "features.color": lambda: [
+                F._color_from_hsv(cv2.cvtColor(f.color, cv2.COLOR_RGB2HSV)[w])
+                for f, w in zip(test.frames, windows)
+            ],
+            "features.edge": lambda: [F._edges_in(h[..., 2], c) for h, c in zip(hsvs, crops)],
+            "features.dist2shelf": lambda: [
+                F.dist2shelf_code(1000.0 * F.shelf_distance(f.bin_box, p))
+                for f, p in zip(test.frames, points)
+            ],
+            "features.height3d": lambda: [
+                F.height_code(p[2] - f.bin_box.floor) for f, p in zip(test.frames, points)
+            ],
+            "features.height2d": lambda: [
+                F.height_code(h[~np.isfinite(f.depth[w])])
+                for f, h, w in zip(test.frames, heights, windows)
+            ],
+        }
+    else:
+        feature_steps = {
+            "features.crop": lambda: [F.bin_mask_crop(g["bin_mask"]) for g in geometry],
+            "features.geometry": lambda: [F.geometry_images(f) for f in test.frames],
+            "features.color": lambda: [F.color_code(f.color) for f in test.frames],
+            "features.edge": lambda: [F.edge_code(f.color) for f in test.frames],
+            "features.dist2shelf": code(F.dist2shelf_code, "dist2shelf"),
+            "features.height3d": code(F.height_code, "height3d"),
+            "features.height2d": code(F.height_code, "height2d"),
+        }
 
     def whole():
         frames_read = [dataset[i] for i in test_indices]
@@ -217,14 +275,8 @@ def worker(args) -> None:
             read_image(path / f"{m}.depth.png", cv2.IMREAD_UNCHANGED) for m in names
         ],
         "features": lambda: [F.compute_features(f) for f in test.frames],
-        "features.crop": lambda: [F.bin_mask_crop(g["bin_mask"]) for g in geometry],
-        "features.geometry": lambda: [F.geometry_images(f) for f in test.frames],
-        "features.color": lambda: [F.color_code(f.color) for f in test.frames],
-        "features.edge": lambda: [F.edge_code(f.color) for f in test.frames],
+        **feature_steps,
         "features.miss3d": miss3d,
-        "features.dist2shelf": code(F.dist2shelf_code, "dist2shelf"),
-        "features.height3d": code(F.height_code, "height3d"),
-        "features.height2d": code(F.height_code, "height2d"),
         "canvas": lambda: [
             pipeline.build_canvas([f], [r], pipeline.canvas_shape(f.bin_mask.shape, *step))
             for f, r in zip(feats, rows)
@@ -245,7 +297,9 @@ def worker(args) -> None:
             break
         seconds = {key: stage(function) for key, function in stages.items()}
         seconds |= host_round()
-        seconds["write"] = seconds["write.masks"] + seconds["write.overlay"]
+        seconds["write"] = tuple(
+            a + b for a, b in zip(seconds["write.masks"], seconds["write.overlay"])
+        )
         print(json.dumps(seconds), flush=True)
 
 
@@ -281,8 +335,9 @@ def ask_round(process: subprocess.Popen) -> dict:
     return json.loads(line)
 
 
-def medians(rounds: list[dict]) -> dict:
-    return {key: 1000 * statistics.median(r[key] for r in rounds) for key in rounds[0]}
+def medians(rounds: list[dict], which: int) -> dict:
+    """Median ms per frame of each stage: wall time (``which`` 0) or CPU time (1)."""
+    return {key: 1000 * statistics.median(r[key][which] for r in rounds) for key in rounds[0]}
 
 
 def table(columns: dict[str, dict]) -> str:
@@ -326,8 +381,9 @@ def main() -> None:
     for process in workers.values():
         process.stdin.close()
         process.wait()
-    columns = {name: medians(r) for name, r in rounds.items()}
-    text = table(columns)
+    columns = {f"{name}, CPU": medians(r, 1) for name, r in rounds.items()}
+    walls = {f"{name}, wall": medians(r, 0) for name, r in rounds.items()}
+    text = table(columns) + "\n\nWall time (the same rounds):\n\n" + table(walls)
     print(text)
     report = {
         "data": args.data,
@@ -337,12 +393,13 @@ def main() -> None:
         "baseline_repo": str(args.baseline_repo) if args.baseline_repo else None,
         "cpu_count": os.cpu_count(),
         "load_average": os.getloadavg(),
-        "ms_per_frame": columns,
+        "cpu_ms_per_frame": columns,
+        "wall_ms_per_frame": walls,
     }
     args.out.mkdir(parents=True, exist_ok=True)
     (args.out / "profile.json").write_text(json.dumps(report, indent=1) + "\n")
     title = f"{args.data} frames {args.test} (model fitted on {args.train}), "
-    title += f"medians of {args.repeats} interleaved rounds"
+    title += f"medians of {args.repeats} interleaved rounds, ms per frame"
     (args.out / "profile.md").write_text(f"{header(started)}{title}\n\n{text}\n")
 
 
