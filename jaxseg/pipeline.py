@@ -26,27 +26,33 @@ from .params import constrain
 from .posterior import HEIGHT2D_OFFSET, HEIGHT3D_CODES, Canvas, smoothed_posteriors
 from .segment import GRAPH_CUTS, SegmentConfig, segment_frame
 
-CANVAS_STEP = 160
-BATCH_SIZE = 1  # on 2 CPU cores: 26 ms/frame, 30 for batches of 2 (padding, less overlap)
+CANVAS_STEP = 160  # learning's batches: few shapes, each a costly compile
+SEGMENT_CANVAS_STEP = 64  # segmentation: less padding computed, a few more (cheap) compiles
+BATCH_SIZE = 1  # on CPU, one frame per call is fastest per frame (docs/performance.md)
 
 
-def canvas_shape(crop_shape: tuple[int, int]) -> tuple[int, int]:
-    """Crop (h, w) rounded up to multiples of ``CANVAS_STEP``.
+def canvas_shape(crop_shape: tuple[int, int], step: int = CANVAS_STEP) -> tuple[int, int]:
+    """Crop (h, w) rounded up to multiples of ``step``.
 
-    >>> canvas_shape((480, 495)), canvas_shape((100, 161))
-    ((480, 640), (160, 320))
+    >>> canvas_shape((480, 495)), canvas_shape((100, 161)), canvas_shape((345, 525), 64)
+    ((480, 640), (160, 320), (384, 576))
     """
-    return tuple(CANVAS_STEP * math.ceil(size / CANVAS_STEP) for size in crop_shape)
+    return tuple(step * math.ceil(size / step) for size in crop_shape)
 
 
 def joint_codes(features: FeatureImages) -> tuple[np.ndarray, np.ndarray]:
     """The two joint codes of ``Canvas`` (crop-sized int32); 3D codes win over height2D."""
-    color, edge, miss3d, dist2shelf, height3d, height2d = (
-        plane.astype(np.int32) + 1 for plane in features.codes
-    )
-    shape3d = dist2shelf * HEIGHT3D_CODES + height3d
-    geometry = np.where(shape3d > 0, shape3d, HEIGHT2D_OFFSET + height2d)
-    return color * 9 + edge * 3 + miss3d, geometry
+    color, edge, miss3d, dist2shelf, height3d, height2d = features.codes
+    appearance = color.astype(np.int32)  # (color + 1) * 9 + (edge + 1) * 3 + (miss3d + 1)
+    appearance *= 9
+    appearance += 3 * edge + miss3d
+    appearance += 13
+    geometry = dist2shelf.astype(np.int32)  # (dist2shelf + 1) * 257 + height3d + 1
+    geometry *= HEIGHT3D_CODES
+    geometry += height3d
+    geometry += HEIGHT3D_CODES + 1
+    np.copyto(geometry, height2d + np.int32(HEIGHT2D_OFFSET + 1), where=geometry <= 0)
+    return appearance, geometry
 
 
 def build_canvas(
@@ -72,6 +78,40 @@ def build_canvas(
     )
 
 
+SIMD_COLUMNS = 64  # windows start and end where OpenCV's vector loops over a row do
+
+
+def blur_nonzero(image: np.ndarray, sigma: float) -> np.ndarray:
+    """``cv2.GaussianBlur`` (31 x 31, REFLECT_101) of a 2D float image, the same numbers, computed
+    on the window of its non-zero pixels grown by twice the kernel's radius: 0 beyond it.
+
+    The window's columns start at a multiple of ``SIMD_COLUMNS`` and span a multiple of it (or
+    reach the image's edge), so every output pixel is summed as in the whole image's blur.
+
+    >>> image = np.zeros((200, 300), np.float32); image[50:60, 100:120] = 1
+    >>> whole = cv2.GaussianBlur(image, (31, 31), 4.0, borderType=cv2.BORDER_REFLECT_101)
+    >>> bool(np.array_equal(blur_nonzero(image, 4.0), whole))
+    True
+    """
+    size, margin = 2 * RADIUS + 1, 2 * RADIUS
+    rows, columns = np.flatnonzero(image.any(axis=1)), np.flatnonzero(image.any(axis=0))
+    height, width = image.shape
+    if rows.size == 0:
+        return np.zeros_like(image)
+    top, bottom = max(rows[0] - margin, 0), min(rows[-1] + 1 + margin, height)
+    left = max(columns[0] - margin, 0) // SIMD_COLUMNS * SIMD_COLUMNS
+    right = columns[-1] + 1 + margin
+    right = min(left + -(-(right - left) // SIMD_COLUMNS) * SIMD_COLUMNS, width)
+    if (bottom - top) * (right - left) >= height * width // 2:
+        return cv2.GaussianBlur(image, (size, size), sigma, borderType=cv2.BORDER_REFLECT_101)
+    window = np.ascontiguousarray(image[top:bottom, left:right])
+    blurred = np.zeros_like(image)
+    blurred[top:bottom, left:right] = cv2.GaussianBlur(
+        window, (size, size), sigma, borderType=cv2.BORDER_REFLECT_101
+    )
+    return blurred
+
+
 class CanvasBatch(NamedTuple):
     """Frames on one canvas: ``indices`` of the frames (the first ``real``, then copies of the
     first to fill the batch), the canvas size (h, w) and the stacked ``Canvas``."""
@@ -88,13 +128,15 @@ def canvas_batches(
     batch_size: int,
     *,
     slots: int | None = None,
+    step: int = CANVAS_STEP,
 ) -> Iterator[CanvasBatch]:
-    """Frames grouped by canvas (and, unless ``slots`` fixes it for all, by their number of
-    table ``rows``), in batches of ``batch_size``; a short batch is filled with copies of its
-    first frame, so the batch size never changes the compiled shape."""
+    """Frames grouped by canvas (crops rounded up to multiples of ``step``; and, unless
+    ``slots`` fixes it for all, by their number of table ``rows``), in batches of
+    ``batch_size``; a short batch is filled with copies of its first frame, so the batch size
+    never changes the compiled shape."""
     groups = defaultdict(list)
     for index, (f, frame_rows) in enumerate(zip(features, rows, strict=True)):
-        shape = canvas_shape(f.bin_mask.shape)
+        shape = canvas_shape(f.bin_mask.shape, step)
         groups[shape, slots or len(frame_rows)].append(index)
     for (shape, _), members in groups.items():
         for start in range(0, len(members), batch_size):
@@ -164,6 +206,7 @@ class Segmenter:
         self.config = config.check()
         self.batch_size = batch_size
         self.keep_posteriors = keep_posteriors  # results carry their smoothed posteriors
+        self.canvas_step = SEGMENT_CANVAS_STEP  # crops padded to multiples of it
         self.counts = jnp.asarray(model.counts, jnp.float32)
         self.weights = jnp.asarray(model.feature_weights)
         self.sigma = float(constrain(model.params).posterior_sigma)
@@ -171,12 +214,11 @@ class Segmenter:
 
     def smooth(self, image: np.ndarray) -> np.ndarray:
         """The posterior smoothing of one crop-sized image (OpenCV; equals the JAX blur)."""
-        size = 2 * RADIUS + 1
-        return cv2.GaussianBlur(image, (size, size), self.sigma, borderType=cv2.BORDER_REFLECT_101)
+        return blur_nonzero(image, self.sigma)
 
     def _batches(self, features, candidates) -> Iterator[tuple[list[int], Canvas]]:
         rows = [self.model.rows(names) for names in candidates]
-        for batch in canvas_batches(features, rows, self.batch_size):
+        for batch in canvas_batches(features, rows, self.batch_size, step=self.canvas_step):
             yield batch.indices[: batch.real], batch.canvas
 
     def grid(self, features: FeatureImages, frame: Frame | None):
