@@ -67,13 +67,11 @@ def test_learn_writes_a_model_and_its_curve(tmp_path, capsys, synthetic_frames):
 
 
 def test_learn_reports_each_validation_above_its_progress_bar(capsys):
-    import argparse
-
     from jaxseg.cli.learning import validation_reporter
     from jaxseg.learn import Step
 
-    validation_reporter(argparse.Namespace(val_frames=None))(Step(10, 0.5, 0.6104), True)
-    validation_reporter(argparse.Namespace(val_frames="6-7"))(Step(20, 0.5, 0.59), False)
+    validation_reporter("training frames, cross-validated")(Step(10, 0.5, 0.6104), True)
+    validation_reporter("validation frames")(Step(20, 0.5, 0.59), False)
     assert capsys.readouterr().err.splitlines() == [
         "step 10: F0.5 0.610 on training frames, cross-validated (best so far)",
         "step 20: F0.5 0.590 on validation frames",

@@ -31,16 +31,19 @@ def command_fit(args) -> None:
     from ..frame import SHELF
     from ..model import fit_model
     from ..model_file import save_model
+    from ..parameter_sets.sets import load_parameter_set
 
     output = Path(args.output)
     check_new_file(output, args.force)
     features = parse_features(args.features)  # before any frame is read
+    params, source = load_parameter_set(args.params)
     prepared = load_selected(args, args.frames, args.quiet)
     model = fit_model(
         prepared.frames,
         prepared.features,
         use_features=features,
-        info=runs.training_info(args.data, args.frames),
+        params=params,
+        info={**runs.training_info(args.data, args.frames), **source},
     )
     save_model(model, output)
     objects = [name for name in model.objects if name != SHELF]

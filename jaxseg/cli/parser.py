@@ -41,12 +41,20 @@ def parse_names(text: str | None) -> tuple[str, ...]:
     return tuple(name.strip() for name in (text or "").split(",") if name.strip())
 
 
-def add_data_arguments(parser, frames_help: str) -> None:
-    parser.add_argument(
-        "data",
-        help="a data set folder (its format is detected), or a folder "
-        "name under $JAXSEG_DATA (default ../shared/data)",
+def add_data_arguments(parser, frames_help: str, *, many: bool = False) -> None:
+    where = (
+        "a data set folder (its format is detected), or a folder name under $JAXSEG_DATA "
+        "(default ../shared/data)"
     )
+    if many:  # learn: one scene, or several that learn one parameter set
+        parser.add_argument(
+            "data",
+            nargs="+",
+            metavar="DATA[:FRAMES]",
+            help=where + "; several learn one parameter set, each scene its own histograms",
+        )
+    else:
+        parser.add_argument("data", help=where)
     parser.add_argument(
         "--frames", help=frames_help + "; or a split, e.g. lab-train or lab-test:0-24"
     )
@@ -128,9 +136,46 @@ def add_variant_arguments(parser) -> None:
     add_seed(group, "extra candidates and random forests")
 
 
+def add_params_argument(fit) -> None:
+    from ..parameter_sets import DEFAULT, NAMES
+
+    fit.add_argument(
+        "--params",
+        metavar="NAME|MODEL",
+        default=DEFAULT,
+        help=f"the parameters: {' or '.join(NAMES)} (shipped sets), or a model file's "
+        "(default %(default)s)",
+    )
+
+
+def add_scene_arguments(learning) -> None:
+    learning.add_argument(
+        "--val-scene",
+        action="append",
+        metavar="DATA[:FRAMES]",
+        help="a scene held out for early stopping (cross-validated on its frames); repeat for "
+        "several",
+    )
+    learning.add_argument(
+        "--augment",
+        metavar="KINDS",
+        help="alter copies of the scored frames: all, photometric, geometric, or some of "
+        "exposure,cast,saturation,highlights,shadows,pose,box,dropout",
+    )
+    learning.add_argument(
+        "--augment-copies",
+        type=whole_number(1, 16),
+        default=1,
+        metavar="N",
+        help="altered copies per training frame (default %(default)s)",
+    )
+    add_seed(learning, "the augmentation")
+
+
 def add_learning_arguments(learning) -> None:
-    add_data_arguments(learning, "training frames, e.g. 0-7 (default: all)")
+    add_data_arguments(learning, "training frames, e.g. 0-7 (default: all)", many=True)
     learning.add_argument("--val-frames", help="validation frames for early stopping, e.g. 6-7")
+    add_scene_arguments(learning)
     learning.add_argument(
         "--init",
         metavar="MODEL",
@@ -193,6 +238,7 @@ def build_parser() -> argparse.ArgumentParser:
     fit = verbs.add_parser("fit", parents=[quiet], help="learn likelihoods from labelled frames")
     add_data_arguments(fit, "training frames, e.g. 0-7 (default: all)")
     fit.add_argument("--features", help=f"comma-separated subset of {','.join(FEATURES)}")
+    add_params_argument(fit)
     fit.add_argument("-o", "--output", required=True, metavar="MODEL")
     fit.add_argument("--force", action="store_true", help="overwrite MODEL")
 

@@ -7,6 +7,7 @@ win just by memorising the pixels they are scored on.
 from __future__ import annotations
 
 from collections.abc import Sequence
+from typing import NamedTuple
 
 import numpy as np
 
@@ -18,6 +19,14 @@ from ..runs.evaluation import Prepared
 from ..tables import count_histograms
 from .config import BATCH_SIZE
 from .soft import LearnBatch
+
+
+class Scored(NamedTuple):
+    """Frames to score in training (with their features), frame i a copy of training frame
+    ``sources[i]``."""
+
+    prepared: Prepared
+    sources: list[int]
 
 
 def frame_counts(frame: Frame, features: FeatureImages, objects: Sequence[str]) -> np.ndarray:
@@ -46,25 +55,34 @@ def leave_one_out_models(prepared: Prepared, model: Model) -> list[Model]:
 
 
 def make_batches(
-    prepared: Prepared, model: Model, *, batch_size: int = BATCH_SIZE, leave_one_out: bool = True
+    prepared: Prepared,
+    model: Model,
+    *,
+    batch_size: int = BATCH_SIZE,
+    leave_one_out: bool = True,
+    scored: Scored | None = None,
 ) -> list[LearnBatch]:
     """Leave-one-frame-out training batches grouped by canvas; every batch has as many candidate
     slots as the most crowded training frame (so one compile serves all), and short batches are
     filled with copies that count no pairs; a batch holds at most as many frames as there are.
     With ``leave_one_out=False`` every frame is scored with ``model``'s own tables (for frames
-    the model was not fitted on)."""
-    batch_size = min(batch_size, len(prepared.frames))  # no padding beyond the frames there are
+    the model was not fitted on). ``scored`` gives the frames to score instead of ``prepared``'s
+    (altered copies, ``augment``): each with the tables of the training frames but its source."""
+    scored = scored or Scored(prepared, list(range(len(prepared.frames))))
+    frames = scored.prepared
+    batch_size = min(batch_size, len(frames.frames))  # no padding beyond the frames there are
     if leave_one_out:
         per_frame = all_frame_counts(prepared, model)
         total = np.sum(per_frame, axis=0)
     else:
         total = np.asarray(model.counts)
         per_frame = [np.zeros_like(total)] * len(prepared.frames)
-    slots = 1 + max(len(frame.candidates) for frame in prepared.frames)
-    rows = [model.rows(frame.candidates) for frame in prepared.frames]
+    held = [per_frame[source] for source in scored.sources]
+    slots = 1 + max(len(frame.candidates) for frame in frames.frames)
+    rows = [model.rows(frame.candidates) for frame in frames.frames]
     return [
-        _batch(prepared, batch, slots, per_frame, total)
-        for batch in canvas_batches(prepared.features, rows, batch_size, slots=slots)
+        _batch(frames, batch, slots, held, total)
+        for batch in canvas_batches(frames.features, rows, batch_size, slots=slots)
     ]
 
 

@@ -168,7 +168,6 @@ def learn_parameters(
     )
     batches = make_batches(train, model, batch_size=config.batch_size)
     batches = [gradient.step_data(batch) for batch in batches]
-    adam = optimiser(config)
     loss_and_grad = loss_function(model, config.temperature)
 
     held_out = None if val is not None else leave_one_out_models(train, model)
@@ -178,7 +177,68 @@ def learn_parameters(
             return evaluate(model.with_params(params), val).summary.f05
         return cross_validated_f05(held_out, train, params)
 
-    start = model.params
+    def step_loss(params, step):
+        return loss_and_grad(params, batches[(step - 1) % len(batches)])
+
+    descent = descend(
+        model.params,
+        step_loss,
+        validate,
+        config,
+        progress=progress,
+        on_validation=on_validation,
+        keep_on_interrupt=keep_on_interrupt,
+    )
+    validation = "validation frames" if val is not None else "training frames, cross-validated"
+    return descent.learned(model, validation)
+
+
+class Descent(NamedTuple):
+    """What ``descend`` found: the best validated parameters, their step and F0.5, the history,
+    seconds per step, why it stopped and whether Ctrl-C stopped it."""
+
+    params: Params
+    best_step: int
+    best_f05: float
+    history: list[Step]
+    seconds_per_step: float
+    stopped: str
+    interrupted: bool
+
+    def learned(self, model: Model, validation: str) -> Learned:
+        """``Learned`` with ``model`` carrying the best parameters and the outcome in its info."""
+        outcome = {
+            "kept_step": self.best_step,
+            "kept_f05": self.best_f05,
+            "f05_on": validation,
+            "stopped": self.stopped,
+        }
+        kept = dataclasses.replace(model.with_params(self.params), info={**model.info, **outcome})
+        return Learned(
+            kept,
+            self.history,
+            self.best_step,
+            self.seconds_per_step,
+            validation,
+            self.stopped,
+            self.interrupted,
+        )
+
+
+def descend(
+    start: Params,
+    step_loss: Callable[[Params, int], tuple],
+    validate: Callable[[Params], float],
+    config: LearnConfig,
+    *,
+    progress: Callable[[int], None] | None = None,
+    on_validation: Callable[[Step, bool], None] | None = None,
+    keep_on_interrupt: bool = False,
+) -> Descent:
+    """Adam from ``start`` on ``step_loss(params, step) -> (loss, gradient)`` (step from 1),
+    validated by ``validate`` every ``config.eval_every`` steps and before the first, with
+    ``learn_parameters``' stopping rules."""
+    adam = optimiser(config)
     params, state = start, adam.init(slots(start))
     history = [Step(0, float("nan"), validate(params))]
     best = (history[0].val_f05, params, 0)
@@ -189,7 +249,7 @@ def learn_parameters(
     interrupted, step = False, 0
     try:
         for step in range(1, steps + 1):
-            loss, grads = loss_and_grad(params, batches[(step - 1) % len(batches)])
+            loss, grads = step_loss(params, step)
             train_f05 = 1.0 - float(loss)
             if not np.isfinite(train_f05):
                 stopped = (
@@ -220,7 +280,4 @@ def learn_parameters(
         interrupted = True
         stopped = f"at step {step}: interrupted (Ctrl-C), the best parameters so far kept"
     seconds = (time.perf_counter() - started) / max(len(history) - 1, 1)
-    validation = "validation frames" if val is not None else "training frames, cross-validated"
-    outcome = {"kept_step": best[2], "kept_f05": best[0], "f05_on": validation, "stopped": stopped}
-    learned = dataclasses.replace(model.with_params(best[1]), info={**model.info, **outcome})
-    return Learned(learned, history, best[2], seconds, validation, stopped, interrupted)
+    return Descent(best[1], best[2], best[0], history, seconds, stopped, interrupted)

@@ -104,9 +104,10 @@ def _floor_area(obj: SyntheticObject) -> float:
     return float((obj.size[0] + 2 * reach[0]) * (obj.size[1] + 2 * reach[1]))
 
 
-def _arrange(objects, box, rng, shape):
+def _arrange(objects, box, rng, shape, view: Callable = random_view):
     """Placements and a camera pose under which every object is placed and keeps
-    ``MIN_VISIBLE`` of the image (checked on a quarter-size label render): the first of
+    ``MIN_VISIBLE`` of the image (checked on a quarter-size label render; camera poses drawn by
+    ``view(rng, box)``): the first of
     ``ARRANGE_TRIES`` arrangements that does, else the one that places most objects and shows
     its least visible one best."""
     small = (shape[0] // 4, shape[1] // 4)
@@ -114,7 +115,7 @@ def _arrange(objects, box, rng, shape):
     best, best_score = None, None
     for _ in range(ARRANGE_TRIES):
         placements = pack_objects(objects, rng, box)
-        bin_from_camera = random_view(rng, box)
+        bin_from_camera = view(rng, box)
         labels = render(placements, bin_from_camera, intrinsics, rng, shape=small, box=box).labels
         counts = np.bincount(labels.ravel(), minlength=len(placements) + 1)[1:]
         score = (len(placements), counts.min(initial=labels.size) / labels.size)
