@@ -1,28 +1,33 @@
 """Transfer of learned parameters to scenes they were not learned on: learn-on -> test-on,
 for the paper's parameters, single-scene learning and multi-scene learning with augmentation.
 
-    python experiments/transfer.py [--benchmark WAREHOUSE] [--steps 50] [--relearn]
+    python experiments/transfer.py [--benchmark WAREHOUSE] [--steps 40] [--relearn]
+
+Multi-scene sets are learned (``jaxseg.learn_scenes``) on five varied synthetic scenes
+(``jaxseg.generate_scene``, seeds 1-5, 6 frames each) and 12 lab-train frames, in several
+variants (learning rate, trust, frozen parameters, kinds of augmentation); every 10 steps each
+variant is scored on four held-out scenes, each cross-validated on its own frames: binB 0-7,
+pencilcup 0-7 and synthetic scenes 50 and 51. The variant and step of each set are chosen by
+the mean over the held-out scenes it may see: without pencilcup (for the pencilcup cell),
+without binB (for binB's), and with both (the shipped set, ``--params learned``). No test frame
+is seen by learning or choosing.
 
 Every cell fits the histograms on the test scene's own training frames (real scenes 0-7, the
 benchmark's lab-train, a synthetic scene's frames 0-7) and scores the hard pipeline on its test
 frames (8-14, lab-test / venue-test, 8-14). Single-scene models are the committed ones
-(experiments/models/{binB,pencilcup,benchmark}-learned.json). Multi-scene sets are learned here
-(``jaxseg.learn_scenes``) on the real scenes but the one tested, 24 lab-train frames and
-synthetic scenes of their own seeds (``jaxseg.synthetic.generate_scene``), early-stopped on two
-held-out synthetic scenes (cross-validated on their frames); which augmentation they use is
-chosen first, by the same held-out scenes (never a test frame). Learned sets are kept in
-experiments/models/transfer-*.json and reused unless --relearn.
+(experiments/models/{binB,pencilcup,benchmark}-learned.json). The sweep is cached in
+experiments/models/transfer-sweep.json and reused unless --relearn.
 """
 
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import json
 import time
 from pathlib import Path
 
 import harness
+import jax.numpy as jnp
 import matplotlib.pyplot as plt
 import numpy as np
 
@@ -30,15 +35,30 @@ import jaxseg
 from jaxseg.learn import LearnConfig
 from jaxseg.learn.augment import GEOMETRIC, KINDS, PHOTOMETRIC, Augmentation
 from jaxseg.learn.scenes import Scene, learn_scenes
-from jaxseg.parameter_sets.sets import save_parameter_set, shipped_path
+from jaxseg.parameter_sets.sets import parameter_set, save_parameter_set, shipped_path
 from jaxseg.synthetic import generate_split
 from jaxseg.synthetic.scenes import generate_scene
 
 MODELS = Path(__file__).resolve().parent / "models"
 BINB, PENCILCUP = "apc2016-mit-binB", "apc2016-mit-pencilcup"
-TRAIN_SEEDS, VAL_SEEDS, TEST_SEEDS = (1, 2, 3), (50, 51), (100, 101)
+TRAIN_SEEDS, VAL_SEEDS, TEST_SEEDS = (1, 2, 3, 4, 5), (50, 51), (100, 101)
+TRAIN_SCENES = (*(f"scene-{seed}" for seed in TRAIN_SEEDS), "lab-train:0-11")
+SYNTHETIC_VAL = tuple(f"scene-{seed}" for seed in VAL_SEEDS)
+VAL_SCENES = ("binB:0-7", "pencilcup:0-7", *SYNTHETIC_VAL)
+PURPOSES = {"no-pencilcup": ("binB:0-7",), "no-binB": ("pencilcup:0-7",), "all": VAL_SCENES[:2]}
+EVERY = 10
+SHARP = ("sigma_hue", "sigma_achromatic", "sigma_height3d", "sigma_height2d")
+SHARP += ("p_uni_height3d", "p_uni_height2d")
+VARIANTS = {  # name -> (LearnConfig settings, augmentation kinds)
+    "all kinds, lr 0.05": ({"learning_rate": 0.05}, KINDS),
+    "all kinds, lr 0.02": ({"learning_rate": 0.02}, KINDS),
+    "all kinds, lr 0.1, trust": ({"learning_rate": 0.1, "learn_trust": True}, KINDS),
+    "all kinds, lr 0.05, sharp ones frozen": ({"learning_rate": 0.05, "frozen": SHARP}, KINDS),
+    "no augmentation, lr 0.05": ({"learning_rate": 0.05}, ()),
+    "photometric, lr 0.05": ({"learning_rate": 0.05}, PHOTOMETRIC),
+    "geometric, lr 0.05": ({"learning_rate": 0.05}, GEOMETRIC),
+}
 SCENE_FRAMES = 6  # frames of each synthetic training and validation scene
-ARMS = {"none": (), "photometric": PHOTOMETRIC, "geometric": GEOMETRIC, "all": KINDS}
 SINGLE = {"binB": "binB-learned.json", "pencilcup": "pencilcup-learned.json"}
 SINGLE["lab"] = "benchmark-learned.json"
 
@@ -65,8 +85,6 @@ def load_all(args) -> dict[str, jaxseg.Prepared]:
     sets = {}
     for seed in TRAIN_SEEDS + VAL_SEEDS:
         sets[f"scene-{seed}"] = prepared(generate_scene(SCENE_FRAMES, seed=seed))
-    if args.ablation:  # synthetic scenes only
-        return sets
     for short, name in (("binB", BINB), ("pencilcup", PENCILCUP)):
         sets[f"{short}:0-7"], sets[f"{short}:8-14"] = real(name, "0-7"), real(name, "8-14")
     sets["lab-train"] = benchmark_split(args, "lab-train", 100)
@@ -80,42 +98,58 @@ def load_all(args) -> dict[str, jaxseg.Prepared]:
     return sets
 
 
-def learned_set(name: str, args, learn) -> tuple[jaxseg.Params, dict]:
-    """The parameters (and info) of experiments/models/transfer-NAME.json, learned by
-    ``learn()`` when missing or with --relearn."""
-    path = MODELS / f"transfer-{name}.json"
-    if path.exists() and not args.relearn:
-        model = jaxseg.load_model(path)
-        return model.params, model.info
-    started = time.perf_counter()
-    result = learn()
-    info = {
-        **result.model.info,
-        "history": [list(step) for step in result.history],
-        "minutes": round((time.perf_counter() - started) / 60, 1),
-    }
-    model = dataclasses.replace(result.model, info=info)
-    save_parameter_set(model, path)
-    print(
-        f"{name}: kept step {result.best_step}, held-out F0.5 {info['kept_f05']:.3f} "
-        f"(start {result.history[0].val_f05:.3f}), {info['minutes']} min",
-        flush=True,
+def as_lists(params: jaxseg.Params) -> dict:
+    return {key: np.asarray(value).tolist() for key, value in params._asdict().items()}
+
+
+def from_lists(values: dict) -> jaxseg.Params:
+    return jaxseg.Params(**{key: jnp.asarray(v, jnp.float32) for key, v in values.items()})
+
+
+def run_variant(sets, settings: dict, aug_kinds, args) -> list[dict]:
+    """One multi-scene run over the training scenes: every validation's parameters and
+    per-held-out-scene F0.5 (step 0: the paper's parameters)."""
+    train = [Scene(name, sets[name]) for name in TRAIN_SCENES]
+    val = [Scene(name, sets[name]) for name in VAL_SCENES]
+    config = LearnConfig(
+        steps=args.steps, batch_size=2, eval_every=EVERY, patience=10**6, **settings
     )
-    return model.params, info
+    records = []
+
+    def record(params, scores):
+        step = EVERY * len(records)
+        records.append({"step": step, "params": as_lists(params), "scores": scores})
+        shown = ", ".join(f"{name} {value:.3f}" for name, value in scores.items())
+        print(f"  step {step}: {shown}", flush=True)
+
+    augmentation = Augmentation(kinds=aug_kinds) if aug_kinds else None
+    learn_scenes(train, config, val=val, augmentation=augmentation, on_scores=record)
+    return records
 
 
-def multi(sets, names, args, augmentation, command, steps=None) -> callable:
-    train = [Scene(name, sets[name]) for name in names]
-    val = [Scene(f"scene-{seed}", sets[f"scene-{seed}"]) for seed in VAL_SEEDS]
-    config = LearnConfig(steps=steps or args.steps, batch_size=2, eval_every=10, patience=3)
-    info = {"command": command, "data": ", ".join(names)}
+def sweep(sets, args) -> dict[str, list[dict]]:
+    """Every variant's validations (cached in experiments/models/transfer-sweep.json)."""
+    path = MODELS / "transfer-sweep.json"
+    done = json.loads(path.read_text()) if path.exists() and not args.relearn else {}
+    for name, (settings, kinds) in VARIANTS.items():
+        if name not in done:
+            print(name, flush=True)
+            done[name] = run_variant(sets, settings, kinds, args)
+            path.write_text(json.dumps(done))
+    return done
 
-    def report(step, best):
-        print(f"  step {step.step}: held-out F0.5 {step.val_f05:.3f}", flush=True)
 
-    return lambda: learn_scenes(
-        train, config, val=val, augmentation=augmentation, info=info, on_validation=report
-    )
+def choose(runs: dict[str, list[dict]], scenes) -> dict:
+    """The (variant, step) with the best mean F0.5 over the held-out ``scenes`` (the earliest
+    and first on ties, so the paper's parameters where nothing beats them)."""
+    best = None
+    for name, records in runs.items():
+        for record in records:
+            mean = float(np.mean([record["scores"][scene] for scene in scenes]))
+            if best is None or mean > best["mean"] + 1e-9:
+                best = {"variant": name, "step": record["step"], "mean": mean, **record}
+    paper = float(np.mean([next(iter(runs.values()))[0]["scores"][s] for s in scenes]))
+    return {**best, "paper_mean": paper, "selected_on": list(scenes)}
 
 
 def f05(params, train: jaxseg.Prepared, test: jaxseg.Prepared) -> dict:
@@ -127,10 +161,7 @@ def f05(params, train: jaxseg.Prepared, test: jaxseg.Prepared) -> dict:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--benchmark", help="a written `jaxseg benchmark` (else rendered here)")
-    parser.add_argument("--steps", type=int, default=30)
-    parser.add_argument(
-        "--ablation", action="store_true", help="what each kind of augmentation adds, instead"
-    )
+    parser.add_argument("--steps", type=int, default=40)
     parser.add_argument("--relearn", action="store_true")
     parser.add_argument("--out", type=Path, default=harness.RESULTS / "transfer")
     args = parser.parse_args()
@@ -138,22 +169,25 @@ def main() -> None:
     command = "python experiments/transfer.py"
     sets = load_all(args)
     print(f"loaded {len(sets)} frame sets", flush=True)
-    synthetic = [f"scene-{seed}" for seed in TRAIN_SEEDS]
 
-    if args.ablation:
-        return ablate(sets, synthetic, args, command)
-    augmentation = Augmentation()  # every kind: fixed beforehand (the ablation measures each)
-    everything = ["binB:0-7", "pencilcup:0-7", "lab-train:0-11", *synthetic]
-    runs = {
-        "all": everything,
-        "no-pencilcup": [n for n in everything if not n.startswith("pencilcup")],
-        "no-binB": [n for n in everything if not n.startswith("binB")],
-    }
-    learned = {
-        name: learned_set(name, args, multi(sets, names, args, augmentation, command))
-        for name, names in runs.items()
-    }
-    shipped = jaxseg.load_model(MODELS / "transfer-all.json")  # learned on every scene
+    runs = sweep(sets, args)
+    learned = {}
+    for purpose, real_val in PURPOSES.items():
+        choice = choose(runs, (*real_val, *SYNTHETIC_VAL))
+        info = {
+            "command": command,
+            "scenes": list(TRAIN_SCENES),
+            "data": ", ".join(TRAIN_SCENES),
+            "selected_on": choice["selected_on"],
+            "variant": choice["variant"],
+            "kept_step": choice["step"],
+            "held_out_f05": choice["mean"],
+            "held_out_f05_paper": choice["paper_mean"],
+        }
+        params = from_lists(choice["params"])
+        save_parameter_set(parameter_set(params, info), MODELS / f"transfer-{purpose}.json")
+        learned[purpose] = (params, info)
+    shipped = jaxseg.load_model(MODELS / "transfer-all.json")  # selected on both real scenes
     save_parameter_set(shipped, shipped_path("learned"))
     single = {name: jaxseg.load_model(MODELS / file).params for name, file in SINGLE.items()}
     paper = jaxseg.paper_params()
@@ -185,37 +219,16 @@ def main() -> None:
             }
         )
         print(rows[-1]["cell"], {k: round(v["f05"], 3) for k, v in scores.items()}, flush=True)
-    write(args, rows, learned)
+    write(args, rows, learned, runs)
 
 
-def ablate(sets, synthetic, args, command) -> None:
-    """Each kind of augmentation alone and all together, learned on the synthetic training
-    scenes and measured on the held-out synthetic scenes (their frames cross-validated)."""
-    ablation = {}
-    for arm, kinds in ARMS.items():
-        augmentation = Augmentation(kinds=kinds) if kinds else None
-        learn = multi(sets, synthetic, args, augmentation, command + " --ablation")
-        _, info = learned_set(f"ablation-{arm}", args, learn)
-        ablation[arm] = {"start": info["history"][0][2], "kept": info["kept_f05"]}
-    arms = harness.table(
-        ["augmentation", "held-out scenes F0.5, paper (start)", "learned (kept step)", "gain"],
-        [[n, a["start"], a["kept"], a["kept"] - a["start"]] for n, a in ablation.items()],
-    )
-    markdown = (
-        "**Augmentation** (learned on synthetic scenes "
-        f"{', '.join(synthetic)}; F0.5 on held-out scenes "
-        f"{', '.join(f'scene-{s}' for s in VAL_SEEDS)}, cross-validated)\n\n{arms}"
-    )
-    fig, ax = plt.subplots(figsize=(5, 3.4))
-    ax.bar(list(ablation), [a["kept"] for a in ablation.values()], color="tab:green")
-    ax.axhline(next(iter(ablation.values()))["start"], color="gray", ls=":", label="paper")
-    ax.set_ylabel("held-out F0.5")
-    ax.legend(fontsize=8)
-    args.figure = "augmentation"
-    harness.write_outputs(args, fig, markdown, {"arms": ablation})
+def variant_row(name, records) -> list:
+    best = max(records, key=lambda r: np.mean(list(r["scores"].values())))
+    scores = [best["scores"][scene] for scene in VAL_SCENES]
+    return [name, best["step"], *scores, float(np.mean(scores))]
 
 
-def write(args, rows, learned) -> None:
+def write(args, rows, learned, runs) -> None:
     columns = ("paper", "single-scene", "multi-scene + augmentation")
     held = [row for row in rows if row["held_out"]]
     means = {c: float(np.mean([row[c] for row in held])) for c in columns}
@@ -229,15 +242,23 @@ def write(args, rows, learned) -> None:
         + [["mean over held-out cells", "", "", "", *means.values()]],
     )
     sets = harness.table(
-        ["multi-scene set", "learned on", "held-out F0.5 start", "kept", "kept step"],
+        ["multi-scene set", "selected on (held out)", "variant", "step", "held-out F0.5", "paper"],
         [
-            [n, info["data"], info["history"][0][2], info["kept_f05"], info["kept_step"]]
-            for n, (_, info) in learned.items()
+            [n, ", ".join(i["selected_on"]), i["variant"], i["kept_step"], i["held_out_f05"]]
+            + [i["held_out_f05_paper"]]
+            for n, (_, i) in learned.items()
         ],
+    )
+    variants = harness.table(
+        ["variant", "best step", *VAL_SCENES, "mean"],
+        [variant_row(name, records) for name, records in runs.items()],
     )
     markdown = (
         f"**Transfer** (F0.5; histograms from the test scene's training frames)\n\n{table}\n\n"
-        f"**Multi-scene sets** (early-stopped on held-out synthetic scenes)\n\n{sets}"
+        f"**Multi-scene sets** (learned on {', '.join(TRAIN_SCENES)}; variant and step chosen "
+        f"by the mean F0.5 on held-out scenes, cross-validated on their frames)\n\n{sets}\n\n"
+        f"**Variants** (each at its best step by the mean over the four held-out scenes; "
+        f"step 0 is the paper's parameters)\n\n{variants}"
     )
     fig, ax = plt.subplots(figsize=(9, 3.8))
     harness.grouped_bars(

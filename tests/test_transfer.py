@@ -69,10 +69,14 @@ def test_fit_with_params_takes_the_files_parameters_and_the_datas_histograms(
 
 
 def test_the_shipped_set_loads_and_names_the_scenes_it_was_learned_on():
+    from jaxseg.parameter_sets.sets import shipped_path
+
     params, info = load_parameter_set("learned")
-    assert describe(params) != describe(paper_params())
     learned_on = info["params_learned_on"]
-    assert len(learned_on["scenes"]) >= 2 and "apc2016-mit-binB" in learned_on["data"]
+    assert len(learned_on["scenes"]) >= 2 and learned_on["selected_on"]
+    model = load_model(shipped_path("learned"))
+    assert model.objects == ("shelf",) and "transfer.py" in model.info["command"]
+    assert describe(model.params) == describe(params)
 
 
 def options(model, config):

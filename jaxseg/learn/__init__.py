@@ -1,7 +1,8 @@
 """Learning the parameters by gradient descent on a soft F0.5.
 
 ``soft`` (the differentiable pipeline), ``gradient`` (its gradient by hand), ``batches``,
-``loop`` (``learn_parameters``) and ``report``. The settings (``config``) import no JAX; the
+``loop`` (``learn_parameters``), ``scenes`` (``learn_scenes``: several scenes, held-out
+validation), ``augment`` and ``report``. The settings (``config``) import no JAX; the
 rest is imported when first used, so reading the defaults starts nothing.
 """
 
@@ -13,6 +14,10 @@ from .config import LearnConfig as LearnConfig
 from .config import check_frames as check_frames
 
 _LAZY = {
+    "Augmentation": "augment",
+    "augmented": "augment",
+    "Scene": "scenes",
+    "learn_scenes": "scenes",
     "LearnBatch": "soft",
     "frame_counts": "batches",
     "make_batches": "batches",

@@ -64,16 +64,21 @@ def mean_loss(losses: Sequence[SceneLoss], params: Params, step: int):
     return sum(float(v) for v in values) / len(values), mean
 
 
-def validator(scenes: Sequence[Scene], features) -> Callable[[Params], float]:
+def validator(
+    scenes: Sequence[Scene], features, on_scores: Callable | None = None
+) -> Callable[[Params], float]:
     """``params -> mean over scenes of the hard F0.5, each scene cross-validated on its frames
-    with its own histograms``."""
+    with its own histograms``; ``on_scores(params, {scene name: F0.5})`` hears of each."""
     held = []
     for scene in scenes:
         model = fit_model(scene.prepared.frames, scene.prepared.features, use_features=features)
-        held.append((leave_one_out_models(scene.prepared, model), scene.prepared))
+        held.append((scene.name, leave_one_out_models(scene.prepared, model), scene.prepared))
 
     def validate(params: Params) -> float:
-        return float(np.mean([cross_validated_f05(m, p, params) for m, p in held]))
+        scores = {name: cross_validated_f05(m, p, params) for name, m, p in held}
+        if on_scores is not None:
+            on_scores(params, scores)
+        return float(np.mean(list(scores.values())))
 
     return validate
 
@@ -108,6 +113,7 @@ def learn_scenes(
     info: dict | None = None,
     progress: Callable[[int], None] | None = None,
     on_validation: Callable[[Step, bool], None] | None = None,
+    on_scores: Callable[[Params, dict], None] | None = None,
     keep_on_interrupt: bool = False,
 ) -> Learned:
     """Learn one parameter set over the ``train`` scenes (the mean of their soft losses),
@@ -117,7 +123,8 @@ def learn_scenes(
 
     The returned model holds the pooled histograms and sizes of all training scenes, the
     learned parameters, and in its ``info`` the scenes (``"scenes"``), validation scenes and
-    ``info``; otherwise as ``learn_parameters``.
+    ``info``; ``on_scores(params, {scene: F0.5})`` hears of each validation's per-scene
+    scores; otherwise as ``learn_parameters``.
     """
     check_scenes(train, val)
     pooled = fit_model(
@@ -133,7 +140,7 @@ def learn_scenes(
         if augmentation is not None:  # each scene's copies from a stream of their own
             scored = augmented(scene.prepared, augmentation, (seed, number))
         losses.append(scene_loss(scene, pooled.params, features, config, scored))
-    validate = validator(val or train, features)
+    validate = validator(val or train, features, on_scores)
 
     def step_loss(params, step):
         return mean_loss(losses, params, step)

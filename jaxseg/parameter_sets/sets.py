@@ -33,7 +33,8 @@ def load_parameter_set(spec: str) -> tuple[Params, dict]:
             f"{', '.join(NAMES)}"
         )
     model = load_model(path)
-    learned_on = {key: model.info[key] for key in ("scenes", "data", "frames") if key in model.info}
+    keys = ("scenes", "selected_on", "data", "frames")
+    learned_on = {key: model.info[key] for key in keys if key in model.info}
     return model.params, {"params": spec, "params_learned_on": learned_on}
 
 

@@ -1,7 +1,8 @@
 """Synthetic data, no external data needed: the demo's frames and the warehouse benchmark.
 
 ``scene`` (objects, light, placements, views), ``render`` (the ray caster), ``catalogue``
-(the objects and lighting regimes, as data), ``demo`` and ``benchmark``.
+(the objects and lighting regimes, as data), ``demo``, ``benchmark`` and ``scenes`` (varied
+scenes for learning).
 """
 
 from .benchmark import generate_benchmark as generate_benchmark
@@ -22,3 +23,4 @@ from .scene import SyntheticObject as SyntheticObject
 from .scene import intrinsics_for as intrinsics_for
 from .scene import look_at as look_at
 from .scene import object_parts as object_parts
+from .scenes import generate_scene as generate_scene
