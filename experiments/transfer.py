@@ -49,6 +49,7 @@ PURPOSES = {"no-pencilcup": ("binB:0-7",), "no-binB": ("pencilcup:0-7",), "all":
 EVERY = 10
 SHARP = ("sigma_hue", "sigma_achromatic", "sigma_height3d", "sigma_height2d")
 SHARP += ("p_uni_height3d", "p_uni_height2d")
+SHELF = ("shelf_prior",)
 VARIANTS = {  # name -> (LearnConfig settings, augmentation kinds)
     "all kinds, lr 0.05": ({"learning_rate": 0.05}, KINDS),
     "all kinds, lr 0.02": ({"learning_rate": 0.02}, KINDS),
@@ -57,7 +58,13 @@ VARIANTS = {  # name -> (LearnConfig settings, augmentation kinds)
     "no augmentation, lr 0.05": ({"learning_rate": 0.05}, ()),
     "photometric, lr 0.05": ({"learning_rate": 0.05}, PHOTOMETRIC),
     "geometric, lr 0.05": ({"learning_rate": 0.05}, GEOMETRIC),
+    # added after the sweep above showed pencilcup 0-7 going to F0.5 0 in every variant, and
+    # resetting one parameter at a time found the shelf prior (3 -> 10.6) the cause: these
+    # were made with pencilcup's training frames in view, so no set for pencilcup uses them
+    "all kinds, lr 0.05, shelf prior frozen": ({"learning_rate": 0.05, "frozen": SHELF}, KINDS),
+    "all kinds, lr 0.1, shelf prior frozen": ({"learning_rate": 0.1, "frozen": SHELF}, KINDS),
 }
+INFORMED_BY = {name: "pencilcup:0-7" for name in VARIANTS if "shelf prior frozen" in name}
 SCENE_FRAMES = 6  # frames of each synthetic training and validation scene
 SINGLE = {"binB": "binB-learned.json", "pencilcup": "pencilcup-learned.json"}
 SINGLE["lab"] = "benchmark-learned.json"
@@ -141,9 +148,12 @@ def sweep(sets, args) -> dict[str, list[dict]]:
 
 def choose(runs: dict[str, list[dict]], scenes) -> dict:
     """The (variant, step) with the best mean F0.5 over the held-out ``scenes`` (the earliest
-    and first on ties, so the paper's parameters where nothing beats them)."""
+    and first on ties, so the paper's parameters where nothing beats them), among the variants
+    not designed with another scene in view (``INFORMED_BY``)."""
     best = None
     for name, records in runs.items():
+        if name in INFORMED_BY and INFORMED_BY[name] not in scenes:
+            continue  # designed with a scene in view that this choice must not see
         for record in records:
             mean = float(np.mean([record["scores"][scene] for scene in scenes]))
             if best is None or mean > best["mean"] + 1e-9:
