@@ -87,6 +87,7 @@ def options(model, config):
     }
 
 
+@pytest.mark.slow
 def test_multi_scene_loss_is_the_mean_of_the_scenes_soft_losses(two_scenes):
     config = LearnConfig(batch_size=2)
     params = make_params(posterior_sigma=3.0)
@@ -101,6 +102,7 @@ def test_multi_scene_loss_is_the_mean_of_the_scenes_soft_losses(two_scenes):
     assert value == pytest.approx(np.mean(direct), rel=1e-4)
 
 
+@pytest.mark.slow
 def test_multi_scene_learning_runs_and_never_trains_on_a_held_out_scene(
     two_scenes, synthetic_prepared, monkeypatch
 ):
@@ -151,6 +153,7 @@ def test_augmentation_is_seeded_and_changes_pixels_within_its_bounds(two_scenes)
         parse_kinds("photometric,glare")
 
 
+@pytest.mark.slow
 def test_learn_takes_several_scenes_on_the_command_line(tmp_path, synthetic_frames):
     from jaxseg.io import write_generic_dataset
 
