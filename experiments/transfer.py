@@ -188,6 +188,9 @@ def main() -> None:
             "command": command,
             "scenes": list(TRAIN_SCENES),
             "data": ", ".join(TRAIN_SCENES),
+            "scenes_are": "scene-N: jaxseg.generate_scene(6, seed=N) at 640x480; lab-train:0-11: "
+            "the first 12 lab-train frames of jaxseg benchmark (seed 0); held out: binB:0-7 and "
+            "pencilcup:0-7 (apc2016-mit-*, cross-validated), scene-50/51 (6 frames each)",
             "selected_on": choice["selected_on"],
             "variant": choice["variant"],
             "kept_step": choice["step"],
