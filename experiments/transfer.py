@@ -16,7 +16,7 @@ Every cell fits the histograms on the test scene's own training frames (real sce
 benchmark's lab-train, a synthetic scene's frames 0-7) and scores the hard pipeline on its test
 frames (8-14, lab-test / venue-test, 8-14). Single-scene models are the committed ones
 (experiments/models/{binB,pencilcup,benchmark}-learned.json). The sweep is cached in
-experiments/models/transfer-sweep.json and reused unless --relearn.
+experiments/results/transfer/sweep.json and reused unless --relearn.
 """
 
 from __future__ import annotations
@@ -135,8 +135,8 @@ def run_variant(sets, settings: dict, aug_kinds, args) -> list[dict]:
 
 
 def sweep(sets, args) -> dict[str, list[dict]]:
-    """Every variant's validations (cached in experiments/models/transfer-sweep.json)."""
-    path = MODELS / "transfer-sweep.json"
+    """Every variant's validations (cached in experiments/results/transfer/sweep.json)."""
+    path = args.out / "sweep.json"
     done = json.loads(path.read_text()) if path.exists() and not args.relearn else {}
     for name, (settings, kinds) in VARIANTS.items():
         if name not in done:
