@@ -224,6 +224,24 @@ def read_image(path: Path, flags: int, *, within: Path | None = None) -> np.ndar
     """An image (``cv2.imdecode`` with ``flags``) whose header gives a size within
     ``MAX_IMAGE_PIXELS`` and ``MAX_IMAGE_SIDE``; else, or if missing, truncated or corrupt, one
     DataError line (every reader's images come through here)."""
+    return _decode(path, _image_bytes(path, within), flags)
+
+
+def read_rgb(path: Path, *, within: Path | None = None) -> np.ndarray:
+    """A colour image as (H, W, 3) uint8 RGB, read and checked as ``read_image`` reads it with
+    ``cv2.IMREAD_COLOR``: PNGs decoded straight into RGB where OpenCV can (the same pixels as
+    its BGR, swapped), other formats decoded as BGR and swapped."""
+    data = _image_bytes(path, within)
+    if data.startswith(PNG_START) and _IMREAD_COLOR_RGB is not None:
+        return _decode(path, data, _IMREAD_COLOR_RGB)
+    return cv2.cvtColor(_decode(path, data, cv2.IMREAD_COLOR), cv2.COLOR_BGR2RGB)
+
+
+_IMREAD_COLOR_RGB = getattr(cv2, "IMREAD_COLOR_RGB", None)  # OpenCV 4.10 and later
+
+
+def _image_bytes(path: Path, within: Path | None) -> bytes:
+    """The bytes of an image file whose header gives a size within the limits (``read_image``)."""
     data = read_bytes(path, IMAGE, within=within)
     size = image_size(data)
     if size is None:
@@ -236,6 +254,10 @@ def read_image(path: Path, flags: int, *, within: Path | None = None) -> np.ndar
         )
     if data.startswith(JPEG_START) and not jpeg_is_complete(data):
         raise DataError(f"{path}: truncated JPEG (no end-of-image marker after its image data)")
+    return data
+
+
+def _decode(path: Path, data: bytes, flags: int) -> np.ndarray:
     try:
         image = cv2.imdecode(np.frombuffer(data, np.uint8), flags)
     except cv2.error:

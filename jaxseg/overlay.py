@@ -75,18 +75,15 @@ def overlay_image(
     truth = None if truth is None else {n: _frame_mask(m, color, n) for n, m in truth.items()}
     names = [name for name in segments if name != SHELF]
     colors = {**object_colors(names), **(colors or {})}
-    picture = color.astype(np.float32)
-    for name in names:
-        mask = segments[name]
-        picture[mask] = (1 - alpha) * picture[mask] + alpha * np.array(colors[name], np.float32)
-    picture = picture.astype(np.uint8)
+    boxes = {name: mask_box(segments[name]) for name in names}
+    picture = tinted(color, [segments[n] for n in names], [colors[n] for n in names], alpha)
     if truth is not None:
         for name in names:
             if name in truth:
                 _dashed_outline(picture, truth[name], colors[name])
     for name in names:
-        _outline(picture, segments[name], colors[name], 2)
-        _label(picture, segments[name], name, colors[name])
+        _outline(picture, segments[name], boxes[name], colors[name], 2)
+        _label(picture, segments[name], boxes[name], name, colors[name])
     if not legend:
         return picture
     return with_panel(picture, legend_lines(segments, truth, colors))
@@ -208,16 +205,75 @@ def _frame_mask(mask, color: np.ndarray, name: str) -> np.ndarray:
     return mask.astype(bool)
 
 
-def _outline(picture, mask, rgb, thickness):
-    contours, _ = cv2.findContours(
-        mask.astype(np.uint8), cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE
-    )
+def tinted(
+    color: np.ndarray, masks: Sequence[np.ndarray], rgbs: Sequence[tuple], alpha: float
+) -> np.ndarray:
+    """``color`` as uint8 with each mask's pixels, in turn, ``(1 - alpha) * pixel + alpha *
+    rgb`` in float32 (truncated once, at the end). Where the masks do not overlap and the image
+    is uint8, each pixel is blended once: a 256-entry table per channel, on the mask's bounding
+    box only (the same values as the float image blended mask by mask)."""
+    if color.dtype != np.uint8 or _overlapping(masks):
+        picture = color.astype(np.float32)
+        for mask, rgb in zip(masks, rgbs, strict=True):
+            picture[mask] = (1 - alpha) * picture[mask] + alpha * np.array(rgb, np.float32)
+        return picture.astype(np.uint8)
+    picture = np.array(color, np.uint8, order="C")
+    levels = np.arange(256, dtype=np.float32)[:, None]
+    for mask, rgb in zip(masks, rgbs, strict=True):
+        box = mask_box(mask)
+        if box is None:
+            continue
+        top, left, bottom, right = box
+        window = picture[top:bottom, left:right]
+        table = (1 - alpha) * levels + alpha * np.array(rgb, np.float32)
+        table = table.astype(np.float32).astype(np.uint8)  # as stored, then as truncated
+        blended = cv2.LUT(window, table.reshape(256, 1, 3))
+        np.copyto(window, blended, where=mask[top:bottom, left:right, None])
+    return picture
+
+
+def _overlapping(masks: Sequence[np.ndarray]) -> bool:
+    """Whether a pixel lies in two of ``masks``."""
+    if len(masks) < 2:
+        return False
+    union = np.count_nonzero(np.logical_or.reduce(masks))
+    return union < sum(np.count_nonzero(mask) for mask in masks)
+
+
+def mask_box(mask: np.ndarray) -> tuple[int, int, int, int] | None:
+    """(top, left, bottom, right) of the pixels of a bool ``mask``; None if it has none.
+
+    >>> mask_box(np.eye(4, dtype=bool)[1:])
+    (0, 1, 3, 4)
+    """
+    rows = np.flatnonzero(mask.any(axis=1))
+    if rows.size == 0:
+        return None
+    top, bottom = int(rows[0]), int(rows[-1]) + 1
+    columns = np.flatnonzero(mask[top:bottom].any(axis=0))
+    return top, int(columns[0]), bottom, int(columns[-1]) + 1
+
+
+def _contours(mask: np.ndarray, box, mode: int, method: int):
+    """``cv2.findContours`` of a bool mask whose pixels lie in ``box`` (``mask_box``), run on
+    the box and a margin of one pixel: the same contours as on the whole mask."""
+    if box is None:
+        return ()
+    top, left, bottom, right = box
+    top, left = max(top - 1, 0), max(left - 1, 0)
+    window = mask[top : bottom + 1, left : right + 1].astype(np.uint8)
+    contours, _ = cv2.findContours(window, mode, method, offset=(left, top))
+    return contours
+
+
+def _outline(picture, mask, box, rgb, thickness):
+    contours = _contours(mask, box, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
     cv2.drawContours(picture, contours, -1, rgb, thickness)
 
 
 def _dashed_outline(picture, mask, rgb):
     """The outline of ``mask``, 2 pixels wide, in dashes of ``rgb`` and white."""
-    contours, _ = cv2.findContours(mask.astype(np.uint8), cv2.RETR_LIST, cv2.CHAIN_APPROX_NONE)
+    contours = _contours(mask, mask_box(mask), cv2.RETR_LIST, cv2.CHAIN_APPROX_NONE)
     height, width = picture.shape[:2]
     for contour in contours:
         points = contour[:, 0, :]
@@ -229,13 +285,27 @@ def _dashed_outline(picture, mask, rgb):
             picture[y[white], x[white]] = (255, 255, 255)
 
 
-def _label(picture, mask, text, rgb):
-    rows, columns = np.nonzero(mask)
-    if rows.size == 0:
+def mask_centre(mask: np.ndarray, box: tuple[int, int, int, int]) -> tuple[float, float]:
+    """The mean row and column of the pixels of ``mask``, all in ``box`` (``mask_box``): sums
+    of integers, exact, divided once (the values of ``np.nonzero(mask)``'s means).
+
+    >>> mask_centre(np.eye(4, dtype=bool), (0, 0, 4, 4))
+    (1.5, 1.5)
+    """
+    top, left, bottom, right = box
+    rows, columns = np.nonzero(mask[top:bottom, left:right])
+    count = rows.size
+    return (int(rows.sum()) + top * count) / count, (int(columns.sum()) + left * count) / count
+
+
+def _label(picture, mask, box, text, rgb):
+    """``text`` at the centre of the pixels of ``mask`` (in ``box``, ``mask_box``)."""
+    if box is None:
         return
+    row, column = mask_centre(mask, box)
     scale = max(picture.shape[0] / 960, 0.35)
     (width, height), _ = cv2.getTextSize(text, cv2.FONT_HERSHEY_SIMPLEX, scale, 1)
-    x = int(np.clip(columns.mean() - width / 2, 0, max(picture.shape[1] - width, 0)))
-    y = int(np.clip(rows.mean() + height / 2, height, picture.shape[0] - 1))
+    x = int(np.clip(column - width / 2, 0, max(picture.shape[1] - width, 0)))
+    y = int(np.clip(row + height / 2, height, picture.shape[0] - 1))
     cv2.putText(picture, text, (x, y), cv2.FONT_HERSHEY_SIMPLEX, scale, (0, 0, 0), 3, cv2.LINE_AA)
     cv2.putText(picture, text, (x, y), cv2.FONT_HERSHEY_SIMPLEX, scale, rgb, 1, cv2.LINE_AA)

@@ -1,6 +1,6 @@
 """The fast host paths equal their plain versions exactly: crop-only features, the windowed
-greedy blur, the REFLECT_101 padding, the slot-by-slot labelling, and the segmentation's finer
-canvases."""
+greedy blur, the REFLECT_101 padding, the slot-by-slot labelling, the segmentation's finer
+canvases, the overlay's drawing on bounding boxes, the depth tables and the RGB decoding."""
 
 from __future__ import annotations
 
@@ -10,8 +10,13 @@ import pytest
 
 import jaxseg
 from jaxseg import features as F
+from jaxseg import overlay
 from jaxseg.blur import RADIUS, reflect_pad
+from jaxseg.files import read_image, read_rgb
 from jaxseg.geometry import transform_points
+from jaxseg.io.generic.read import millimetres_to_metres, read_depth
+from jaxseg.io.mit import decode_depth, label_values, rotated_depth
+from jaxseg.runs.segmenting import chunk_bounds
 from jaxseg.pipeline import CANVAS_STEP, SEGMENT_CANVAS_STEP, blur_nonzero
 from jaxseg.segment import label_pixels
 
@@ -118,3 +123,113 @@ def test_joint_codes_follow_their_formula():
     np.testing.assert_array_equal(
         geometry, np.where(shape3d > 0, shape3d, HEIGHT2D_OFFSET + height2d)
     )
+
+
+def test_chunks_grow_from_one_frame_and_cover_every_frame_once():
+    assert chunk_bounds(0, 32) == []
+    for count in (1, 2, 5, 31, 32, 33, 100, 500):
+        for size in (1, 2, 7, 32):
+            bounds = chunk_bounds(count, size)
+            assert [start for start, _ in bounds] == [0] + [stop for _, stop in bounds[:-1]]
+            assert bounds[-1][1] == count
+            sizes = [stop - start for start, stop in bounds]
+            doubling = [min(2**k, size) for k in range(len(sizes))]
+            assert sizes[:-1] == doubling[:-1] and 0 < sizes[-1] <= doubling[-1]
+
+
+def _blobs(rng, shape, count, overlap=False):
+    """Random rectangles and discs, some at the image's edges, as bool masks."""
+    masks, taken = [], np.zeros(shape, bool)
+    for _ in range(count):
+        mask = np.zeros(shape, np.uint8)
+        y, x = rng.integers(-10, shape[0]), rng.integers(-10, shape[1])
+        if rng.random() < 0.5:
+            cv2.rectangle(mask, (int(x), int(y)), (int(x) + 60, int(y) + 40), 1, -1)
+        else:
+            cv2.circle(mask, (int(x), int(y)), int(rng.integers(3, 50)), 1, -1)
+        mask = mask.astype(bool) & (rng.random(shape) > 0.05)  # holes and specks
+        masks.append(mask if overlap else mask & ~taken)
+        taken |= mask
+    return masks
+
+
+def _plain_tint(color, masks, rgbs, alpha):
+    picture = color.astype(np.float32)
+    for mask, rgb in zip(masks, rgbs):
+        picture[mask] = (1 - alpha) * picture[mask] + alpha * np.array(rgb, np.float32)
+    return picture.astype(np.uint8)
+
+
+def _overlay_cases(bin_b):
+    rng = np.random.default_rng(6)
+    for index in (0, 9):
+        frame = bin_b[index]
+        masks = [frame.masks[name] for name in frame.candidates]
+        yield frame.color, masks
+    color = rng.integers(0, 256, (120, 160, 3)).astype(np.uint8)
+    for overlap in (False, True):
+        for _ in range(10):
+            yield color, _blobs(rng, color.shape[:2], 4, overlap)
+
+
+def test_tinting_on_bounding_boxes_equals_blending_the_float_image(bin_b):
+    for color, masks in _overlay_cases(bin_b):
+        rgbs = [overlay.object_color(k) for k in range(len(masks))]
+        for alpha in (0.45, 0.3, np.float64(0.7), 1.0):
+            expected = _plain_tint(color, masks, rgbs, alpha)
+            np.testing.assert_array_equal(overlay.tinted(color, masks, rgbs, alpha), expected)
+
+
+def test_contours_and_centres_on_bounding_boxes_equal_the_whole_frames(bin_b):
+    for _, masks in _overlay_cases(bin_b):
+        for mask in masks:
+            box = overlay.mask_box(mask)
+            assert (box is None) == (not mask.any())
+            for mode, method in (
+                (cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE),
+                (cv2.RETR_LIST, cv2.CHAIN_APPROX_NONE),
+            ):
+                whole, _ = cv2.findContours(mask.astype(np.uint8), mode, method)
+                windowed = overlay._contours(mask, box, mode, method)
+                assert len(windowed) == len(whole)
+                for a, b in zip(windowed, whole):
+                    np.testing.assert_array_equal(a, b)
+            if box is not None:
+                rows, columns = np.nonzero(mask)
+                assert overlay.mask_centre(mask, box) == (rows.mean(), columns.mean())
+
+
+def test_depth_tables_equal_their_formulas(tmp_path):
+    every = np.arange(2**16, dtype=np.uint16).reshape(256, 256)
+    for table, formula in ((decode_depth(every), rotated_depth(every)),):
+        np.testing.assert_array_equal(table.view(np.uint32), formula.view(np.uint32))
+    path = tmp_path / "depth.png"
+    cv2.imwrite(str(path), every)
+    expected = millimetres_to_metres(every)
+    np.testing.assert_array_equal(read_depth(path).view(np.uint32), expected.view(np.uint32))
+
+
+def test_label_values_are_the_unique_values():
+    rng = np.random.default_rng(7)
+    for dtype, high in ((np.uint8, 256), (np.uint16, 2**16), (np.int32, 50)):
+        labels = (rng.integers(0, high, (40, 50)) // 6 * 6).astype(dtype)
+        assert label_values(labels) == np.unique(labels).tolist()
+        assert label_values(labels[::2, 1:]) == np.unique(labels[::2, 1:]).tolist()
+
+
+def test_rgb_decoding_equals_bgr_swapped(tmp_path, bin_b):
+    rng = np.random.default_rng(8)
+    images = {
+        "rgb8.png": rng.integers(0, 256, (30, 40, 3)).astype(np.uint8),
+        "rgb16.png": rng.integers(0, 2**16, (30, 40, 3)).astype(np.uint16),
+        "grey.png": rng.integers(0, 256, (30, 40)).astype(np.uint8),
+        "rgba.png": rng.integers(0, 256, (30, 40, 4)).astype(np.uint8),
+        "rgb.jpg": rng.integers(0, 256, (30, 40, 3)).astype(np.uint8),
+    }
+    paths = [bin_b.path / f"{bin_b.frame_names[0]}.color.png"]
+    for name, image in images.items():
+        paths.append(tmp_path / name)
+        assert cv2.imwrite(str(paths[-1]), image)
+    for path in paths:
+        bgr = read_image(path, cv2.IMREAD_COLOR)
+        np.testing.assert_array_equal(read_rgb(path), cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB))

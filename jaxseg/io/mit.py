@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import re
 from collections.abc import Iterator
-from functools import cached_property
+from functools import cache, cached_property
 from pathlib import Path
 
 import cv2
@@ -17,7 +17,7 @@ import numpy as np
 
 from ..checks import check_name, check_pose, finite_float, json_kind, shown
 from ..errors import DataError
-from ..files import CAM_INFO, NAMES, parse_json, read_image, read_text
+from ..files import CAM_INFO, NAMES, parse_json, read_image, read_rgb, read_text
 from ..frame import Frame, check_intrinsics
 from ..geometry import BinBox
 from .ply import read_ply_points
@@ -32,16 +32,26 @@ def is_mit_scene(path: Path) -> bool:
     return (path / "cam.info.txt").is_file()
 
 
-def decode_depth(raw: np.ndarray) -> np.ndarray:
-    """Metres (NaN = no depth) from a bit-rotated 16-bit MIT depth image.
+def rotated_depth(raw: np.ndarray) -> np.ndarray:
+    """Metres (NaN = no depth) from a bit-rotated 16-bit MIT depth image: the formula.
 
-    >>> decode_depth(np.array([[0, 10000 >> 13 | (10000 << 3) & 0xFFFF]], np.uint16)).tolist()
+    >>> rotated_depth(np.array([[0, 10000 >> 13 | (10000 << 3) & 0xFFFF]], np.uint16)).tolist()
     [[nan, 1.0]]
     """
     value = raw.astype(np.uint32)
     depth = (((value << 13) | (value >> 3)) & 0xFFFF).astype(np.float32) / 10000.0
     depth[depth == 0] = np.nan
     return depth
+
+
+@cache
+def _depth_table() -> np.ndarray:
+    return rotated_depth(np.arange(2**16, dtype=np.uint16))
+
+
+def decode_depth(raw: np.ndarray) -> np.ndarray:
+    """``rotated_depth`` of a uint16 image, looked up in a table of its 65,536 values."""
+    return np.take(_depth_table(), raw)
 
 
 def parse_cam_info(text: str, source: str = "cam.info.txt") -> dict:
@@ -115,6 +125,17 @@ def read_object_names(path: Path) -> list[str]:
     if not names:
         raise DataError(f"{path} lists no object names")
     return names
+
+
+def label_values(labels: np.ndarray) -> list[int]:
+    """The values a label image holds, in order (counted, for 8- and 16-bit images).
+
+    >>> label_values(np.array([[6, 0], [6, 12]], np.uint8))
+    [0, 6, 12]
+    """
+    if labels.dtype in (np.uint8, np.uint16):
+        return np.flatnonzero(np.bincount(labels.ravel(), minlength=1)).tolist()
+    return np.unique(labels).tolist()
 
 
 class MitScene:
@@ -228,7 +249,7 @@ class MitScene:
             if obj not in self.object_names:
                 raise DataError(f"{self.path}: object {obj!r} is not in {OBJECT_NAMES_FILE}")
             values[obj] = LABEL_STEP * (self.object_names.index(obj) + 1)
-        unknown = sorted(set(np.unique(labels).tolist()) - {BACKGROUND_LABEL, *values.values()})
+        unknown = sorted(set(label_values(labels)) - {BACKGROUND_LABEL, *values.values()})
         if unknown:
             listed = ", ".join(f"{value} {obj}" for obj, value in values.items())
             raise DataError(
@@ -253,10 +274,9 @@ class MitScene:
     def read_frame(self, index: int, *, bin_pose: np.ndarray, bin_box: BinBox) -> Frame:
         """Frame ``index`` with the bin pose and box the shelf stage fitted."""
         name = self.frame_names[index]
-        color = read_image(self.path / f"{name}.color.png", cv2.IMREAD_COLOR, within=self.path)
         return Frame(
             name=name,
-            color=cv2.cvtColor(color, cv2.COLOR_BGR2RGB),
+            color=read_rgb(self.path / f"{name}.color.png", within=self.path),
             candidates=self.candidates,
             depth=self._depth(name),
             intrinsics=self.info["intrinsics"],

@@ -60,6 +60,20 @@ def frames_to_segment(
     return [indices[place] for place in positions], positions
 
 
+def chunk_bounds(count: int, size: int) -> list[tuple[int, int]]:
+    """(start, stop) of the chunks of ``count`` frames: 1, 2, 4, ... frames, doubling up to
+    ``size``, so that the first frames come out after one frame's work, not a whole chunk's.
+
+    >>> chunk_bounds(12, 4)
+    [(0, 1), (1, 3), (3, 7), (7, 11), (11, 12)]
+    """
+    bounds, start, step = [], 0, 1
+    while start < count:
+        bounds.append((start, min(start + step, count)))
+        start, step = start + step, min(2 * step, max(size, 1))
+    return bounds
+
+
 def segment_chunk(
     segmenter: Segmenter,
     frames: Sequence[Frame],
@@ -92,15 +106,15 @@ def segment_in_chunks(
     progress: Progress | None = None,
     warnings: FrameWarnings | None = None,
 ) -> Timing:
-    """Read, prepare and segment the frames ``indices`` ``chunk`` (default ``SEGMENT_CHUNK``) at
-    a time and hand each chunk's ``(prepared, results)`` to ``handle``. ``positions``: the
+    """Read, prepare and segment the frames ``indices`` in chunks (``chunk_bounds``: 1, 2, 4,
+    ... frames, then ``chunk``, default ``SEGMENT_CHUNK``, at a time) and hand each chunk's
+    ``(prepared, results)`` to ``handle``. ``positions``: the
     frames' places in the selection, on which extra candidates are drawn (default 0, 1, ...);
     ``warnings`` collects the frames' warnings."""
     positions = list(range(len(indices)) if positions is None else positions)
-    size = chunk or SEGMENT_CHUNK
     seconds, feature_seconds = 0.0, 0.0
-    for start in range(0, len(indices), size):
-        frames = [dataset[index] for index in indices[start : start + size]]
+    for start, stop in chunk_bounds(len(indices), chunk or SEGMENT_CHUNK):
+        frames = [dataset[index] for index in indices[start:stop]]
         if warnings is not None:
             warnings.add(frames)
         prepared, results, per_frame = segment_chunk(
@@ -108,7 +122,7 @@ def segment_in_chunks(
             frames,
             extra_candidates=extra_candidates,
             seed=seed,
-            positions=positions[start : start + size],
+            positions=positions[start:stop],
             progress=progress,
         )
         handle(prepared, results)

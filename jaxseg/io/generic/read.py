@@ -6,6 +6,7 @@ A folder holds ``dataset.json`` (format, version, name, frames in order, splits,
 
 from __future__ import annotations
 
+import functools
 from pathlib import Path
 
 import cv2
@@ -13,7 +14,7 @@ import numpy as np
 
 from ...checks import check_bin_box, check_name, clash, finite_float, json_kind
 from ...errors import DataError
-from ...files import check_inside, read_image, read_json, read_mask, read_npy
+from ...files import check_inside, read_image, read_json, read_mask, read_npy, read_rgb
 from ...frame import PRECOMPUTED_KEYS, Frame
 from ...geometry import BinBox
 
@@ -57,7 +58,7 @@ def read_depth(path: Path) -> np.ndarray:
         raw = read_image(path, cv2.IMREAD_UNCHANGED)
         if raw.dtype != np.uint16 or raw.ndim != 2:
             raise DataError(f"{path}: a depth PNG must be single-channel 16-bit millimetres")
-        return np.where(raw > 0, raw / 1000.0, np.nan).astype(np.float32)
+        return np.take(_millimetre_table(), raw)
     depth = read_array(path)
     if depth.dtype.kind != "f":
         raise DataError(
@@ -65,6 +66,21 @@ def read_depth(path: Path) -> np.ndarray:
             "convert millimetres with depth.astype(np.float32) / 1000"
         )
     return np.where(depth > 0, depth, np.nan).astype(np.float32)
+
+
+def millimetres_to_metres(raw: np.ndarray) -> np.ndarray:
+    """Metres in float32 (NaN = none) of a uint16 image of millimetres (0 = none).
+
+    >>> millimetres_to_metres(np.array([0, 1500], np.uint16)).tolist()
+    [nan, 1.5]
+    """
+    return np.where(raw > 0, raw / 1000.0, np.nan).astype(np.float32)
+
+
+@functools.cache
+def _millimetre_table() -> np.ndarray:
+    """``millimetres_to_metres`` of every uint16 value (a depth PNG is looked up in it)."""
+    return millimetres_to_metres(np.arange(2**16, dtype=np.uint16))
 
 
 def read_array(path: Path) -> np.ndarray:
@@ -142,7 +158,7 @@ def read_frame(folder: Path, name: str) -> Frame:
     candidates = _candidates(info, source)
     if "color" not in info:
         raise DataError(f"{source}: needs 'color', the colour image's file")
-    color = read_image(_file(folder, info["color"], source), cv2.IMREAD_COLOR)
+    color = read_rgb(_file(folder, info["color"], source))
     masks = info.get("masks")
     if masks is not None and not isinstance(masks, dict):
         raise DataError(f"{source}: masks must map object names to files")
@@ -155,7 +171,7 @@ def read_frame(folder: Path, name: str) -> Frame:
 
     return Frame(
         name=name,
-        color=cv2.cvtColor(color, cv2.COLOR_BGR2RGB),
+        color=color,
         candidates=candidates,
         depth=optional("depth", read_depth),
         intrinsics=_matrix(info.get("intrinsics"), (3, 3), "intrinsics", source),
