@@ -274,15 +274,39 @@ def _outline(picture, mask, box, rgb, thickness):
 def _dashed_outline(picture, mask, rgb):
     """The outline of ``mask``, 2 pixels wide, in dashes of ``rgb`` and white."""
     contours = _contours(mask, mask_box(mask), cv2.RETR_LIST, cv2.CHAIN_APPROX_NONE)
-    height, width = picture.shape[:2]
-    for contour in contours:
-        points = contour[:, 0, :]
-        white = (np.arange(len(points)) // DASH) % 2 == 1
-        for dx, dy in ((0, 0), (1, 0), (0, 1)):
-            x = np.clip(points[:, 0] + dx, 0, width - 1)
-            y = np.clip(points[:, 1] + dy, 0, height - 1)
-            picture[y[~white], x[~white]] = rgb
-            picture[y[white], x[white]] = (255, 255, 255)
+    rows, columns, white = dash_pixels(contours, picture.shape[:2])
+    picture[rows[~white], columns[~white]] = rgb
+    picture[rows[white], columns[white]] = (255, 255, 255)
+
+
+DASH_OFFSETS = ((0, 0), (1, 0), (0, 1))  # (dx, dy): each contour point and its neighbours
+
+
+def dash_pixels(contours, shape: tuple[int, int]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The pixels of the dashed outlines of ``contours`` in an image of ``shape`` (rows,
+    columns, and whether each is white), each pixel once, in the colour of the last stroke
+    over it when the contours are drawn one by one, each point and its ``DASH_OFFSETS``
+    neighbours, the coloured dashes of an offset before its white ones."""
+    if not len(contours):
+        return (np.zeros(0, int),) * 2 + (np.zeros(0, bool),)
+    height, width = shape
+    lengths = np.array([len(contour) for contour in contours])
+    points = np.concatenate(contours)[:, 0, :].astype(np.int64)
+    along = np.arange(len(points)) - np.repeat(np.cumsum(lengths) - lengths, lengths)
+    white = (along // DASH) % 2
+    contour = np.repeat(np.arange(len(contours)), lengths)
+    strokes = 2 * len(DASH_OFFSETS)  # per contour: per offset, coloured then white
+    keys = []
+    for place, (dx, dy) in enumerate(DASH_OFFSETS):
+        x = np.clip(points[:, 0] + dx, 0, width - 1)
+        y = np.clip(points[:, 1] + dy, 0, height - 1)
+        stroke = contour * strokes + 2 * place + white
+        keys.append((y * width + x) * (strokes * len(contours)) + stroke)
+    keys = np.sort(np.concatenate(keys))  # by pixel, then by stroke: the last stroke last
+    pixel, stroke = np.divmod(keys, strokes * len(contours))
+    last = np.append(pixel[1:] != pixel[:-1], True)
+    pixel, white = pixel[last], stroke[last] % 2 == 1
+    return pixel // width, pixel % width, white
 
 
 def mask_centre(mask: np.ndarray, box: tuple[int, int, int, int]) -> tuple[float, float]:

@@ -199,6 +199,32 @@ def test_contours_and_centres_on_bounding_boxes_equal_the_whole_frames(bin_b):
                 assert overlay.mask_centre(mask, box) == (rows.mean(), columns.mean())
 
 
+def _plain_dashes(picture, contours, rgb):
+    height, width = picture.shape[:2]
+    for contour in contours:
+        points = contour[:, 0, :]
+        white = (np.arange(len(points)) // overlay.DASH) % 2 == 1
+        for dx, dy in overlay.DASH_OFFSETS:
+            x = np.clip(points[:, 0] + dx, 0, width - 1)
+            y = np.clip(points[:, 1] + dy, 0, height - 1)
+            picture[y[~white], x[~white]] = rgb
+            picture[y[white], x[white]] = (255, 255, 255)
+
+
+def test_dashed_outlines_drawn_at_once_equal_drawing_them_one_by_one(bin_b):
+    rng = np.random.default_rng(9)
+    for color, masks in _overlay_cases(bin_b):
+        for mask in masks:
+            contours, _ = cv2.findContours(
+                mask.astype(np.uint8), cv2.RETR_LIST, cv2.CHAIN_APPROX_NONE
+            )
+            rgb = tuple(int(v) for v in rng.integers(0, 255, 3))
+            expected, drawn = color.copy(), color.copy()
+            _plain_dashes(expected, contours, rgb)
+            overlay._dashed_outline(drawn, mask, rgb)
+            np.testing.assert_array_equal(drawn, expected)
+
+
 def test_depth_tables_equal_their_formulas(tmp_path):
     every = np.arange(2**16, dtype=np.uint16).reshape(256, 256)
     for table, formula in ((decode_depth(every), rotated_depth(every)),):
