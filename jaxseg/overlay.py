@@ -209,15 +209,19 @@ def tinted(
     color: np.ndarray, masks: Sequence[np.ndarray], rgbs: Sequence[tuple], alpha: float
 ) -> np.ndarray:
     """``color`` as uint8 with each mask's pixels, in turn, ``(1 - alpha) * pixel + alpha *
-    rgb`` in float32 (truncated once, at the end). Where the masks do not overlap and the image
-    is uint8, each pixel is blended once: a 256-entry table per channel, on the mask's bounding
-    box only (the same values as the float image blended mask by mask)."""
-    if color.dtype != np.uint8 or _overlapping(masks):
+    rgb`` in float32 (truncated once, at the end). For a uint8 image, a pixel in one mask only
+    is looked up in a 256-entry table per channel (on the mask's bounding box); only the pixels
+    in several masks are blended in float32, mask by mask: the same values."""
+    if color.dtype != np.uint8:
         picture = color.astype(np.float32)
         for mask, rgb in zip(masks, rgbs, strict=True):
             picture[mask] = (1 - alpha) * picture[mask] + alpha * np.array(rgb, np.float32)
         return picture.astype(np.uint8)
     picture = np.array(color, np.uint8, order="C")
+    coverage = np.zeros(color.shape[:2], np.uint8)
+    for mask in masks:
+        coverage += mask
+    shared = coverage > 1
     levels = np.arange(256, dtype=np.float32)[:, None]
     for mask, rgb in zip(masks, rgbs, strict=True):
         box = mask_box(mask)
@@ -225,19 +229,18 @@ def tinted(
             continue
         top, left, bottom, right = box
         window = picture[top:bottom, left:right]
+        alone = mask[top:bottom, left:right] & ~shared[top:bottom, left:right]
         table = (1 - alpha) * levels + alpha * np.array(rgb, np.float32)
         table = table.astype(np.float32).astype(np.uint8)  # as stored, then as truncated
-        blended = cv2.LUT(window, table.reshape(256, 1, 3))
-        np.copyto(window, blended, where=mask[top:bottom, left:right, None])
+        np.copyto(window, cv2.LUT(window, table.reshape(256, 1, 3)), where=alone[..., None])
+    rows, columns = np.nonzero(shared)
+    if rows.size:
+        values = color[rows, columns].astype(np.float32)
+        for mask, rgb in zip(masks, rgbs, strict=True):
+            inside = mask[rows, columns]
+            values[inside] = (1 - alpha) * values[inside] + alpha * np.array(rgb, np.float32)
+        picture[rows, columns] = values.astype(np.uint8)
     return picture
-
-
-def _overlapping(masks: Sequence[np.ndarray]) -> bool:
-    """Whether a pixel lies in two of ``masks``."""
-    if len(masks) < 2:
-        return False
-    union = np.count_nonzero(np.logical_or.reduce(masks))
-    return union < sum(np.count_nonzero(mask) for mask in masks)
 
 
 def mask_box(mask: np.ndarray) -> tuple[int, int, int, int] | None:
