@@ -16,8 +16,8 @@ from jaxseg.files import read_image, read_rgb
 from jaxseg.geometry import transform_points
 from jaxseg.io.generic.read import millimetres_to_metres, read_depth
 from jaxseg.io.mit import decode_depth, label_values, rotated_depth
-from jaxseg.runs.segmenting import chunk_bounds
 from jaxseg.pipeline import CANVAS_STEP, SEGMENT_CANVAS_STEP, blur_nonzero
+from jaxseg.runs.segmenting import chunk_bounds
 from jaxseg.segment import label_pixels
 
 from . import reference
