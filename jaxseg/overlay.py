@@ -218,7 +218,7 @@ def tinted(
             picture[mask] = (1 - alpha) * picture[mask] + alpha * np.array(rgb, np.float32)
         return picture.astype(np.uint8)
     picture = np.array(color, np.uint8, order="C")
-    coverage = np.zeros(color.shape[:2], np.uint8)
+    coverage = np.zeros(color.shape[:2], np.int32)
     for mask in masks:
         coverage += mask
     shared = coverage > 1

@@ -28,7 +28,7 @@ from .evaluation import (
 from .records import write_segments
 from .variants import with_extra_candidates
 
-SEGMENT_CHUNK = 32  # frames read and held in memory at a time
+SEGMENT_CHUNK = 32  # the most frames read and held in memory at a time
 
 
 class Timing(NamedTuple):
