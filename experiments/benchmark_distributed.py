@@ -27,6 +27,7 @@ import time
 from pathlib import Path
 
 import harness
+import provenance
 
 import jaxseg
 from jaxseg.console import CACHE_ENV, whole_number
@@ -167,10 +168,9 @@ def main() -> None:
     table = summarize(runs)
     text = markdown(table, args.frames, args.data, skipped(args.frames))
     seconds = time.perf_counter() - started
-    command = "python experiments/benchmark_distributed.py " + shlex.join(sys.argv[1:])
-    header = f"<!-- {command.strip()} ; {seconds:.0f} s ; commit {harness._commit()} -->\n"
+    command = provenance.command()
     args.out.mkdir(parents=True, exist_ok=True)
-    (args.out / f"{FIGURE}.md").write_text(header + text + "\n")
+    (args.out / f"{FIGURE}.md").write_text(provenance.header(started) + text + "\n")
     record = {
         "figure": FIGURE,
         "command": command.strip(),
@@ -179,7 +179,7 @@ def main() -> None:
         "cores": os.cpu_count(),
         "load_average_at_end": os.getloadavg(),
         "seconds": round(seconds, 1),
-        "commit": harness._commit(),
+        "commit": provenance.commit(),
         "summary": table,
         "runs": runs,
     }

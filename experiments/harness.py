@@ -15,8 +15,6 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import shlex
-import subprocess
 import sys
 import time
 from collections.abc import Callable, Sequence
@@ -29,6 +27,7 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
+import provenance  # noqa: E402
 from tqdm import tqdm  # noqa: E402
 
 import jaxseg  # noqa: E402
@@ -233,37 +232,22 @@ def score_table(first: str, results: dict[str, dict]) -> str:
     return table([first, "P", "R", "F0.5"], rows)
 
 
-def _commit() -> str:
-    try:
-        result = subprocess.run(
-            ["git", "describe", "--always", "--dirty"],
-            capture_output=True,
-            text=True,
-            cwd=Path(__file__).parent,
-            check=True,
-        )
-        return result.stdout.strip()
-    except (OSError, subprocess.CalledProcessError):
-        return "unknown"
-
-
 def write_outputs(args, fig, markdown: str, numbers: dict) -> None:
     """``<out>/<figure>.png``, ``.md`` and ``.json``; prints the table and the run time."""
     figure = args.figure
     args.out.mkdir(exist_ok=True)
     seconds = time.perf_counter() - args.started
-    command = "python experiments/" + Path(sys.argv[0]).name + " " + shlex.join(sys.argv[1:])
+    command = provenance.command()
     fig.savefig(args.out / f"{figure}.png", dpi=DPI, bbox_inches="tight")
     plt.close(fig)
-    header = f"<!-- {command.strip()} ; {seconds:.0f} s ; commit {_commit()} -->\n"
-    (args.out / f"{figure}.md").write_text(header + markdown + "\n")
+    (args.out / f"{figure}.md").write_text(provenance.header(args.started) + markdown + "\n")
     record = {
         "figure": figure,
         "command": command.strip(),
         "train": args.train,
         "test": args.test,
         "seconds": round(seconds, 1),
-        "commit": _commit(),
+        "commit": provenance.commit(),
         **numbers,
     }
     (args.out / f"{figure}.json").write_text(json.dumps(record, indent=1) + "\n")

@@ -17,7 +17,6 @@ import argparse
 import dataclasses
 import json
 import os
-import shlex
 import shutil
 import statistics
 import subprocess
@@ -27,17 +26,9 @@ import threading
 import time
 from pathlib import Path
 
+import provenance
+
 HERE = Path(__file__).resolve()
-
-
-def header(started: float) -> str:
-    """The first line of a result table, as experiments/pages.py reads it."""
-    command = shlex.join(["python", f"experiments/{HERE.name}", *sys.argv[1:]])
-    seconds = time.perf_counter() - started
-    commit = subprocess.run(
-        ["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True, cwd=HERE.parent
-    ).stdout.strip()
-    return f"<!-- {command} ; {seconds:.0f} s ; commit {commit or 'unknown'} -->\n"
 
 
 SOURCE, FRAMES = "apc2016-mit-binB", range(8, 15)
@@ -182,7 +173,7 @@ def main() -> None:
     }
     args.out.mkdir(parents=True, exist_ok=True)
     (args.out / "end_to_end.json").write_text(json.dumps(report, indent=1) + "\n")
-    (args.out / "end_to_end.md").write_text(header(started) + text + "\n")
+    (args.out / "end_to_end.md").write_text(provenance.header(started) + text + "\n")
 
 
 if __name__ == "__main__":

@@ -16,7 +16,6 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import shlex
 import statistics
 import subprocess
 import sys
@@ -25,17 +24,9 @@ import time
 from collections import defaultdict
 from pathlib import Path
 
+import provenance
+
 HERE = Path(__file__).resolve()
-
-
-def header(started: float) -> str:
-    """The first line of a result table, as experiments/pages.py reads it."""
-    command = shlex.join(["python", f"experiments/{HERE.name}", *sys.argv[1:]])
-    seconds = time.perf_counter() - started
-    commit = subprocess.run(
-        ["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True, cwd=HERE.parent
-    ).stdout.strip()
-    return f"<!-- {command} ; {seconds:.0f} s ; commit {commit or 'unknown'} -->\n"
 
 
 ROWS = {  # key: label; sub-steps are indented
@@ -400,7 +391,7 @@ def main() -> None:
     (args.out / "profile.json").write_text(json.dumps(report, indent=1) + "\n")
     title = f"{args.data} frames {args.test} (model fitted on {args.train}), "
     title += f"medians of {args.repeats} interleaved rounds, ms per frame"
-    (args.out / "profile.md").write_text(f"{header(started)}{title}\n\n{text}\n")
+    (args.out / "profile.md").write_text(f"{provenance.header(started)}{title}\n\n{text}\n")
 
 
 if __name__ == "__main__":
