@@ -104,7 +104,6 @@ def error_image(
     truth = {name: _frame_mask(mask, color, name) for name, mask in truth.items()}
     grey = cv2.cvtColor(np.ascontiguousarray(color, np.uint8), cv2.COLOR_RGB2GRAY)
     picture = np.repeat((grey // 2)[..., None], 3, axis=2)
-    counts = error_counts(segments, truth)
     for name, mask in segments.items():
         if name == SHELF or name not in truth:
             continue
@@ -113,6 +112,7 @@ def error_image(
         picture[mask & truth[name]] = CORRECT
     if not legend:
         return picture
+    counts = error_counts(segments, truth)
     lines = [
         ("error map", None),
         (f"correct: {counts[0]} px", CORRECT),

@@ -103,8 +103,8 @@ def _segmented(job: FrameJob, segmenter: Segmenter) -> FrameDone:
     pairs, coco = [], None
     if job.settings is None:  # scoring
         pairs = score_results(prepared.frames, results)
-        coco = CocoCollector.for_dataset(job.dataset, segmenter.model.objects)
-        coco.add(prepared.frames, results)
+        coco = CocoCollector([], {made.name: job.index + 1})  # the driver's merge names
+        coco.add(prepared.frames, results)  # the categories; the id is image_ids' (its place)
     return FrameDone(
         name=made.name,
         position=job.position,

@@ -13,7 +13,7 @@ import numpy as np
 
 from ..checks import check_name, json_kind
 from ..errors import DataError
-from ..files import read_image, read_json, read_mask
+from ..files import read_image, read_json, read_mask, read_rgb
 from ..frame import Frame
 from .rig import BinPlacement, image_id_of, read_bin_file, read_scene_camera
 
@@ -166,9 +166,7 @@ class BopScene:
         color_path = self._file("rgb", name)
         if color_path is None:
             raise DataError(f"{self.path / 'rgb'}: no image {name}.png or .jpg")
-        color = cv2.cvtColor(
-            read_image(color_path, cv2.IMREAD_COLOR, within=self.path), cv2.COLOR_BGR2RGB
-        )
+        color = read_rgb(color_path, within=self.path)
         shape = color.shape[:2]
         depth_path = self._file("depth", name, (".png",))
         depth = None

@@ -15,7 +15,7 @@ import numpy as np
 
 from ..checks import check_name, counted, json_kind
 from ..errors import DataError
-from ..files import read_image, read_json, read_npy
+from ..files import read_image, read_json, read_npy, read_rgb
 from ..frame import Frame
 from .generic import write_generic_dataset
 from .rig import BinPlacement, Intrinsics, check_depth_scale
@@ -338,7 +338,7 @@ def _candidates(objects, found: dict, labels: Labels | None) -> tuple[str, ...]:
 
 
 def _frame(key, color_path, depth_path, scale, intrinsics, bin, files, labels, candidates):
-    color = cv2.cvtColor(read_image(color_path, cv2.IMREAD_COLOR), cv2.COLOR_BGR2RGB)
+    color = read_rgb(color_path)
     shape = color.shape[:2]
     depth = None if depth_path is None else read_depth_file(depth_path, scale, shape)
     matrix = None

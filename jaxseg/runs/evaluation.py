@@ -174,10 +174,10 @@ def training_overlap(model: Model, data: str | Path, dataset: Dataset, indices) 
         same = resolve_data_path(recorded_data(model.info)).resolve() == (
             resolve_data_path(data).resolve()
         )
+        if not same:
+            return []
         frames = model.info.get("frames")
-        trained = select_frames(dataset, None if frames in (None, "all") else str(frames))
+        trained = set(select_frames(dataset, None if frames in (None, "all") else str(frames)))
     except (JaxsegError, OSError):
         return []
-    if not same:
-        return []
-    return [dataset.frame_names[index] for index in indices if index in set(trained)]
+    return [dataset.frame_names[index] for index in indices if index in trained]
