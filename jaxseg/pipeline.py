@@ -274,13 +274,21 @@ class Segmenter:
     def warm_up(
         self, features: Sequence[FeatureImages], candidates: Sequence[Sequence[str]]
     ) -> None:
-        """Compile every canvas shape these frames need and no earlier call compiled (one
-        batch per new shape)."""
-        for _, canvas in self._batches(features, candidates):
-            key = (canvas.appearance.shape, canvas.candidates.shape)
+        """Compile every canvas shape these frames need and no earlier call compiled: one
+        batch per new (canvas, candidate count), the canvas built only for that batch."""
+        rows = [self.model.rows(names) for names in candidates]
+        first = {}  # (canvas shape, rows) -> the first frame that needs it
+        for index, (f, frame_rows) in enumerate(zip(features, rows, strict=True)):
+            first.setdefault(
+                (canvas_shape(f.bin_mask.shape, self.canvas_step), len(frame_rows)), index
+            )
+        for key, index in first.items():
             if key not in self._compiled:
                 self._compiled.add(key)
-                self._dispatch(canvas)[1].block_until_ready()
+                batch = canvas_batches(
+                    [features[index]], [rows[index]], self.batch_size, step=self.canvas_step
+                )
+                self._dispatch(next(batch).canvas)[1].block_until_ready()
 
     def segment(
         self,
