@@ -133,4 +133,5 @@ def f05(pairs: Sequence[PairScore]) -> float:
     """
     if not pairs:
         return 0.0
-    return f_beta(np.mean([p.precision for p in pairs]), np.mean([p.recall for p in pairs]))
+    precision = float(np.mean([p.precision for p in pairs]))
+    return f_beta(precision, float(np.mean([p.recall for p in pairs])))
