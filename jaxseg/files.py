@@ -359,13 +359,21 @@ def write_npy(path: str | Path, array: np.ndarray) -> None:
     write_bytes(path, stream.getvalue())
 
 
+def png_bytes(image: np.ndarray, name: str | Path, *, level: int | None = None) -> bytes:
+    """An RGB (H, W, 3) or single-channel image encoded as PNG for the file ``name`` (ending
+    in .png); ``level``: zlib's compression level (None: OpenCV's default); JaxsegError on
+    failure."""
+    if image.ndim == 3:
+        image = cv2.cvtColor(image, cv2.COLOR_RGB2BGR)
+    check_png_name(name)
+    flags = [] if level is None else [cv2.IMWRITE_PNG_COMPRESSION, level]
+    encoded, data = cv2.imencode(".png", image, flags)
+    if not encoded:
+        raise JaxsegError(f"cannot encode {name} as PNG")
+    return data.tobytes()
+
+
 def write_png(path: str | Path, image: np.ndarray) -> None:
     """Write an RGB (H, W, 3) or single-channel image as PNG to ``path`` (ending in .png),
     raising JaxsegError on failure."""
-    if image.ndim == 3:
-        image = cv2.cvtColor(image, cv2.COLOR_RGB2BGR)
-    check_png_name(path)
-    encoded, data = cv2.imencode(".png", image)
-    if not encoded:
-        raise JaxsegError(f"cannot encode {path} as PNG")
-    write_bytes(path, data.tobytes())
+    write_bytes(path, png_bytes(image, path))

@@ -7,6 +7,7 @@ frames onto them, for segmentation and for learning alike.
 
 from __future__ import annotations
 
+import copy
 import math
 from collections import defaultdict
 from collections.abc import Callable, Iterator, Sequence
@@ -187,7 +188,9 @@ def check_inputs(
 
 
 class Segmenter:
-    """Segments frames with a model and a post-processing variant.
+    """Segments frames with a model and a post-processing variant. Its options are set when it
+    is made (``keep_posteriors``: results carry their smoothed posteriors); ``with_posteriors``
+    gives a twin that differs in that alone, sharing the programs compiled so far.
 
     >>> # segmenter = Segmenter(model); results = segmenter.segment(features, candidates)
     """
@@ -205,12 +208,26 @@ class Segmenter:
         self.model = model
         self.config = config.check()
         self.batch_size = batch_size
-        self.keep_posteriors = keep_posteriors  # results carry their smoothed posteriors
+        self._keep_posteriors = bool(keep_posteriors)
         self.canvas_step = SEGMENT_CANVAS_STEP  # crops padded to multiples of it
         self.counts = jnp.asarray(model.counts, jnp.float32)
         self.weights = jnp.asarray(model.feature_weights)
         self.sigma = float(constrain(model.params).posterior_sigma)
         self._compiled: set[tuple] = set()  # canvas shapes warmed up
+
+    @property
+    def keep_posteriors(self) -> bool:
+        """Whether results carry their smoothed posteriors (set when the segmenter is made)."""
+        return self._keep_posteriors
+
+    def with_posteriors(self, keep: bool = True) -> Segmenter:
+        """This segmenter, or where ``keep`` differs a copy that keeps (or drops) the
+        posteriors in its results; the copy shares the canvases compiled so far."""
+        if bool(keep) == self._keep_posteriors:
+            return self
+        twin = copy.copy(self)
+        twin._keep_posteriors = bool(keep)
+        return twin
 
     def smooth(self, image: np.ndarray) -> np.ndarray:
         """The posterior smoothing of one crop-sized image (OpenCV; equals the JAX blur)."""

@@ -9,7 +9,7 @@ import pytest
 
 from jaxseg import console
 from jaxseg.cli import main
-from jaxseg.runs import FRAME_SETTINGS, records, segmenting
+from jaxseg.runs import FRAME_SETTINGS, plan, records
 
 from .conftest import BIN_B, FEW_CANDIDATES, shared_path
 
@@ -290,7 +290,7 @@ def test_a_run_stopped_by_a_later_chunk_keeps_the_earlier_chunks_and_the_warning
     colour.write_bytes(b"not a PNG")
     model = tmp_path / "model.json"
     save_model(synthetic_model, model)
-    monkeypatch.setattr(segmenting, "SEGMENT_CHUNK", 1)
+    monkeypatch.setattr(plan, "SEGMENT_CHUNK", 1)
     output = tmp_path / "masks"
     assert main(["-q", "segment", str(model), str(data), "-o", str(output)]) == 2
     errors = capsys.readouterr().err.splitlines()
@@ -311,26 +311,27 @@ def test_a_stopped_segment_run_resumes_where_it_stopped(
     names = [frame.name for frame in frames]
     model = tmp_path / "model.json"
     save_model(synthetic_model, model)
-    monkeypatch.setattr(segmenting, "SEGMENT_CHUNK", 2)
+    monkeypatch.setattr(plan, "SEGMENT_CHUNK", 2)
     options = ["--extra-candidates", "1"]  # drawn per place in the selection: kept on resume
     whole, resumed = tmp_path / "whole", tmp_path / "resumed"
     assert main(["-q", "segment", str(model), str(data), "-o", str(whole), *options]) == 0
 
-    write_png = records.write_png
+    png_bytes, overlays = records.png_bytes, []
 
-    def stop_at_the_fourth_overlay(path, image):
-        if path.name == "overlay.png" and path.parent.name == names[3]:
+    def stop_at_the_fourth_overlay(image, name, **options):
+        overlays.extend([name] if name == "overlay.png" else [])
+        if len(overlays) == 4:  # frame names[3]'s: frames are made in order
             raise KeyboardInterrupt
-        write_png(path, image)
+        return png_bytes(image, name, **options)
 
-    monkeypatch.setattr(records, "write_png", stop_at_the_fourth_overlay)
+    monkeypatch.setattr(records, "png_bytes", stop_at_the_fourth_overlay)
     arguments = ["-q", "segment", str(model), str(data), "-o", str(resumed), *options]
     assert main(arguments) == console.INTERRUPTED
     assert f"note: 3 frames of this run are in {resumed}; the same command with --resume" in (
         capsys.readouterr().err
     )
-    monkeypatch.setattr(records, "write_png", write_png)
-    assert not (resumed / names[3] / FRAME_SETTINGS).exists()  # masks, no overlay
+    monkeypatch.setattr(records, "png_bytes", png_bytes)
+    assert not (resumed / names[3] / FRAME_SETTINGS).exists()  # its files not all made
     assert not (resumed / names[4]).exists()
     other = resumed / names[2] / FRAME_SETTINGS  # as if another jaxseg had made frame 2
     recorded = other.read_text()

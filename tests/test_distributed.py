@@ -141,7 +141,7 @@ def test_a_worker_killed_mid_run_costs_no_frame(cluster, files, local_run, tmp_p
     for marker in counts.iterdir():
         marker.unlink()
     victim = sorted(client.run(os.getpid).values())[0]
-    write, writes, before = driver.write_frame_files, [], []
+    write, writes, before = driver.write_frame, [], []
 
     def write_then_kill(output, name, files):
         write(output, name, files)
@@ -150,7 +150,7 @@ def test_a_worker_killed_mid_run_costs_no_frame(cluster, files, local_run, tmp_p
             os.kill(victim, signal.SIGKILL)
             before.extend(writes)
 
-    monkeypatch.setattr(driver, "write_frame_files", write_then_kill)
+    monkeypatch.setattr(driver, "write_frame", write_then_kill)
     output = tmp_path / "masks"
     assert segment(files, output, scheduler) == 0
     executions = {}
@@ -239,11 +239,10 @@ def test_an_interrupt_cancels_the_cluster_work_of_the_run(cluster, files, tmp_pa
             raise KeyboardInterrupt
 
     here = jaxseg_distributed.Cluster(client, {}, ())  # a client that stays connected
+    files = jaxseg.runs.FileOptions({"made": "here"})
+    plan = jaxseg.runs.RunPlan(dataset, tuple(range(9)), segmenter, output=tmp_path, files=files)
     with pytest.raises(KeyboardInterrupt):
-        jaxseg_distributed.segment_on_cluster(
-            here, dataset, range(9), segmenter, tmp_path, {"made": "here"},
-            progress=interrupt_at_the_second_frame,
-        )  # fmt: skip
+        jaxseg_distributed.segment_on_cluster(here, plan, progress=interrupt_at_the_second_frame)
 
     def jaxseg_tasks(dask_scheduler):
         return [key for key in dask_scheduler.tasks if str(key).startswith("jaxseg-")]
@@ -259,7 +258,7 @@ def test_a_stopped_run_resumes_across_modes(
     cluster, files, local_run, tmp_path, monkeypatch, capsys
 ):
     scheduler, _, _ = cluster
-    write, stopped = driver.write_frame_files, []
+    write, stopped = driver.write_frame, []
 
     def stop_after_two_frames(output, name, files):
         write(output, name, files)
@@ -267,7 +266,7 @@ def test_a_stopped_run_resumes_across_modes(
         if len(stopped) == 2:
             console.STOP_SIGNALS.append(signal.SIGINT)  # Ctrl-C, as the handler notes it
 
-    monkeypatch.setattr(driver, "write_frame_files", stop_after_two_frames)
+    monkeypatch.setattr(driver, "write_frame", stop_after_two_frames)
     monkeypatch.setattr(console, "STOP_SIGNALS", [])
     output = tmp_path / "masks"
     assert segment(files, output, scheduler) == console.INTERRUPTED
@@ -280,20 +279,20 @@ def test_a_stopped_run_resumes_across_modes(
     assert main(local) == 0  # resumed here
     assert tree(output) == tree(local_run[0])
 
-    write_png, overlays = records.write_png, []
+    png_bytes, overlays = records.png_bytes, []
 
-    def stop_at_the_third_overlay(path, image):
-        if path.name == "overlay.png":
-            overlays.append(path)
+    def stop_at_the_third_overlay(image, name, **options):
+        if name == "overlay.png":
+            overlays.append(name)
             if len(overlays) == 3:
                 raise KeyboardInterrupt
-        write_png(path, image)
+        return png_bytes(image, name, **options)
 
     again = tmp_path / "again"
-    monkeypatch.setattr(records, "write_png", stop_at_the_third_overlay)
+    monkeypatch.setattr(records, "png_bytes", stop_at_the_third_overlay)
     local[5] = str(again)
     assert main(local) == console.INTERRUPTED  # stopped here
-    monkeypatch.setattr(records, "write_png", write_png)
+    monkeypatch.setattr(records, "png_bytes", png_bytes)
     assert segment(files, again, scheduler, "--resume") == 0  # resumed on the cluster
     assert tree(again) == tree(local_run[0])
 

@@ -2,6 +2,7 @@
 calls them: one frame segmented into a folder with its record, chunks, resume, variants."""
 
 import dataclasses
+import json
 
 import numpy as np
 import pytest
@@ -55,14 +56,12 @@ def test_segment_and_evaluate_in_chunks_give_what_a_whole_run_gives(
     for chunk in (2, 32):  # 2 and 1 frames; then all three at once
         outputs[chunk] = tmp_path / f"chunks-of-{chunk}"
         outputs[chunk].mkdir()
-
-        def write(prepared, results, output=outputs[chunk]):
-            runs.write_segments(output, prepared.frames, results)
-
         options = {"extra_candidates": 1, "seed": 0, "chunk": chunk}
-        timing = runs.segment_in_chunks(dataset, range(3), segmenter, write, **options)
-        assert timing.frames == 3
-        scores[chunk], unlabelled = runs.evaluate_in_chunks(dataset, range(3), segmenter, **options)
+        plan = runs.RunPlan(dataset, (0, 1, 2), segmenter, output=outputs[chunk], **options)
+        clock = runs.Clock()
+        made = [frame.name for frame, _ in runs.written_frames(plan, clock=clock)]
+        assert made == list(dataset.frame_names[:3]) and clock.timing().frames == 3
+        scores[chunk], unlabelled = runs.evaluate_plan(plan)
         assert unlabelled == []
     written = _files(outputs[2])
     assert written == _files(outputs[32]) and len(written) > 3 * 4
@@ -81,7 +80,7 @@ def test_frames_to_segment_skips_and_refuses_unknown_objects_before_reading(
     frames[2] = dataclasses.replace(frames[2], name="odd", candidates=("zebra",), masks=None)
     dataset = runs.open_data(write_generic_dataset(frames, tmp_path / "data"))
     first = dataset.frame_names[0]
-    assert runs.frames_to_segment(dataset, synthetic_model, "0-1", lambda names: {first}) == (
+    assert runs.frames_to_segment(dataset, synthetic_model, "0-1", {first}) == (
         [1],
         [1],
     )
@@ -144,3 +143,73 @@ def test_a_forest_is_trained_on_the_frames_a_loader_reads(synthetic_prepared, sy
 
     with pytest.raises(JaxsegError, match=r"fitted on 'synthetic'; pass --forest-train"):
         runs.forest_training(recorded, load=fail)
+
+
+def _tasks_without_dask(monkeypatch):
+    """``jaxseg.distributed.tasks``, the cluster worker's per-frame task (it imports no Dask),
+    loaded without its package's check for Dask where Dask is not installed."""
+    import importlib.util
+    import sys
+    import types
+    from pathlib import Path
+
+    try:
+        from jaxseg.distributed import tasks
+
+        return tasks
+    except JaxsegError:
+        pass
+    folder = Path(runs.__file__).parents[1] / "distributed"
+    package = types.ModuleType("jaxseg.distributed")
+    package.__path__ = [str(folder)]
+    monkeypatch.setitem(sys.modules, "jaxseg.distributed", package)
+    spec = importlib.util.spec_from_file_location("jaxseg.distributed.tasks", folder / "tasks.py")
+    module = importlib.util.module_from_spec(spec)
+    monkeypatch.setitem(sys.modules, spec.name, module)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_a_cluster_worker_makes_the_files_a_local_run_writes(
+    tmp_path, monkeypatch, synthetic_frames, synthetic_model
+):
+    from jaxseg.overlay import object_colors
+
+    tasks = _tasks_without_dask(monkeypatch)
+    frames = [synthetic_frames[index] for index in FEW_CANDIDATES[:2]]
+    dataset = runs.open_data(write_generic_dataset(frames, tmp_path / "data"))
+    segmenter = runs.variant_segmenter(synthetic_model).with_posteriors()
+    colors = object_colors(synthetic_model.objects)
+    options = runs.FileOptions({"made": "here"}, colors, error_map=True, posteriors=True)
+    output = tmp_path / "out"
+    output.mkdir()
+    plan = runs.RunPlan(
+        dataset, (0, 1), segmenter, extra_candidates=1, output=output, files=options
+    )
+    local = {
+        frame.name: runs.frame_files(frame, result, options)
+        for frame, result in runs.segmented(plan)
+    }
+    for index in (0, 1):
+        job = tasks.FrameJob(dataset, index, index, 1, 0, options, tasks.worker_code())
+        done = tasks.run_frame(job, segmenter)
+        assert done.error is None and done.files == local[done.name]
+        names = list(done.files)
+        assert names[-1] == runs.FRAME_SETTINGS and runs.records.POSTERIORS in names
+        assert json.loads(done.files[runs.FRAME_SETTINGS])["files"] == names[:-1]
+    assert [frame.name for frame, _ in runs.written_frames(plan)] == list(local)
+    for name, files in local.items():  # the local writer writes exactly those bytes
+        on_disk = {path.name: path.read_bytes() for path in (output / name).iterdir()}
+        assert on_disk == files
+
+
+def test_a_segmenter_is_set_when_made_and_its_twin_shares_its_compiled_canvases(
+    synthetic_model,
+):
+    segmenter = runs.variant_segmenter(synthetic_model)
+    with pytest.raises(AttributeError):
+        segmenter.keep_posteriors = True
+    kept = segmenter.with_posteriors()
+    assert kept.keep_posteriors and not segmenter.keep_posteriors
+    assert kept.with_posteriors() is kept and kept.with_posteriors(False).keep_posteriors is False
+    assert kept._compiled is segmenter._compiled and kept.config == segmenter.config

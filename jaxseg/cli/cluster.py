@@ -1,12 +1,11 @@
 """``segment`` and ``evaluate`` on a Dask cluster (``--workers N``, ``--scheduler ADDRESS``):
-the work function the commands run instead of the local one. Dask is imported only here, and
-only when one of the two options is given."""
+the commands hand their run's plan to the cluster instead of running it here. Dask is imported
+only here, and only when one of the two options is given."""
 
 from __future__ import annotations
 
 import argparse
 import os
-from collections.abc import Callable
 
 from ..errors import JaxsegError
 from .runtime import warn
@@ -51,52 +50,22 @@ def distributed():
     return distributed
 
 
-def cluster_work(args, segment: Callable | None = None) -> Callable:
-    """The work function (as ``jaxseg.runs.segment_in_chunks``'s or ``evaluate_in_chunks``'
-    arguments) that runs the frames on the cluster ``args`` name: ``segment``, a function of
-    (cluster, dataset, indices, segmenter, **options), else the evaluation."""
+def run_on_cluster(args, verb: str, plan, **options):
+    """``jaxseg.distributed``'s ``segment_on_cluster`` (``verb`` "segment") or
+    ``evaluate_on_cluster`` ("evaluate") of ``plan`` on the cluster ``args`` name (opened
+    only where the plan has frames); ``options``: its keyword arguments."""
     from ..console import compilation_cache_dir
 
     engine = distributed()
-    run = segment or engine.evaluate_on_cluster
+    run = engine.segment_on_cluster if verb == "segment" else engine.evaluate_on_cluster
+    if not plan.indices:  # a resumed run with every frame done
+        return run(None, plan, **options)
     cache = None  # an existing cluster's workers: each its own default
     if args.workers is not None:  # this machine's workers: this machine's cache
         cache = compilation_cache_dir(os.environ) or "off"
-
-    def work(dataset, indices, segmenter, **options):
-        if not indices:  # a resumed run with every frame done
-            return run(None, dataset, indices, segmenter, **options)
-        with engine.open_cluster(
-            workers=args.workers, scheduler=args.scheduler, cache=cache
-        ) as cluster:
-            for note in cluster.notes:
-                warn(note)
-            return run(cluster, dataset, indices, segmenter, **options)
-
-    return work
-
-
-def cluster_segment(
-    args, output, settings: dict, written: list[str], write_options: dict | None = None
-) -> Callable:
-    """``cluster_work`` writing the frames into ``output`` with their ``settings`` record,
-    each frame's name appended to ``written``; ``write_options``: ``write_segments``' keyword
-    arguments (colours, error map, posteriors)."""
-    engine = distributed()
-    write_options = write_options or {}
-
-    def segment(cluster, dataset, indices, segmenter, **options):
-        segmenter.keep_posteriors = bool(write_options.get("posteriors"))
-        return engine.segment_on_cluster(
-            cluster,
-            dataset,
-            indices,
-            segmenter,
-            output,
-            settings,
-            written=written.append,
-            write_options=write_options,
-            **options,
-        )
-
-    return cluster_work(args, segment)
+    with engine.open_cluster(
+        workers=args.workers, scheduler=args.scheduler, cache=cache
+    ) as cluster:
+        for note in cluster.notes:
+            warn(note)
+        return run(cluster, plan, **options)

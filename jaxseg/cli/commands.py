@@ -3,21 +3,15 @@ imports its heavy modules when it runs."""
 
 from __future__ import annotations
 
-import functools
 import json
 import sys
 import time
+from dataclasses import replace
 from pathlib import Path
 
 from ..checks import counted, printable
 from ..errors import JaxsegError
-from .cluster import (
-    check_local_only,
-    cluster_segment,
-    cluster_work,
-    on_cluster,
-    with_absolute_paths,
-)
+from .cluster import check_local_only, on_cluster, run_on_cluster, with_absolute_paths
 from .importing import command_import
 from .learning import command_learn, print_parameters
 from .output import (
@@ -30,7 +24,15 @@ from .output import (
     with_data_found,
 )
 from .runtime import progress_bar
-from .variants import load_selected, parse_features, segment_selected, variant_model
+from .variants import (
+    frames_selected,
+    load_selected,
+    open_with_notes,
+    parse_features,
+    reporting,
+    run_plan,
+    variant_model,
+)
 
 IGNORED = {"verb", "quiet", "force", "resume", "output", "model", "data", "coco", "workers"}
 IGNORED |= {"scheduler"}  # not in settings.json: where a run goes does not change its masks
@@ -124,7 +126,7 @@ def command_info(args) -> None:
 
 
 def command_segment(args) -> None:
-    """Masks and overlays, written chunk by chunk: the frames done are on disk if a run stops."""
+    """Masks and overlays, written frame by frame: the frames done are on disk if a run stops."""
     from .. import runs
     from ..coco import CocoCollector
     from ..files import write_text
@@ -140,30 +142,37 @@ def command_segment(args) -> None:
     check_local_only(args, "coco")
     options = {key: value for key, value in vars(args).items() if key not in IGNORED}
     settings = runs.segment_settings(args.model, args.data, options)
-    written, coco = [], []  # coco: the COCO collector, made once the data set is open
-    extras = {"colors": object_colors(model.objects), "error_map": args.error_map}
-
-    def write(prepared, results) -> None:
-        for frame, result in zip(prepared.frames, results, strict=True):
-            runs.write_segments(
-                output, [frame], [result], settings, posteriors=args.posteriors, **extras
-            )
-            written.append(frame.name)
-            for collector in coco:
-                collector.add_segments(frame, result)
-
-    def work(dataset, indices, segmenter, **options):
-        segmenter.keep_posteriors = bool(args.coco or args.posteriors)
-        coco.extend([CocoCollector.for_dataset(dataset, model.objects)] if args.coco else [])
-        return runs.segment_in_chunks(dataset, indices, segmenter, handle=write, **options)
-
+    colors = object_colors(model.objects)
+    files = runs.FileOptions(settings, colors, args.error_map, args.posteriors)
+    written, coco = [], None
     try:
         with output_folder(output, args.force, resuming=args.resume):
+            dataset = open_with_notes(args)
             skip = frames_to_skip(output, settings, args.resume, args.force)
-            if on_cluster(args):
-                write_options = {**extras, "posteriors": args.posteriors}
-                work = cluster_segment(args, output, settings, written, write_options)
-            timing = segment_selected(args, model, work, skip)
+            indices, positions = frames_selected(args, model, dataset, skip)
+            plan = run_plan(args, model, dataset, indices, positions, output=output, files=files)
+            with reporting(args, dataset, len(indices)) as (step, lacking):
+                if on_cluster(args):
+                    timing = run_on_cluster(
+                        args,
+                        "segment",
+                        plan,
+                        progress=step,
+                        warnings=lacking,
+                        written=written.append,
+                    )
+                else:
+                    if args.coco:  # the segments' scores need the posteriors
+                        coco = CocoCollector.for_dataset(dataset, model.objects)
+                        plan = replace(plan, segmenter=plan.segmenter.with_posteriors())
+                    clock = runs.Clock()
+                    for frame, result in runs.written_frames(
+                        plan, progress=step, warnings=lacking, clock=clock
+                    ):
+                        written.append(frame.name)
+                        if coco is not None:
+                            coco.add_segments(frame, result)
+                    timing = clock.timing()
     except KeyboardInterrupt:
         if written:
             print(
@@ -174,9 +183,9 @@ def command_segment(args) -> None:
         raise
     per_frame = f" ({timing.segmentation * 1000:.1f} ms per frame)" if timing.frames else ""
     print(f"segmented {counted(timing.frames, 'frame')}{per_frame} -> {output}")
-    for collector in coco:
-        write_text(Path(args.coco), json.dumps(collector.results()))
-        print(f"{counted(len(collector.segments), 'segment')} as COCO results -> {args.coco}")
+    if coco is not None:
+        write_text(Path(args.coco), json.dumps(coco.results()))
+        print(f"{counted(len(coco.segments), 'segment')} as COCO results -> {args.coco}")
 
 
 def print_evaluation(evaluation) -> None:
@@ -200,15 +209,12 @@ def print_evaluation(evaluation) -> None:
     )
 
 
-def check_test_frames(args, model) -> None:
-    """Before any segmenting: refuse test frames without labels; warn about those the model was
-    fitted on."""
+def check_test_frames(args, model, dataset, indices) -> None:
+    """Before any segmenting: refuse test frames ``indices`` of the open ``dataset`` without
+    labels; warn about those the model was fitted on."""
     from .. import runs
     from .runtime import warn
 
-    refine = getattr(args, "refine_shelf", None)
-    dataset = runs.open_data(args.data, shelf_models=args.shelf_models, refine_shelf=refine)
-    indices, _ = runs.frames_to_segment(dataset, model, args.frames)  # unknown objects first
     runs.check_labelled(dataset, indices)
     trained = runs.training_overlap(model, args.data, dataset, indices)
     if trained:
@@ -231,12 +237,21 @@ def command_evaluate(args) -> None:
     for path in (args.json, args.report):
         if path:
             check_new_file(Path(path), args.force)
-    check_test_frames(args, model)
+    args = with_absolute_paths(args) if on_cluster(args) else args
+    dataset = open_with_notes(args)  # once: the checks and the run share it
+    indices, positions = frames_selected(args, model, dataset)  # unknown objects first
+    check_test_frames(args, model, dataset, indices)
     views = FrameViews(model.objects) if args.report else None
-    work = functools.partial(runs.evaluate_in_chunks, also=views and views.add)
-    if on_cluster(args):
-        args, work = with_absolute_paths(args), cluster_work(args)
-    evaluation, unlabelled = segment_selected(args, model, work)
+    plan = run_plan(args, model, dataset, indices, positions)
+    with reporting(args, dataset, len(indices)) as (step, lacking):
+        if on_cluster(args):
+            evaluation, unlabelled = run_on_cluster(
+                args, "evaluate", plan, progress=step, warnings=lacking
+            )
+        else:
+            evaluation, unlabelled = runs.evaluate_plan(
+                plan, also=views and views.add, progress=step, warnings=lacking
+            )
     if unlabelled:
         shown = ", ".join(unlabelled[:3]) + (", ..." if len(unlabelled) > 3 else "")
         print(

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import argparse
 from collections.abc import Sequence
+from contextlib import contextmanager
 
 from ..checks import counted, shown
 from .parser import parse_names
@@ -137,29 +138,46 @@ def with_extra_candidates(args, model, prepared, positions: list[int]):
     )
 
 
-def segment_selected(args, model, work, skip=None):
-    """``work`` (``jaxseg.runs.segment_in_chunks`` or ``evaluate_in_chunks``) over the selected
-    frames, less those ``skip`` returns, with the variant options' segmenter; the frames'
+def frames_selected(args, model, dataset, skip=None) -> tuple[list[int], list[int]]:
+    """The selected frames of the open ``dataset`` to segment, as (indices, places in the
+    selection), less those ``skip`` (a function of the selected frames' names) returns;
+    frames with objects ``model`` does not know are refused before any frame is read."""
+    from .. import runs
+    from ..io import select_frames
+
+    names = [dataset.frame_names[index] for index in select_frames(dataset, args.frames)]
+    skipped = skip(names) if skip is not None else set()
+    return runs.frames_to_segment(dataset, model, args.frames, skipped)
+
+
+def run_plan(args, model, dataset, indices, positions, **fields):
+    """The ``jaxseg.runs.RunPlan`` of the frames ``indices`` of ``dataset``, with the variant
+    options' segmenter (``fields``: the plan's output folder and files)."""
+    from .. import runs
+
+    segmenter = variant_segmenter(args, model, [dataset.frame_names[i] for i in indices])
+    return runs.RunPlan(
+        dataset,
+        tuple(indices),
+        segmenter,
+        positions=tuple(positions),
+        extra_candidates=args.extra_candidates,
+        seed=args.seed,
+        **fields,
+    )
+
+
+@contextmanager
+def reporting(args, dataset, count: int):
+    """A progress bar of ``count`` frames and the ``FrameWarnings`` a run collects; the frames'
     warnings and the shelf tracking's report are printed at the end, also when a run stops on
     an error."""
     from .. import runs
 
-    dataset = open_with_notes(args)
-    indices, positions = runs.frames_to_segment(dataset, model, args.frames, skip)
-    segmenter = variant_segmenter(args, model, [dataset.frame_names[i] for i in indices])
     lacking = runs.FrameWarnings()
     try:
-        with progress_bar(len(indices), f"segmenting {dataset.name}", args.quiet) as step:
-            return work(
-                dataset,
-                indices,
-                segmenter,
-                positions=positions,
-                extra_candidates=args.extra_candidates,
-                seed=args.seed,
-                progress=step,
-                warnings=lacking,
-            )
+        with progress_bar(count, f"segmenting {dataset.name}", args.quiet) as step:
+            yield step, lacking
     finally:
         for line in lacking.lines():
             warn(line)

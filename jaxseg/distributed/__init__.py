@@ -19,7 +19,6 @@ from .driver import FramesFailed as FramesFailed
 from .driver import evaluate_on_cluster as evaluate_on_cluster
 from .driver import run_frames as run_frames
 from .driver import segment_on_cluster as segment_on_cluster
-from .driver import write_frame_files as write_frame_files
 from .plugin import JaxsegWorkerPlugin as JaxsegWorkerPlugin
 from .plugin import WorkerFacts as WorkerFacts
 from .tasks import FrameDone as FrameDone

@@ -1,33 +1,25 @@
-"""The driver of a run on a Dask cluster: frames go out as tasks, a bounded number at a time;
-each frame's files come back and are written here, the record last, and its task is released
-at once (a worker lost later then costs no finished frame). The folders and records are those
-of a local run, so either kind of run resumes the other."""
+"""The driver of a run on a Dask cluster: a run's plan (``jaxseg.runs.RunPlan``) goes out as
+one task per frame, a bounded number at a time; each frame's files (``jaxseg.runs.frame_files``,
+made on the worker) come back and are written here (``jaxseg.runs.write_frame``, the record
+last), and its task is released at once (a worker lost later then costs no finished frame).
+The folders and records are those of a local run, so either kind of run resumes the other."""
 
 from __future__ import annotations
 
 import uuid
 from collections.abc import Callable, Iterable, Sequence
-from pathlib import Path
 
 from distributed import Future, as_completed
 
-from ..checks import SAFE_NAME, counted
+from ..checks import counted
 from ..coco import CocoCollector
 from ..console import deferred_stop
 from ..errors import JaxsegError
-from ..files import write_bytes
-from ..io import Dataset
 from ..pipeline import Segmenter
 from ..runs.data import FrameWarnings
-from ..runs.evaluation import Evaluation, Progress, posteriors_kept, scored
-from ..runs.records import (
-    FRAME_SETTINGS,
-    POSTERIORS,
-    check_frame_folder,
-    recorded_files,
-    recorded_settings,
-)
-from ..runs.segmenting import Timing
+from ..runs.evaluation import Evaluation, Progress, scored
+from ..runs.plan import RunPlan, Timing
+from ..runs.records import FileOptions, write_frame
 from .cluster import Cluster, ClusterError
 from .tasks import CodeMismatch, FrameDone, FrameJob, run_frame, segmenter_on_worker, worker_code
 
@@ -48,84 +40,67 @@ class FramesFailed(JaxsegError):
 
 
 def segment_on_cluster(
-    cluster: Cluster,
-    dataset: Dataset,
-    indices: Sequence[int],
-    segmenter: Segmenter,
-    output: Path,
-    settings: dict,
+    cluster: Cluster | None,
+    plan: RunPlan,
     *,
-    positions: Sequence[int] | None = None,
-    extra_candidates: int = 0,
-    seed: int = 0,
     progress: Progress | None = None,
     warnings: FrameWarnings | None = None,
     written: Callable[[str], None] | None = None,
-    write_options: dict | None = None,
     in_flight: int | None = None,
 ) -> Timing:
-    """Segment the frames ``indices`` of ``dataset`` on ``cluster`` into ``output`` (which
-        exists), each frame's folder and ``settings`` record as ``jaxseg.runs.segment_in_chunks``
-        with ``write_segments`` makes them (the keyword arguments are its own; ``written(name)``
-        is called per frame written; ``write_options``: ``write_segments``' keyword arguments, as
-    colours, error map and posteriors). Frames whose data is bad fail alone: the others are written,
-        then ``FramesFailed`` names them."""
+    """Segment the frames of ``plan`` on ``cluster`` into ``plan.output`` (which exists): each
+    worker makes a frame's files as a local run does (``jaxseg.runs.frame_files`` with
+    ``plan.files``) and this process writes them (``jaxseg.runs.write_frame``), calling
+    ``written(name)`` per frame. Frames whose data is bad fail alone: the others are written,
+    then ``FramesFailed`` names them. (``cluster`` may be None for a plan without frames.)"""
+    if plan.output is None:
+        raise JaxsegError("a run that writes needs an output folder")
+    segmenter = plan.segmenter.with_posteriors() if plan.files.posteriors else plan.segmenter
 
     def write(done: FrameDone) -> None:
-        write_frame_files(Path(output), done.name, done.files)
+        write_frame(plan.output, done.name, done.files)
         if written is not None:
             written(done.name)
 
-    jobs = _jobs(dataset, indices, positions, extra_candidates, seed, settings, write_options)
-    done = _finished(run_frames(cluster, jobs, segmenter, write, progress, in_flight), warnings)
-    return _timing(done)
+    ran = run_frames(cluster, _jobs(plan, plan.files), segmenter, write, progress, in_flight)
+    return _timing(_finished(ran, warnings))
 
 
 def evaluate_on_cluster(
-    cluster: Cluster,
-    dataset: Dataset,
-    indices: Sequence[int],
-    segmenter: Segmenter,
+    cluster: Cluster | None,
+    plan: RunPlan,
     *,
-    positions: Sequence[int] | None = None,
-    extra_candidates: int = 0,
-    seed: int = 0,
     progress: Progress | None = None,
     warnings: FrameWarnings | None = None,
     in_flight: int | None = None,
 ) -> tuple[Evaluation, list[str]]:
-    """``jaxseg.runs.evaluate_in_chunks`` on ``cluster``: the same evaluation (the pairs in the
+    """``jaxseg.runs.evaluate_plan`` on ``cluster``: the same evaluation (the pairs in the
     selection's order) and the frames without labels."""
-    jobs = _jobs(dataset, indices, positions, extra_candidates, seed, None)
-    with posteriors_kept(segmenter):  # for the segments' COCO scores
-        ran = run_frames(cluster, jobs, segmenter, lambda _: None, progress, in_flight)
+    segmenter = plan.segmenter.with_posteriors()  # for the segments' COCO scores
+    ran = run_frames(cluster, _jobs(plan, None), segmenter, lambda _: None, progress, in_flight)
     done = _finished(ran, warnings)
     pairs = [pair for frame in done for pair in frame.pairs]
     if not pairs:
         raise JaxsegError("the selected frames have no labelled objects to score")
     timing = _timing(done)
     unlabelled = [frame.name for frame in done if not frame.labelled]
-    coco = CocoCollector.for_dataset(dataset, segmenter.model.objects)
+    coco = CocoCollector.for_dataset(plan.dataset, segmenter.model.objects)
     for frame in done:  # in the selection's order, as a local run adds them
         coco.merge(frame.coco)
     evaluation = scored(pairs, timing.segmentation, timing.features)
     return evaluation._replace(coco=coco.scores()), unlabelled
 
 
-def _jobs(
-    dataset, indices, positions, extra_candidates, seed, settings, write_options=None
-) -> list[FrameJob]:
-    """One job per frame, each carrying the data set with its shelf fitted here, once (a
-    scene's box fit and ICP are not repeated per frame)."""
-    positions = list(range(len(indices)) if positions is None else positions)
+def _jobs(plan: RunPlan, files: FileOptions | None) -> list[FrameJob]:
+    """One job per frame of ``plan`` (``files``: what to make of it; None: score it), each
+    carrying the data set with its shelf fitted here, once (a scene's box fit and ICP are not
+    repeated per frame)."""
     code = worker_code()
-    if indices:
-        getattr(dataset, "shelf_report", None)  # runs a scene's shelf stage now
+    if plan.indices:
+        getattr(plan.dataset, "shelf_report", None)  # runs a scene's shelf stage now
     return [
-        FrameJob(
-            dataset, index, position, extra_candidates, seed, settings, code, write_options or {}
-        )
-        for index, position in zip(indices, positions, strict=True)
+        FrameJob(plan.dataset, index, position, plan.extra_candidates, plan.seed, files, code)
+        for index, position in zip(plan.indices, plan.positions, strict=True)
     ]
 
 
@@ -202,35 +177,6 @@ def _outcome(future: Future, name: str) -> FrameDone:
         raise ClusterError(str(error)) from None
     except Exception as error:  # a worker crashing on this frame again and again, a bug
         return FrameDone(name, -1, {}, [], False, (), 0.0, 0.0, f"{type(error).__name__}: {error}")
-
-
-def write_frame_files(output: Path, name: str, files: dict[str, bytes]) -> None:
-    """Write a frame's files into ``output/<name>/`` as ``write_segments`` does: first the old
-    record goes (the frame is incomplete until the new one is in) with the files it listed
-    that this run does not write, then the masks and the overlay, the record last."""
-    folder = check_frame_folder(Path(output) / name)
-    images = {file: data for file, data in files.items() if file != FRAME_SETTINGS}
-    strange = [file for file in images if not _frame_file(file)]
-    if strange:  # never a path: a frame's files go into its folder only
-        raise JaxsegError(f"a worker sent a file named {strange[0]!r} for frame {name}")
-    earlier = recorded_files(recorded_settings(folder))
-    try:
-        folder.mkdir(exist_ok=True)
-        (folder / FRAME_SETTINGS).unlink(missing_ok=True)
-        for file in set(earlier) - set(images):
-            (folder / file).unlink(missing_ok=True)
-    except OSError as error:
-        raise JaxsegError(f"cannot write {error.filename}: {error.strerror}") from None
-    for file, data in images.items():
-        write_bytes(folder / file, data)
-    if FRAME_SETTINGS in files:
-        write_bytes(folder / FRAME_SETTINGS, files[FRAME_SETTINGS])
-
-
-def _frame_file(file: str) -> bool:
-    """Whether ``file`` is a name ``write_segments`` gives a frame's file: a PNG of a safe name
-    or the posteriors."""
-    return file == POSTERIORS or (file.endswith(".png") and bool(SAFE_NAME.fullmatch(file[:-4])))
 
 
 def _add_warnings(warnings: FrameWarnings | None, done: Sequence[FrameDone]) -> None:

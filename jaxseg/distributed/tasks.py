@@ -5,20 +5,18 @@ for the driver to write. Runs on the workers; imports no Dask."""
 from __future__ import annotations
 
 import os
-import tempfile
 import time
 from pathlib import Path
 from typing import Any, NamedTuple
 
 from ..coco import CocoCollector
 from ..errors import JaxsegError
-from ..files import IMAGE, JSON, read_bytes
 from ..frame import frame_warnings
 from ..io import Dataset
 from ..pipeline import Segmenter
 from ..runs.evaluation import score_results
-from ..runs.records import FRAME_SETTINGS, code_sha256, write_segments
-from ..runs.segmenting import segment_chunk
+from ..runs.plan import segment_frames
+from ..runs.records import FileOptions, code_sha256, frame_files
 
 COUNT_ENV = "JAXSEG_COUNT_FRAMES"  # tests only: a folder where each finished task notes its frame
 _CODE: list[str] = []  # this process's jaxseg code hash, computed once
@@ -27,16 +25,16 @@ _CODE: list[str] = []  # this process's jaxseg code hash, computed once
 class FrameJob(NamedTuple):
     """One frame's task: the opened data set (its shelf fitted: it pickles to a few KB), the
     frame's index in it and its place in the selection (extra candidates are drawn by it), the
-    options that change its masks, and the record to write (None: score the frame instead)."""
+    options that change its masks, and the files to make (``jaxseg.runs.FileOptions``; None:
+    score the frame instead)."""
 
     dataset: Dataset
     index: int
     position: int
     extra_candidates: int
     seed: int
-    settings: dict | None
+    files: FileOptions | None
     code: str  # the driver's jaxseg code hash: a worker running other code refuses the task
-    write_options: dict = {}  # write_segments' keyword arguments: colours, error map, posteriors
 
 
 class FrameDone(NamedTuple):
@@ -89,46 +87,31 @@ def run_frame(job: FrameJob, segmenter: Segmenter) -> FrameDone:
 
 def _segmented(job: FrameJob, segmenter: Segmenter) -> FrameDone:
     frame = job.dataset[job.index]
-    prepared, results, seconds = segment_chunk(
+    made, results, seconds, feature_seconds = segment_frames(
         segmenter,
         [frame],
+        [job.position],
         extra_candidates=job.extra_candidates,
         seed=job.seed,
-        positions=[job.position],
     )
-    made, result = prepared.frames[0], results[0]
-    files = {}
-    if job.settings is not None:
-        files = frame_files(made, result, job.settings, **job.write_options)
-    pairs, coco = [], None
-    if job.settings is None:  # scoring
-        pairs = score_results(prepared.frames, results)
-        coco = CocoCollector([], {made.name: job.index + 1})  # the driver's merge names
-        coco.add(prepared.frames, results)  # the categories; the id is image_ids' (its place)
+    files, pairs, coco = {}, [], None
+    if job.files is not None:  # the files a local run writes, made by the same function
+        files = frame_files(made[0], results[0], job.files)
+    else:  # scoring
+        pairs = score_results(made, results)
+        coco = CocoCollector([], {made[0].name: job.index + 1})  # the driver's merge names
+        coco.add(made, results)  # the categories; the id is image_ids' (its place)
     return FrameDone(
-        name=made.name,
+        name=made[0].name,
         position=job.position,
         files=files,
         pairs=pairs,
-        labelled=made.masks is not None,
+        labelled=made[0].masks is not None,
         warnings=frame_warnings(frame),
         seconds=seconds,
-        feature_seconds=prepared.feature_seconds_per_frame,
+        feature_seconds=feature_seconds,
         coco=coco,
     )
-
-
-def frame_files(frame, result, settings: dict, **write_options) -> dict[str, bytes]:
-    """The files a local run writes for this frame, by name: ``write_segments`` (the function
-    a local run calls, with ``write_options``) writes them into a scratch folder, and they are
-    read back."""
-    with tempfile.TemporaryDirectory(prefix="jaxseg-frame-") as scratch:
-        write_segments(Path(scratch), [frame], [result], settings, **write_options)
-        folder = Path(scratch) / frame.name
-        return {
-            path.name: read_bytes(path, JSON if path.name == FRAME_SETTINGS else IMAGE)
-            for path in sorted(folder.iterdir())
-        }
 
 
 def _count(name: str) -> None:

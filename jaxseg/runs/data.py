@@ -6,8 +6,10 @@ from collections import defaultdict
 from collections.abc import Sequence
 from pathlib import Path
 
+from ..errors import JaxsegError
 from ..frame import Frame, frame_warnings
 from ..io import Dataset, load_frames, resolve_data_path, select_frames
+from ..model import Model
 from ..shelf import open_dataset
 from .evaluation import Prepared, prepare
 
@@ -78,3 +80,21 @@ def recorded_data(info: dict) -> str:
     """
     folder = info.get("data_path")
     return folder if folder is not None and Path(folder).is_dir() else info["data"]
+
+
+def training_overlap(model: Model, data: str | Path, dataset: Dataset, indices) -> list[str]:
+    """The frames ``indices`` of ``dataset`` (opened from ``data``) that ``model`` was fitted on,
+    as its ``info`` records (data set folder and frame selection); [] where it records none."""
+    if "data" not in model.info:
+        return []
+    try:
+        same = resolve_data_path(recorded_data(model.info)).resolve() == (
+            resolve_data_path(data).resolve()
+        )
+        if not same:
+            return []
+        frames = model.info.get("frames")
+        trained = set(select_frames(dataset, None if frames in (None, "all") else str(frames)))
+    except (JaxsegError, OSError):
+        return []
+    return [dataset.frame_names[index] for index in indices if index in trained]

@@ -2,18 +2,16 @@
 
 from __future__ import annotations
 
-import contextlib
 import time
 from collections.abc import Callable, Sequence
-from pathlib import Path
 from typing import NamedTuple
 
 from ..checks import counted
 from ..coco import CocoCollector, CocoScores
-from ..errors import DataError, JaxsegError
+from ..errors import DataError
 from ..features import FeatureImages, compute_features
 from ..frame import SHELF, Frame
-from ..io import Dataset, frames_without_labels, resolve_data_path, select_frames
+from ..io import Dataset, frames_without_labels
 from ..metrics import PairScore, Summary, score_pair, summarize, summarize_by
 from ..model import Model
 from ..pipeline import Segmented, Segmenter
@@ -111,25 +109,13 @@ def evaluate(
     ``jaxseg.forest.ForestSegmenter``; else ``Segmenter(model, config)``), with COCO mask AP
     (the segments' scores need the posteriors: kept while it runs, not in ``results``)."""
     segmenter = segmenter if segmenter is not None else Segmenter(model, config)
-    with posteriors_kept(segmenter):
-        results, seconds = segment_timed(segmenter, prepared, progress)
+    results, seconds = segment_timed(segmenter.with_posteriors(), prepared, progress)
     coco = CocoCollector.for_frames(prepared.frames)
     coco.add(prepared.frames, results)
     results = [result._replace(smoothed=None) for result in results]
     pairs = score_results(prepared.frames, results)
     evaluation = scored(pairs, seconds, prepared.feature_seconds_per_frame, results)
     return evaluation._replace(coco=coco.scores())
-
-
-@contextlib.contextmanager
-def posteriors_kept(segmenter: Segmenter):
-    """``segmenter`` keeping its posteriors in its results while the block runs."""
-    kept = getattr(segmenter, "keep_posteriors", False)
-    segmenter.keep_posteriors = True
-    try:
-        yield segmenter
-    finally:
-        segmenter.keep_posteriors = kept
 
 
 def scored(
@@ -161,23 +147,3 @@ def check_labelled(dataset: Dataset, indices: Sequence[int]) -> None:
             f"{'has' if len(missing) == 1 else 'have'} no labels: {listed}; select labelled "
             "frames only"
         )
-
-
-def training_overlap(model: Model, data: str | Path, dataset: Dataset, indices) -> list[str]:
-    """The frames ``indices`` of ``dataset`` (opened from ``data``) that ``model`` was fitted on,
-    as its ``info`` records (data set folder and frame selection); [] where it records none."""
-    from .data import recorded_data
-
-    if "data" not in model.info:
-        return []
-    try:
-        same = resolve_data_path(recorded_data(model.info)).resolve() == (
-            resolve_data_path(data).resolve()
-        )
-        if not same:
-            return []
-        frames = model.info.get("frames")
-        trained = set(select_frames(dataset, None if frames in (None, "all") else str(frames)))
-    except (JaxsegError, OSError):
-        return []
-    return [dataset.frame_names[index] for index in indices if index in trained]

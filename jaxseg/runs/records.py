@@ -3,6 +3,7 @@ and which frames a folder already holds complete (what a resumed run skips)."""
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import io
 import json
@@ -13,7 +14,7 @@ import numpy as np
 
 from ..checks import OVERLAY, SAFE_NAME
 from ..errors import JaxsegError
-from ..files import JSON, MODEL, read_bytes, read_json, write_bytes, write_png, write_text
+from ..files import JSON, MODEL, png_bytes, read_bytes, read_json, write_bytes
 from ..frame import SHELF, Frame
 from ..io import resolve_data_path
 from ..overlay import error_image, overlay_image
@@ -26,6 +27,73 @@ POSTERIORS = "posteriors.npz"  # a frame's smoothed posteriors (segment --poster
 POSTERIOR_SCALE = 65535  # posteriors are stored as round(p * POSTERIOR_SCALE) in uint16
 
 
+@dataclasses.dataclass(frozen=True)
+class FileOptions:
+    """What a frame's folder holds besides its masks: the ``settings`` record (None: none, the
+    frame is not marked complete), the overlay's ``colors`` (object -> RGB: ``object_colors``
+    of the model's objects, the same in every frame), its ``error_map`` beside it (labelled
+    frames), and the ``posteriors`` (results that kept them)."""
+
+    settings: Mapping | None = None
+    colors: Mapping[str, tuple[int, int, int]] | None = None
+    error_map: bool = False
+    posteriors: bool = False
+
+
+def frame_files(frame: Frame, result: Segmented, options: FileOptions) -> dict[str, bytes]:
+    """A segmented frame's files by name, in the order they are written: a mask PNG per object
+    and the shelf, the overlay, the posteriors where asked, and last the record (where
+    ``options`` has settings) listing the others. A local run and a cluster's worker both make
+    a frame's files here."""
+    masks = result.full_masks()
+    files = {
+        f"{name}.png": png_bytes(mask.astype("uint8") * 255, f"{name}.png")
+        for name, mask in masks.items()
+    }
+    picture = frame_overlay(frame, masks, colors=options.colors, error_map=options.error_map)
+    files[f"{OVERLAY}.png"] = png_bytes(picture, f"{OVERLAY}.png")
+    if options.posteriors:
+        files[POSTERIORS] = posterior_file(result)
+    if options.settings is not None:
+        record = {**options.settings, RECORDED_FILES: list(files)}
+        files[FRAME_SETTINGS] = json.dumps(record, indent=1).encode("utf-8")
+    return files
+
+
+def write_frame(output: Path, name: str, files: Mapping[str, bytes]) -> None:
+    """Write a frame's ``files`` (``frame_files``) into ``output/<name>/``: first the old
+    record goes (the frame is incomplete until the new one is in) with the files it listed
+    that are not written again (a frame's folder holds one run's output), then the images, the
+    record last. Only names ``frame_files`` gives are written, never a path."""
+    folder = check_frame_folder(Path(output) / name)
+    strange = [file for file in files if not is_frame_file(file) and file != FRAME_SETTINGS]
+    if strange:
+        raise JaxsegError(f"{strange[0]!r} is not a name of a frame's file (frame {name})")
+    images = {file: data for file, data in files.items() if file != FRAME_SETTINGS}
+    earlier = recorded_files(recorded_settings(folder))
+    try:
+        folder.mkdir(exist_ok=True)
+        (folder / FRAME_SETTINGS).unlink(missing_ok=True)  # a link: the link goes
+        for file in set(earlier) - set(images):
+            (folder / file).unlink(missing_ok=True)
+    except OSError as error:
+        raise JaxsegError(f"cannot write {error.filename}: {error.strerror}") from None
+    for file, data in images.items():
+        write_bytes(folder / file, data)
+    if FRAME_SETTINGS in files:
+        write_bytes(folder / FRAME_SETTINGS, files[FRAME_SETTINGS])
+
+
+def is_frame_file(file: str) -> bool:
+    """Whether ``file`` is a name ``frame_files`` gives a frame's image or posteriors: a PNG of
+    a safe name, or ``POSTERIORS``.
+
+    >>> is_frame_file("a.png"), is_frame_file("../b.png"), is_frame_file(POSTERIORS)
+    (True, False, True)
+    """
+    return file == POSTERIORS or (file.endswith(".png") and bool(SAFE_NAME.fullmatch(file[:-4])))
+
+
 def write_segments(
     output: Path,
     frames: Sequence[Frame],
@@ -36,36 +104,11 @@ def write_segments(
     error_map: bool = False,
     posteriors: bool = False,
 ) -> None:
-    """Per frame, a mask PNG per object and shelf and an overlay with its legend, in
-    ``output/<frame>/``; last, where given, the ``settings`` that made them and the files
-    written (``FRAME_SETTINGS``: the frame is complete). The files an earlier record lists and
-    this frame does not write again (masks of other candidates) are removed: a frame's folder
-    holds one run's output. ``colors``: object -> RGB in the overlays (``object_colors`` of the
-    model's objects: the same in every frame); ``error_map``: the overlay of a labelled frame
-    also shows its error map; ``posteriors``: also write ``POSTERIORS`` (results that kept
-    their posteriors)."""
+    """Per frame, its files (``frame_files``: masks, overlay, posteriors, the ``settings``
+    record last) written into ``output/<frame>/`` (``write_frame``)."""
+    options = FileOptions(settings, colors, error_map, posteriors)
     for frame, result in zip(frames, results, strict=True):
-        folder = check_frame_folder(Path(output) / frame.name)
-        masks = result.full_masks()
-        files = [f"{name}.png" for name in masks] + [f"{OVERLAY}.png"]
-        files += [POSTERIORS] if posteriors else []
-        earlier = recorded_files(recorded_settings(folder))
-        try:
-            folder.mkdir(exist_ok=True)
-            (folder / FRAME_SETTINGS).unlink(missing_ok=True)  # a link: the link goes
-            for name in set(earlier) - set(files):
-                (folder / name).unlink(missing_ok=True)
-        except OSError as error:
-            raise JaxsegError(f"cannot write {error.filename}: {error.strerror}") from None
-        for name, mask in masks.items():
-            write_png(folder / f"{name}.png", mask.astype("uint8") * 255)
-        picture = frame_overlay(frame, masks, colors=colors, error_map=error_map)
-        write_png(folder / f"{OVERLAY}.png", picture)
-        if posteriors:
-            write_bytes(folder / POSTERIORS, posterior_file(result))
-        if settings is not None:
-            record = {**settings, RECORDED_FILES: files}
-            write_text(folder / FRAME_SETTINGS, json.dumps(record, indent=1))
+        write_frame(Path(output), frame.name, frame_files(frame, result, options))
 
 
 def frame_overlay(frame: Frame, masks, *, colors=None, error_map: bool = False) -> np.ndarray:
@@ -171,12 +214,7 @@ def recorded_files(record: dict | None) -> list[str]:
     files = record.get(RECORDED_FILES)
     if not isinstance(files, list) or not {"code_sha256", "model_sha256"} <= set(record):
         return []
-    return [
-        name
-        for name in files
-        if isinstance(name, str)
-        and (name == POSTERIORS or name.endswith(".png") and SAFE_NAME.fullmatch(name[:-4]))
-    ]
+    return [name for name in files if isinstance(name, str) and is_frame_file(name)]
 
 
 def same_settings(made: dict | None, settings: dict) -> bool:

@@ -1,135 +1,43 @@
-"""Segment the frames of a data set a chunk at a time (memory stays flat however many frames),
-into an output folder with each frame's record, or scored against the labels."""
+"""The consumers of ``segmented(plan)``: the local writer (each frame's files into the plan's
+output folder, one frame at a time, so the frames done are on disk if a run stops) and the
+scorer (pairs, COCO mask AP), both a chunk of frames in memory at most."""
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+import dataclasses
+from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
-from typing import NamedTuple
 
 from ..coco import CocoCollector
 from ..errors import JaxsegError
 from ..frame import Frame
-from ..io import Dataset, select_frames
-from ..model import Model
+from ..io import Dataset
 from ..overlay import object_colors
 from ..pipeline import Segmented, Segmenter
 from .data import FrameWarnings
-from .evaluation import (
-    Evaluation,
-    Prepared,
-    Progress,
-    posteriors_kept,
-    prepare,
-    score_results,
-    scored,
-    segment_timed,
-)
-from .records import write_segments
-from .variants import with_extra_candidates
-
-SEGMENT_CHUNK = 32  # the most frames read and held in memory at a time
+from .evaluation import Evaluation, Prepared, Progress, score_results, scored
+from .plan import Clock, RunPlan, segmented
+from .plan import chunk_bounds as chunk_bounds  # where it was
+from .records import FileOptions, frame_files, write_frame
 
 
-class Timing(NamedTuple):
-    """How many frames a run segmented, and its seconds per frame of segmentation (after
-    compiling) and of feature extraction."""
-
-    frames: int
-    segmentation: float
-    features: float
-
-
-def frames_to_segment(
-    dataset: Dataset,
-    model: Model,
-    frames: str | None = None,
-    skip: Callable[[list[str]], set[str]] | None = None,
-) -> tuple[list[int], list[int]]:
-    """The frames of selection ``frames`` (None: all) to segment, as (indices in the data set,
-    places in the selection): less those ``skip`` returns (given the selected frames' names).
-    Frames with objects ``model`` does not know are refused before any frame is read."""
-    indices = select_frames(dataset, frames)
-    names = [dataset.frame_names[index] for index in indices]
-    skipped = skip(names) if skip else set()
-    positions = [place for place, name in enumerate(names) if name not in skipped]
-    model.check_known(
-        [dataset.frame_candidates(indices[place]) for place in positions],
-        [names[place] for place in positions],
-    )
-    return [indices[place] for place in positions], positions
-
-
-def chunk_bounds(count: int, size: int) -> list[tuple[int, int]]:
-    """(start, stop) of the chunks of ``count`` frames: 1, 2, 4, ... frames, doubling up to
-    ``size``, so that the first frames come out after one frame's work, not a whole chunk's.
-
-    >>> chunk_bounds(12, 4)
-    [(0, 1), (1, 3), (3, 7), (7, 11), (11, 12)]
-    """
-    bounds, start, step = [], 0, 1
-    while start < count:
-        bounds.append((start, min(start + step, count)))
-        start, step = start + step, min(2 * step, max(size, 1))
-    return bounds
-
-
-def segment_chunk(
-    segmenter: Segmenter,
-    frames: Sequence[Frame],
+def written_frames(
+    plan: RunPlan,
     *,
-    extra_candidates: int = 0,
-    seed: int = 0,
-    positions: Sequence[int] | None = None,
-    progress: Progress | None = None,
-) -> tuple[Prepared, list[Segmented], float]:
-    """``frames`` prepared (with ``extra_candidates`` of the model's objects drawn by ``seed``
-    and ``positions``, their places in the selection), their segments and the seconds per
-    frame of segmentation."""
-    prepared = with_extra_candidates(
-        prepare(frames), segmenter.model.objects, extra_candidates, seed=seed, positions=positions
-    )
-    results, seconds = segment_timed(segmenter, prepared, progress)
-    return prepared, results, seconds
-
-
-def segment_in_chunks(
-    dataset: Dataset,
-    indices: Sequence[int],
-    segmenter: Segmenter,
-    handle: Callable[[Prepared, list[Segmented]], None],
-    *,
-    positions: Sequence[int] | None = None,
-    extra_candidates: int = 0,
-    seed: int = 0,
-    chunk: int | None = None,
     progress: Progress | None = None,
     warnings: FrameWarnings | None = None,
-) -> Timing:
-    """Read, prepare and segment the frames ``indices`` in chunks (``chunk_bounds``: 1, 2, 4,
-    ... frames, then ``chunk``, default ``SEGMENT_CHUNK``, at a time) and hand each chunk's
-    ``(prepared, results)`` to ``handle``. ``positions``: the
-    frames' places in the selection, on which extra candidates are drawn (default 0, 1, ...);
-    ``warnings`` collects the frames' warnings."""
-    positions = list(range(len(indices)) if positions is None else positions)
-    seconds, feature_seconds = 0.0, 0.0
-    for start, stop in chunk_bounds(len(indices), chunk or SEGMENT_CHUNK):
-        frames = [dataset[index] for index in indices[start:stop]]
-        if warnings is not None:
-            warnings.add(frames)
-        prepared, results, per_frame = segment_chunk(
-            segmenter,
-            frames,
-            extra_candidates=extra_candidates,
-            seed=seed,
-            positions=positions[start:stop],
-            progress=progress,
-        )
-        handle(prepared, results)
-        seconds += per_frame * len(frames)
-        feature_seconds += prepared.feature_seconds_per_frame * len(frames)
-    count = max(len(indices), 1)
-    return Timing(len(indices), seconds / count, feature_seconds / count)
+    clock: Clock | None = None,
+) -> Iterator[tuple[Frame, Segmented]]:
+    """``segmented(plan)``, each frame's files (``frame_files`` with ``plan.files``) written
+    into ``plan.output/<frame>/`` before it is yielded. A plan whose files hold posteriors is
+    segmented by a segmenter that keeps them."""
+    if plan.output is None:
+        raise JaxsegError("a run that writes needs an output folder")
+    if plan.files.posteriors:
+        plan = dataclasses.replace(plan, segmenter=plan.segmenter.with_posteriors())
+    for frame, result in segmented(plan, progress=progress, warnings=warnings, clock=clock):
+        write_frame(plan.output, frame.name, frame_files(frame, result, plan.files))
+        yield frame, result
 
 
 def segment_into(
@@ -143,22 +51,51 @@ def segment_into(
     positions: Sequence[int] | None = None,
     progress: Progress | None = None,
 ) -> list[str]:
-    """Segment ``frames`` (one, or a chunk) and write each one's masks, overlay and, where
-    given, its ``settings`` record into ``output/<frame>/`` (``write_segments``; ``output``
-    exists). Returns the names of the frames written."""
-    prepared, results, _ = segment_chunk(
+    """Segment ``frames`` (one, or a chunk, already read) and write each one's masks, overlay
+    and, where given, its ``settings`` record into ``output/<frame>/`` (``output`` exists).
+    Returns the names of the frames written."""
+    from .plan import segment_frames
+
+    made, results, _, _ = segment_frames(
         segmenter,
         frames,
+        list(range(len(frames))) if positions is None else positions,
         extra_candidates=extra_candidates,
         seed=seed,
-        positions=positions,
         progress=progress,
     )
-    written, colors = [], object_colors(segmenter.model.objects)
-    for frame, result in zip(prepared.frames, results, strict=True):
-        write_segments(Path(output), [frame], [result], settings, colors=colors)
-        written.append(frame.name)
-    return written
+    options = FileOptions(settings, object_colors(segmenter.model.objects))
+    for frame, result in zip(made, results, strict=True):
+        write_frame(Path(output), frame.name, frame_files(frame, result, options))
+    return [frame.name for frame in made]
+
+
+def evaluate_plan(
+    plan: RunPlan,
+    *,
+    also: Callable[[Prepared, list[Segmented]], None] | None = None,
+    progress: Progress | None = None,
+    warnings: FrameWarnings | None = None,
+) -> tuple[Evaluation, list[str]]:
+    """Segment and score the frames of ``plan``; ``also(prepared, results)`` is called with
+    each frame too (e.g. a report's ``FrameViews.add``). Returns the evaluation (without the
+    segments, with COCO mask AP) and the names of the frames without labels, not scored.
+    Refuses frames that have no labelled objects at all."""
+    plan = dataclasses.replace(plan, segmenter=plan.segmenter.with_posteriors())  # COCO scores
+    pairs, unlabelled, clock = [], [], Clock()
+    coco = CocoCollector.for_dataset(plan.dataset, plan.segmenter.model.objects)
+    for frame, result in segmented(plan, progress=progress, warnings=warnings, clock=clock):
+        pairs.extend(score_results([frame], [result]))
+        if frame.masks is None:
+            unlabelled.append(frame.name)
+        coco.add([frame], [result])
+        if also is not None:
+            also(Prepared([frame], [result.features], 0.0), [result])
+    if not pairs:
+        raise JaxsegError("the selected frames have no labelled objects to score")
+    timing = clock.timing()
+    evaluation = scored(pairs, timing.segmentation, timing.features)
+    return evaluation._replace(coco=coco.scores()), unlabelled
 
 
 def evaluate_in_chunks(
@@ -167,26 +104,19 @@ def evaluate_in_chunks(
     segmenter: Segmenter,
     *,
     also: Callable[[Prepared, list[Segmented]], None] | None = None,
+    progress: Progress | None = None,
+    warnings: FrameWarnings | None = None,
     **options,
 ) -> tuple[Evaluation, list[str]]:
-    """Segment and score the frames ``indices`` as ``segment_in_chunks`` does (``options``:
-    its keyword arguments; ``also``: called with each chunk too, e.g. a report's
-    ``FrameViews.add``); returns the evaluation (without the segments, with COCO mask AP) and
-    the names of the frames without labels, not scored. Refuses frames that have no labelled
-    objects at all."""
-    pairs, unlabelled = [], []
-    coco = CocoCollector.for_dataset(dataset, segmenter.model.objects)
+    """``evaluate_plan`` of the frames ``indices`` (``options``: ``RunPlan``'s other fields,
+    as positions, extra_candidates, seed, chunk)."""
+    plan = RunPlan(dataset, tuple(indices), segmenter, **_plan_fields(options))
+    return evaluate_plan(plan, also=also, progress=progress, warnings=warnings)
 
-    def score(prepared: Prepared, results: list[Segmented]) -> None:
-        pairs.extend(score_results(prepared.frames, results))
-        unlabelled.extend(frame.name for frame in prepared.frames if frame.masks is None)
-        coco.add(prepared.frames, results)
-        if also is not None:
-            also(prepared, results)
 
-    with posteriors_kept(segmenter):
-        timing = segment_in_chunks(dataset, indices, segmenter, score, **options)
-    if not pairs:
-        raise JaxsegError("the selected frames have no labelled objects to score")
-    evaluation = scored(pairs, timing.segmentation, timing.features)
-    return evaluation._replace(coco=coco.scores()), unlabelled
+def _plan_fields(options: dict) -> dict:
+    """``RunPlan`` fields from keyword arguments (None: the field's default)."""
+    fields = {key: value for key, value in options.items() if value is not None}
+    if "positions" in fields:
+        fields["positions"] = tuple(fields["positions"])
+    return fields
