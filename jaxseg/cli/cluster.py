@@ -8,7 +8,7 @@ import argparse
 import os
 
 from ..errors import JaxsegError
-from .runtime import warn
+from .progress import warn
 
 
 def on_cluster(args) -> bool:

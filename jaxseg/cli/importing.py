@@ -9,7 +9,7 @@ from ..checks import counted
 from ..errors import JaxsegError
 from .output import check_dataset_folder
 from .parser import parse_names
-from .runtime import progress_bar, warn
+from .progress import progress_bar, warn
 
 
 def intrinsics_option(text: str | None):

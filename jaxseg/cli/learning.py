@@ -11,7 +11,7 @@ from pathlib import Path
 
 from .output import check_new_file
 from .parser import parse_names
-from .runtime import progress_bar
+from .progress import progress_bar
 from .variants import load_indices, open_with_notes, parse_features
 
 

@@ -1,46 +1,23 @@
 """How the ``jaxseg`` command runs: stop signals installed first, the arguments parsed before
-anything heavy is imported, one line for an error or an interrupt, progress bars on stderr,
-compiled programs cached between runs."""
+anything heavy is imported, one line for an error or an interrupt, compiled programs cached
+between runs. The commands (``commands.COMMANDS``) sit above it; what they share with it, the
+progress bars and warnings, below it (``progress.py``)."""
 
 from __future__ import annotations
 
 import os
-import sys
-from contextlib import contextmanager
 from pathlib import Path
 
 from ..console import (
-    check_stop,
     compilation_cache_dir,
     deferred_stop,
     exit_with,
     handle_stop_signals,
-    printable,
     reported,
     use_compilation_cache,
 )
-
-
-@contextmanager
-def progress_bar(total: int, description: str, quiet: bool, unit: str = "frame"):
-    """A bar on stderr and its step function; a step after a stop signal stops the command
-    (``jaxseg.console.stop_on_signal``)."""
-    from tqdm import tqdm
-
-    with tqdm(
-        total=total, desc=description, unit=unit, disable=quiet, file=sys.stderr, leave=False
-    ) as bar:
-
-        def step(count: int = 1) -> None:
-            check_stop()
-            bar.update(count)
-
-        yield step
-
-
-def warn(text: str) -> None:
-    """A warning line on stderr."""
-    print(f"jaxseg: warning: {printable(text)}", file=sys.stderr)
+from .progress import progress_bar as progress_bar  # the commands' helpers, where they were
+from .progress import warn as warn
 
 
 def main(argv: list[str] | None = None, *, cache: Path | None = None) -> int:

@@ -9,7 +9,7 @@ from contextlib import contextmanager
 
 from ..checks import counted, shown
 from .parser import parse_names
-from .runtime import progress_bar, warn
+from .progress import progress_bar, warn
 
 
 def parse_features(text: str | None) -> tuple[str, ...]:
