@@ -304,7 +304,7 @@ def test_a_scene_whose_refinement_fails_keeps_its_pose(monkeypatch):
     from tests.conftest import BIN_B, shared_path
 
     def fails(*args, **kwargs):
-        raise DataError("shelf refinement needs both side walls in view: only 87 depth points")
+        raise stage.IcpError("shelf refinement needs both side walls in view: only 87 points")
 
     monkeypatch.setattr(stage, "refine_bin_pose", fails)
     scene = jaxseg.open_dataset(shared_path(BIN_B), refine_shelf=True)

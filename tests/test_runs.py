@@ -213,3 +213,31 @@ def test_a_segmenter_is_set_when_made_and_its_twin_shares_its_compiled_canvases(
     assert kept.keep_posteriors and not segmenter.keep_posteriors
     assert kept.with_posteriors() is kept and kept.with_posteriors(False).keep_posteriors is False
     assert kept._compiled is segmenter._compiled and kept.config == segmenter.config
+
+
+@pytest.mark.real_data
+def test_only_a_failed_refinement_keeps_the_pose_other_errors_stop_the_run(monkeypatch):
+    """The shelf stage catches ``IcpError`` around the refinement alone: any other error, even
+    one whose message reads like a refinement's, is not mistaken for one."""
+    from jaxseg.errors import DataError
+    from jaxseg.shelf import IcpError, stage
+
+    from .conftest import BIN_B, shared_path
+
+    def fails(error):
+        def refine(*args, **kwargs):
+            raise error
+
+        return refine
+
+    monkeypatch.setattr(stage, "refine_bin_pose", fails(DataError("shelf refinement: a bug")))
+    with pytest.raises(DataError, match="a bug"):
+        runs.open_data(shared_path(BIN_B), refine_shelf=True).bin_pose
+    monkeypatch.setattr(stage, "refine_bin_pose", fails(IcpError("did not converge")))
+    scene = runs.open_data(shared_path(BIN_B), refine_shelf=True)
+    np.testing.assert_array_equal(scene.bin_pose, scene.reader.bin_pose)
+    assert runs.shelf_report(scene) is None
+    assert runs.shelf_warnings(scene) == [
+        "scene apc2016-mit-binB: shelf refinement failed (did not converge); it keeps the given "
+        "bin pose"
+    ]

@@ -4,6 +4,7 @@ its report; ``open_dataset`` reads a folder and runs it."""
 
 from .box import box_from_model as box_from_model
 from .box import fit_bin_box as fit_bin_box
+from .icp import IcpError as IcpError
 from .icp import IcpReport as IcpReport
 from .icp import Refinement as Refinement
 from .icp import refine_bin_pose as refine_bin_pose
@@ -18,6 +19,7 @@ from .stage import pose_looks_estimated as pose_looks_estimated
 from .stage import refine_frames as refine_frames
 
 __all__ = [
+    "IcpError",
     "IcpReport",
     "Refinement",
     "ShelfReference",

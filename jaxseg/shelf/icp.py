@@ -1,7 +1,8 @@
 """Refining a bin pose by robust point-to-plane ICP: depth points in the bin frame of an initial
 pose are matched to the shelf's surfaces (``ShelfReference``), weighted by Tukey's biweight, and
 the rigid correction (with the box's width and depth) solved by Levenberg-Marquardt in JAX.
-A refinement that does not converge, is not pinned down, or moves too far raises ``DataError``.
+A refinement that does not converge, is not pinned down, or moves too far raises ``IcpError``
+(a ``DataError``).
 """
 
 from __future__ import annotations
@@ -36,6 +37,12 @@ _MAD_TO_SIGMA = 1.4826
 # many points (negligible against the thousands on a visible face)
 _PRIOR_POINTS = 10.0
 _FIXED_POINTS = 1e6  # ... and a dimension held (nearly) fixed
+
+
+class IcpError(DataError):
+    """The ICP refinement failed: too few points near the shelf, no convergence, a pose the
+    points do not pin down, or a move too far. The shelf stage catches it around the
+    refinement alone and keeps the given pose."""
 
 
 class IcpReport(NamedTuple):
@@ -245,7 +252,7 @@ def refine_bin_pose(
     initial_box = reference.box if box is None else box
     points = given[distance_to_shelf(initial_box, given) < gate]
     if len(points) < 4 * min_axis_points:
-        raise DataError(
+        raise IcpError(
             f"shelf refinement needs depth points on the bin's walls and front frame: only "
             f"{len(points)} lie within {gate * 100:.0f} cm of the shelf"
         )
@@ -292,7 +299,7 @@ def refine_bin_pose(
         if scale == 1.0:
             this_gate = max(min_gate, this_gate * _SHRINK)
     if not converged:
-        raise DataError(
+        raise IcpError(
             f"shelf refinement did not converge in {max_iterations} iterations "
             "(the depth points may not show this bin)"
         )
@@ -306,7 +313,7 @@ def refine_bin_pose(
     translation = float(np.linalg.norm(correction[:3, 3]))
     rotation = _rotation_angle_deg(correction[:3, :3])
     if translation > max_translation or rotation > max_rotation_deg:
-        raise DataError(
+        raise IcpError(
             f"shelf refinement moved the bin {translation * 1000:.0f} mm and {rotation:.1f} deg, "
             f"more than the {max_translation * 1000:.0f} mm / {max_rotation_deg:.0f} deg allowed: "
             "the initial pose is too far off or the points do not show this bin"
@@ -336,7 +343,7 @@ def _check_constrained(faces: np.ndarray, normals: np.ndarray, least: int) -> No
     for wall in ("right", "left"):
         count = int(np.sum(faces == ICP_FACES.index(wall)))
         if count < least:
-            raise DataError(
+            raise IcpError(
                 f"shelf refinement needs both side walls in view: only {count} depth points lie "
                 f"on the {wall} wall"
             )
@@ -346,7 +353,7 @@ def _check_constrained(faces: np.ndarray, normals: np.ndarray, least: int) -> No
         ("z", np.sum(facing[:, 2]), "shelf surfaces facing z"),
     ):
         if count < least:
-            raise DataError(
+            raise IcpError(
                 f"shelf refinement cannot fix the bin's position along {axis}: only {int(count)} "
                 f"depth points lie on {where}"
             )

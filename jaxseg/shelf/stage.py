@@ -19,7 +19,7 @@ from ..frame import Frame
 from ..geometry import BinBox, backproject, transform_points
 from ..io import Dataset, MitScene, RboFolder, read_dataset
 from .box import box_from_model, fit_bin_box
-from .icp import Refinement, refine_bin_pose
+from .icp import IcpError, Refinement, refine_bin_pose
 from .reference import ShelfReference, reference_from_box, reference_from_model
 
 
@@ -90,10 +90,11 @@ def pose_looks_estimated(fitted: BinBox, model: BinBox, *, tolerance: float = 0.
 
 
 def _fit_scene(
-    scene: MitScene, refine: bool | None
+    scene: MitScene, refine: bool | None, fallbacks: dict[str, str]
 ) -> tuple[np.ndarray, BinBox, Refinement | None]:
     """The bin pose (world_from_bin) of a scene, its box, fitted to the model and to every fourth
-    depth pixel of all frames, and the ICP refinement (None if the given pose is kept)."""
+    depth pixel of all frames, and the ICP refinement (None if the given pose is kept). A
+    refinement that fails (``IcpError``) keeps the given pose; ``fallbacks`` notes why."""
     world = np.concatenate(
         [depth_points(depth, intrinsics, pose) for depth, intrinsics, pose in scene.depth_views()]
     )
@@ -105,12 +106,16 @@ def _fit_scene(
         refine = pose_looks_estimated(box, box_from_model(model))
     if not refine:
         return given, box, None
-    refinement = refine_bin_pose(
-        points,
-        reference_from_model(model),
-        box=box,
-        fit_box=lambda moved: fit_bin_box(model, moved),
-    )
+    try:
+        refinement = refine_bin_pose(
+            points,
+            reference_from_model(model),
+            box=box,
+            fit_box=lambda moved: fit_bin_box(model, moved),
+        )
+    except IcpError as error:
+        fallbacks[scene.name] = fallback_line(f"scene {scene.name}", error)
+        return given, box, None
     return refinement.world_from_bin(given), refinement.box, refinement
 
 
@@ -173,13 +178,7 @@ class TrackedScene(TrackedDataset):
 
     @cached_property
     def _shelf(self) -> tuple[np.ndarray, BinBox, Refinement | None]:
-        try:
-            return _fit_scene(self.reader, self.refine)
-        except DataError as error:
-            if self.refine is False or "shelf refinement" not in str(error):
-                raise
-            self.shelf_fallbacks[self.name] = fallback_line(f"scene {self.name}", error)
-            return _fit_scene(self.reader, False)
+        return _fit_scene(self.reader, self.refine, self.shelf_fallbacks)
 
     @property
     def bin_pose(self) -> np.ndarray:
@@ -217,7 +216,7 @@ class TrackedFrames(TrackedDataset):
             )
         try:
             return refine_frames([frame], reference_from_box(frame.bin_box))[0][0]
-        except DataError as error:
+        except IcpError as error:
             self.shelf_fallbacks[frame.name] = fallback_line(f"frame {frame.name!r}", error)
             return frame
 
