@@ -12,7 +12,6 @@ import math
 import os
 import re
 import stat
-import struct
 import tempfile
 from pathlib import Path
 
@@ -22,6 +21,10 @@ import numpy as np
 from .checks import check_png_name
 from .console import check_output, file_kind
 from .errors import DataError, JaxsegError, ModelFileError
+from .headers import JPEG_START as JPEG_START
+from .headers import PNG_START as PNG_START
+from .headers import image_size as image_size
+from .headers import jpeg_is_complete as jpeg_is_complete
 
 MIB = 2**20
 JSON, MODEL, CAM_INFO, NAMES, PICKLE, PLY, IMAGE, NPY = (
@@ -47,12 +50,8 @@ MAX_BYTES = {  # the largest file of each kind read (the real ones are 100 to 10
 MAX_JSON_DEPTH = 64  # nesting levels of [ and { (jaxseg's own files use 4)
 MAX_IMAGE_PIXELS = 8192 * 8192  # width x height, read from the header before decoding
 MAX_IMAGE_SIDE = 32768  # pixels, width or height
-JPEG_START = b"\xff\xd8\xff"
-PNG_START = b"\x89PNG\r\n\x1a\n"
 _CHUNK = 16 * MIB
 _STRINGS = re.compile(rb'"[^"\\]*(?:\\.[^"\\]*)*"')
-_PNM = re.compile(rb"P[1-6](?:\s|#[^\n]*\n)+(\d{1,9})(?:\s|#[^\n]*\n)+(\d{1,9})")
-_SOF = set(range(0xC0, 0xD0)) - {0xC4, 0xC8, 0xCC}  # JPEG start-of-frame markers
 
 
 def umask_mode(mode: int) -> int:
@@ -180,46 +179,6 @@ def read_json(path: str | Path, kind: str = JSON, *, within: Path | None = None)
     return parse_json(read_bytes(path, kind, within=within), str(path), _error(kind))
 
 
-def image_size(data: bytes) -> tuple[int, int] | None:
-    """(width, height) from a PNG, JPEG, PNM (.pbm, .pgm, .ppm) or BMP header; None for other
-    or damaged data.
-
-    >>> image_size(PNG_START + bytes.fromhex("0000000d 49484452 00003e80 00000010"))
-    (16000, 16)
-    """
-    if data.startswith(PNG_START) and data[12:16] == b"IHDR" and len(data) >= 24:
-        return struct.unpack(">II", data[16:24])
-    if data.startswith(JPEG_START):
-        return _jpeg_size(data)
-    if data.startswith(b"BM") and len(data) >= 26:
-        if int.from_bytes(data[14:18], "little") == 12:  # an OS/2 header
-            return struct.unpack("<HH", data[18:22])
-        width, height = struct.unpack("<ii", data[18:26])
-        return abs(width), abs(height)  # a negative height: rows top down
-    match = _PNM.match(data[:4096])
-    return (int(match[1]), int(match[2])) if match else None
-
-
-def _jpeg_size(data: bytes) -> tuple[int, int] | None:
-    at = 2
-    while at + 4 <= len(data) and data[at] == 0xFF:
-        marker = data[at + 1]
-        if marker == 0xFF:  # fill byte
-            at += 1
-        elif marker == 0x01 or 0xD0 <= marker <= 0xD8:  # markers without a length
-            at += 2
-        elif marker in _SOF:
-            if at + 9 > len(data):
-                return None
-            height, width = struct.unpack(">HH", data[at + 5 : at + 9])
-            return width, height
-        elif marker == 0xDA:  # image data before any frame header
-            return None
-        else:
-            at += 2 + int.from_bytes(data[at + 2 : at + 4], "big")
-    return None
-
-
 def read_image(path: Path, flags: int, *, within: Path | None = None) -> np.ndarray:
     """An image (``cv2.imdecode`` with ``flags``) whose header gives a size within
     ``MAX_IMAGE_PIXELS`` and ``MAX_IMAGE_SIDE``; else, or if missing, truncated or corrupt, one
@@ -267,25 +226,34 @@ def _decode(path: Path, data: bytes, flags: int) -> np.ndarray:
     return image
 
 
-def jpeg_is_complete(data: bytes) -> bool:
-    """Whether a JPEG file's bytes hold its end-of-image marker (FF D9) after its last
-    start-of-scan marker (FF DA). OpenCV decodes a truncated JPEG without complaint (grey below
-    the cut); neither marker can occur inside entropy-coded data, and whatever follows the end
-    marker (padding, a maker's trailer) is allowed.
-
-    >>> whole = bytes.fromhex("ffd8 ffda 0102 ffd9 0a")
-    >>> jpeg_is_complete(whole), jpeg_is_complete(whole[:6])
-    (True, False)
-    """
-    scan = data.rfind(b"\xff\xda")
-    return scan >= 0 and data.find(b"\xff\xd9", scan + 2) >= 0
-
-
 def read_mask(path: Path, *, within: Path | None = None) -> np.ndarray:
     """A mask image as bool (non-zero = in the mask): PNG, or .pbm whether 1-bit P4 or, as in
     the RBO 2016 files despite the name, 8-bit P5."""
     image = read_image(path, cv2.IMREAD_GRAYSCALE, within=within)
     return image > 0
+
+
+def read_depth_image(
+    path: Path, scale: float, *, shape: tuple[int, int] | None = None, within: Path | None = None
+) -> np.ndarray:
+    """Depth in metres (float32, NaN = none) from a single-channel image (16-bit PNG) of
+    ``scale`` metres per unit, 0 = none (``depth_metres``), read as ``read_image`` reads;
+    ``shape``: the colour image's (h, w), which the depth must have."""
+    raw = read_image(path, cv2.IMREAD_UNCHANGED, within=within)
+    if raw.ndim != 2 or (shape is not None and raw.shape != tuple(shape)):
+        raise DataError(f"{path}: depth must be one channel of the colour's size")
+    return depth_metres(raw, scale)
+
+
+def depth_metres(raw: np.ndarray, scale: float) -> np.ndarray:
+    """Metres (float32, NaN = none) of depth ``raw`` in units of ``scale`` metres; a value of 0
+    or less (or NaN) is no depth: the one decoding of unit depth every reader shares.
+
+    >>> depth_metres(np.array([0, 1500], np.uint16), 0.001).tolist()
+    [nan, 1.5]
+    """
+    with np.errstate(invalid="ignore"):
+        return np.where(raw > 0, raw.astype(np.float64) * scale, np.nan).astype(np.float32)
 
 
 def read_npy(path: Path, *, within: Path | None = None) -> np.ndarray:

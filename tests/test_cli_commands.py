@@ -352,3 +352,25 @@ def test_a_stopped_segment_run_resumes_where_it_stopped(
     for name in _files(whole):
         if name.endswith((".png", ".json")):
             assert (resumed / name).read_bytes() == (whole / name).read_bytes(), name
+
+
+def test_evaluate_opens_its_data_set_once(
+    tmp_path, monkeypatch, capsys, synthetic_frames, synthetic_model
+):
+    """The checks before segmenting (unknown objects, labels, training frames) and the run
+    share one opened data set: a scene's shelf stage runs once."""
+    from jaxseg import runs, save_model
+    from jaxseg.io import write_generic_dataset
+
+    data = write_generic_dataset(synthetic_frames[:4], tmp_path / "data")
+    save_model(synthetic_model, tmp_path / "m.json")
+    opened, open_data = [], runs.open_data
+
+    def counted(*args, **kwargs):
+        opened.append(args[0])
+        return open_data(*args, **kwargs)
+
+    monkeypatch.setattr(runs, "open_data", counted)
+    arguments = ["-q", "evaluate", str(tmp_path / "m.json"), str(data), "--frames", "2-3"]
+    assert main(arguments) == 0
+    assert "ALL (F0.5" in capsys.readouterr().out and len(opened) == 1

@@ -8,12 +8,11 @@ from __future__ import annotations
 from functools import cached_property
 from pathlib import Path
 
-import cv2
 import numpy as np
 
 from ..checks import check_name, json_kind
 from ..errors import DataError
-from ..files import read_image, read_json, read_mask, read_rgb
+from ..files import read_depth_image, read_json, read_mask, read_rgb
 from ..frame import Frame
 from .rig import BinPlacement, image_id_of, read_bin_file, read_scene_camera
 
@@ -171,10 +170,7 @@ class BopScene:
         depth_path = self._file("depth", name, (".png",))
         depth = None
         if depth_path is not None:
-            raw = read_image(depth_path, cv2.IMREAD_UNCHANGED, within=self.path)
-            if raw.ndim != 2 or raw.shape != shape:
-                raise DataError(f"{depth_path}: depth must be one channel of the colour's size")
-            depth = np.where(raw > 0, raw * self.depth_scale, np.nan).astype(np.float32)
+            depth = read_depth_image(depth_path, self.depth_scale, shape=shape, within=self.path)
         files = self._mask_files(image_id)
         candidates = self.frame_candidates(index)
         masks = None
