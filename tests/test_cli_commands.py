@@ -84,6 +84,7 @@ def test_real_split_fit_evaluate_segment(tmp_path, capsys):
     assert main(["-q", "segment", str(model), data, "--frames", "8,9", "-o", str(out)]) == 0
     masks = sorted(p.name for p in (out / "frame-000008").iterdir())
     assert masks == [
+        "_labels.png",
         "creativity_chenille_stems.png",
         "i_am_a_bunny_book.png",
         "kleenex_tissue_box.png",

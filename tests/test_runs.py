@@ -241,3 +241,49 @@ def test_only_a_failed_refinement_keeps_the_pose_other_errors_stop_the_run(monke
         "scene apc2016-mit-binB: shelf refinement failed (did not converge); it keeps the given "
         "bin pose"
     ]
+
+
+def test_the_label_image_holds_each_segment_and_resume_counts_it(
+    tmp_path, capsys, synthetic_frames, synthetic_model
+):
+    import cv2
+
+    from jaxseg.cli import main
+    from jaxseg.frame import SHELF
+    from jaxseg.runs.records import LABELS, label_image
+
+    frames = [synthetic_frames[index] for index in FEW_CANDIDATES[:2]]
+    data = write_generic_dataset(frames, tmp_path / "data")
+    save_model(synthetic_model, tmp_path / "m.json")
+    output = tmp_path / "out"
+    common = ["-q", "segment", str(tmp_path / "m.json"), str(data), "-o", str(output)]
+    assert main([*common, "--masks", "labels", "--no-overlay"]) == 0
+    objects = [name for name in synthetic_model.objects if name != SHELF]
+    for frame in frames:
+        folder = output / frame.name
+        assert sorted(path.name for path in folder.iterdir()) == [LABELS, runs.FRAME_SETTINGS]
+        labels = cv2.imread(str(folder / LABELS), cv2.IMREAD_UNCHANGED)
+        assert labels.dtype == np.uint8 and labels.shape == frame.shape
+        assert set(np.unique(labels)) - {0} <= set(range(1, len(objects) + 1))
+        assert set(np.unique(labels)) - {0}, "no segment at all"
+    dataset = runs.open_data(data)
+    plan = runs.RunPlan(dataset, (0, 1), runs.variant_segmenter(synthetic_model))
+    for frame, result in runs.segmented(plan):
+        masks = result.full_masks()
+        labels = cv2.imread(str(output / frame.name / LABELS), cv2.IMREAD_UNCHANGED)
+        np.testing.assert_array_equal(labels, label_image(masks, synthetic_model.objects))
+        claimed = sum(mask.astype(int) for name, mask in masks.items() if name != SHELF)
+        for place, name in enumerate(objects, 1):  # alone, each segment is its label
+            if name in masks:
+                np.testing.assert_array_equal(
+                    labels == place,
+                    masks[name] & (claimed == 1) | (labels == place) & (claimed > 1),
+                )
+        assert ((labels == 0) == (claimed == 0)).all()
+    capsys.readouterr()
+    assert main([*common, "--masks", "labels", "--no-overlay", "--resume"]) == 0
+    assert "segmented 0 frames" in capsys.readouterr().out  # both complete
+    assert main([*common, "--resume", "--force"]) == 0  # other files: segmented again
+    assert "segmented 2 frames" in capsys.readouterr().out
+    names = sorted(path.name for path in (output / frames[0].name).iterdir())
+    assert LABELS in names and "overlay.png" in names and f"{SHELF}.png" in names

@@ -143,6 +143,15 @@ def build_parser() -> argparse.ArgumentParser:
         action="store_true",
         help="labelled frames' overlays also show where the segments are wrong",
     )
+    segment.add_argument(
+        "--masks",
+        choices=("objects", "labels", "both"),
+        default="both",
+        help="a mask PNG per object and the shelf, one label image per frame "
+        "(<frame>/_labels.png: each pixel its object's place in the model, 0 none), or both "
+        "(default)",
+    )
+    segment.add_argument("--no-overlay", action="store_true", help="write no overlay.png (faster)")
     add_variant_arguments(segment)
     add_cluster_arguments(segment, "segment")
 

@@ -54,7 +54,15 @@ def command_segment(args) -> None:
     options = {key: value for key, value in vars(args).items() if key not in IGNORED}
     settings = runs.segment_settings(args.model, args.data, options)
     colors = object_colors(model.objects)
-    files = runs.FileOptions(settings, colors, args.error_map, args.posteriors)
+    files = runs.FileOptions(
+        settings,
+        colors,
+        args.error_map,
+        args.posteriors,
+        masks=args.masks,
+        overlay=not args.no_overlay,
+        objects=model.objects,
+    )
     written, coco = [], None
     try:
         with output_folder(output, args.force, resuming=args.resume):

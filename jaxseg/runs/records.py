@@ -27,37 +27,74 @@ POSTERIORS = "posteriors.npz"  # a frame's smoothed posteriors (segment --poster
 POSTERIOR_SCALE = 65535  # posteriors are stored as round(p * POSTERIOR_SCALE) in uint16
 
 
+MASK_FILES = ("objects", "labels", "both")  # a mask PNG per object, the label image, or both
+LABELS = "_labels.png"  # a frame's label image (no object name starts with "_")
+
+
 @dataclasses.dataclass(frozen=True)
 class FileOptions:
-    """What a frame's folder holds besides its masks: the ``settings`` record (None: none, the
-    frame is not marked complete), the overlay's ``colors`` (object -> RGB: ``object_colors``
-    of the model's objects, the same in every frame), its ``error_map`` beside it (labelled
-    frames), and the ``posteriors`` (results that kept them)."""
+    """What a frame's folder holds: the ``settings`` record (None: none, the frame is not
+    marked complete); ``masks``: a mask PNG per object and the shelf ("objects"), one label
+    image ``LABELS`` ("labels") or both; the overlay (unless ``overlay`` is False) in
+    ``colors`` (object -> RGB: ``object_colors`` of the model's objects, the same in every
+    frame) with the ``error_map`` beside it (labelled frames); the ``posteriors`` (results
+    that kept them). ``objects``: the model's objects, whose places the label image holds."""
 
     settings: Mapping | None = None
     colors: Mapping[str, tuple[int, int, int]] | None = None
     error_map: bool = False
     posteriors: bool = False
+    masks: str = "objects"
+    overlay: bool = True
+    objects: tuple[str, ...] = ()
+
+    def __post_init__(self):
+        if self.masks not in MASK_FILES:
+            raise JaxsegError(f"unknown mask files {self.masks!r}; choose from {MASK_FILES}")
 
 
 def frame_files(frame: Frame, result: Segmented, options: FileOptions) -> dict[str, bytes]:
     """A segmented frame's files by name, in the order they are written: a mask PNG per object
-    and the shelf, the overlay, the posteriors where asked, and last the record (where
-    ``options`` has settings) listing the others. A local run and a cluster's worker both make
-    a frame's files here."""
+    and the shelf and/or the label image, the overlay, the posteriors where asked, and last the
+    record (where ``options`` has settings) listing the others. A local run and a cluster's
+    worker both make a frame's files here."""
     masks = result.full_masks()
-    files = {
-        f"{name}.png": png_bytes(mask.astype("uint8") * 255, f"{name}.png")
-        for name, mask in masks.items()
-    }
-    picture = frame_overlay(frame, masks, colors=options.colors, error_map=options.error_map)
-    files[f"{OVERLAY}.png"] = png_bytes(picture, f"{OVERLAY}.png")
+    files = {}
+    if options.masks != "labels":
+        for name, mask in masks.items():
+            files[f"{name}.png"] = png_bytes(mask.astype("uint8") * 255, f"{name}.png")
+    if options.masks != "objects":
+        labels = label_image(masks, options.objects or tuple(masks))
+        files[LABELS] = png_bytes(labels, LABELS)  # OpenCV's default: its fastest level here
+    if options.overlay:
+        picture = frame_overlay(frame, masks, colors=options.colors, error_map=options.error_map)
+        files[f"{OVERLAY}.png"] = png_bytes(picture, f"{OVERLAY}.png")
     if options.posteriors:
         files[POSTERIORS] = posterior_file(result)
     if options.settings is not None:
         record = {**options.settings, RECORDED_FILES: list(files)}
         files[FRAME_SETTINGS] = json.dumps(record, indent=1).encode("utf-8")
     return files
+
+
+def label_image(masks: Mapping[str, np.ndarray], objects: Sequence[str]) -> np.ndarray:
+    """One image of a frame's segments: each pixel the place (1, 2, ...) of its object among
+    ``objects`` with the shelf left out, 0 where no segment is (the shelf, or nothing); where
+    segments overlap, the object listed first. uint8, or uint16 beyond 255 objects.
+
+    >>> masks = {"shelf": np.array([[1, 0, 0]], bool), "b": np.array([[0, 1, 1]], bool),
+    ...          "a": np.array([[0, 0, 1]], bool)}
+    >>> label_image(masks, ("shelf", "a", "b")).tolist()
+    [[0, 2, 1]]
+    """
+    order = [name for name in objects if name != SHELF]
+    shape = next(iter(masks.values())).shape
+    labels = np.zeros(shape, np.uint8 if len(order) < 256 else np.uint16)
+    for place in range(len(order), 0, -1):  # the first listed last: it wins an overlap
+        mask = masks.get(order[place - 1])
+        if mask is not None:
+            np.copyto(labels, labels.dtype.type(place), where=mask)
+    return labels
 
 
 def write_frame(output: Path, name: str, files: Mapping[str, bytes]) -> None:
@@ -86,12 +123,14 @@ def write_frame(output: Path, name: str, files: Mapping[str, bytes]) -> None:
 
 def is_frame_file(file: str) -> bool:
     """Whether ``file`` is a name ``frame_files`` gives a frame's image or posteriors: a PNG of
-    a safe name, or ``POSTERIORS``.
+    a safe name, ``LABELS`` or ``POSTERIORS``.
 
     >>> is_frame_file("a.png"), is_frame_file("../b.png"), is_frame_file(POSTERIORS)
     (True, False, True)
     """
-    return file == POSTERIORS or (file.endswith(".png") and bool(SAFE_NAME.fullmatch(file[:-4])))
+    if file in (POSTERIORS, LABELS):
+        return True
+    return file.endswith(".png") and bool(SAFE_NAME.fullmatch(file[:-4]))
 
 
 def write_segments(
