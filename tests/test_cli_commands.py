@@ -9,7 +9,7 @@ import pytest
 
 from jaxseg import console
 from jaxseg.cli import main
-from jaxseg.runs import FRAME_SETTINGS, records, segmenting
+from jaxseg.runs import FRAME_SETTINGS, plan, records
 
 from .conftest import BIN_B, FEW_CANDIDATES, shared_path
 
@@ -84,6 +84,7 @@ def test_real_split_fit_evaluate_segment(tmp_path, capsys):
     assert main(["-q", "segment", str(model), data, "--frames", "8,9", "-o", str(out)]) == 0
     masks = sorted(p.name for p in (out / "frame-000008").iterdir())
     assert masks == [
+        "_labels.png",
         "creativity_chenille_stems.png",
         "i_am_a_bunny_book.png",
         "kleenex_tissue_box.png",
@@ -290,7 +291,7 @@ def test_a_run_stopped_by_a_later_chunk_keeps_the_earlier_chunks_and_the_warning
     colour.write_bytes(b"not a PNG")
     model = tmp_path / "model.json"
     save_model(synthetic_model, model)
-    monkeypatch.setattr(segmenting, "SEGMENT_CHUNK", 1)
+    monkeypatch.setattr(plan, "SEGMENT_CHUNK", 1)
     output = tmp_path / "masks"
     assert main(["-q", "segment", str(model), str(data), "-o", str(output)]) == 2
     errors = capsys.readouterr().err.splitlines()
@@ -311,26 +312,27 @@ def test_a_stopped_segment_run_resumes_where_it_stopped(
     names = [frame.name for frame in frames]
     model = tmp_path / "model.json"
     save_model(synthetic_model, model)
-    monkeypatch.setattr(segmenting, "SEGMENT_CHUNK", 2)
+    monkeypatch.setattr(plan, "SEGMENT_CHUNK", 2)
     options = ["--extra-candidates", "1"]  # drawn per place in the selection: kept on resume
     whole, resumed = tmp_path / "whole", tmp_path / "resumed"
     assert main(["-q", "segment", str(model), str(data), "-o", str(whole), *options]) == 0
 
-    write_png = records.write_png
+    png_bytes, overlays = records.png_bytes, []
 
-    def stop_at_the_fourth_overlay(path, image):
-        if path.name == "overlay.png" and path.parent.name == names[3]:
+    def stop_at_the_fourth_overlay(image, name, **options):
+        overlays.extend([name] if name == "overlay.png" else [])
+        if len(overlays) == 4:  # frame names[3]'s: frames are made in order
             raise KeyboardInterrupt
-        write_png(path, image)
+        return png_bytes(image, name, **options)
 
-    monkeypatch.setattr(records, "write_png", stop_at_the_fourth_overlay)
+    monkeypatch.setattr(records, "png_bytes", stop_at_the_fourth_overlay)
     arguments = ["-q", "segment", str(model), str(data), "-o", str(resumed), *options]
     assert main(arguments) == console.INTERRUPTED
     assert f"note: 3 frames of this run are in {resumed}; the same command with --resume" in (
         capsys.readouterr().err
     )
-    monkeypatch.setattr(records, "write_png", write_png)
-    assert not (resumed / names[3] / FRAME_SETTINGS).exists()  # masks, no overlay
+    monkeypatch.setattr(records, "png_bytes", png_bytes)
+    assert not (resumed / names[3] / FRAME_SETTINGS).exists()  # its files not all made
     assert not (resumed / names[4]).exists()
     other = resumed / names[2] / FRAME_SETTINGS  # as if another jaxseg had made frame 2
     recorded = other.read_text()
@@ -351,3 +353,25 @@ def test_a_stopped_segment_run_resumes_where_it_stopped(
     for name in _files(whole):
         if name.endswith((".png", ".json")):
             assert (resumed / name).read_bytes() == (whole / name).read_bytes(), name
+
+
+def test_evaluate_opens_its_data_set_once(
+    tmp_path, monkeypatch, capsys, synthetic_frames, synthetic_model
+):
+    """The checks before segmenting (unknown objects, labels, training frames) and the run
+    share one opened data set: a scene's shelf stage runs once."""
+    from jaxseg import runs, save_model
+    from jaxseg.io import write_generic_dataset
+
+    data = write_generic_dataset(synthetic_frames[:4], tmp_path / "data")
+    save_model(synthetic_model, tmp_path / "m.json")
+    opened, open_data = [], runs.open_data
+
+    def counted(*args, **kwargs):
+        opened.append(args[0])
+        return open_data(*args, **kwargs)
+
+    monkeypatch.setattr(runs, "open_data", counted)
+    arguments = ["-q", "evaluate", str(tmp_path / "m.json"), str(data), "--frames", "2-3"]
+    assert main(arguments) == 0
+    assert "ALL (F0.5" in capsys.readouterr().out and len(opened) == 1

@@ -3,37 +3,26 @@ imports its heavy modules when it runs."""
 
 from __future__ import annotations
 
-import functools
 import json
-import sys
 import time
 from pathlib import Path
 
 from ..checks import counted, printable
 from ..errors import JaxsegError
-from .cluster import (
-    check_local_only,
-    cluster_segment,
-    cluster_work,
-    on_cluster,
-    with_absolute_paths,
-)
 from .importing import command_import
 from .learning import command_learn, print_parameters
 from .output import (
     check_apart,
-    check_coco_file,
     check_dataset_folder,
     check_new_file,
-    frames_to_skip,
     output_folder,
     with_data_found,
 )
-from .runtime import progress_bar
-from .variants import load_selected, parse_features, segment_selected, variant_model
-
-IGNORED = {"verb", "quiet", "force", "resume", "output", "model", "data", "coco", "workers"}
-IGNORED |= {"scheduler"}  # not in settings.json: where a run goes does not change its masks
+from .progress import progress_bar
+from .segmenting import IGNORED as IGNORED  # the options settings.json leaves out
+from .segmenting import command_evaluate, command_segment, print_features_without_data
+from .segmenting import print_evaluation as print_evaluation
+from .variants import load_selected, parse_features
 
 
 def command_fit(args) -> None:
@@ -61,17 +50,6 @@ def command_fit(args) -> None:
     fitted = f"{counted(len(objects), 'object')} on {counted(len(prepared.frames), 'frame')}"
     print(f"fitted {fitted} -> {output}")
     print_objects(model)
-
-
-def print_features_without_data(model) -> None:
-    """A warning naming the model's features its training frames gave no value for."""
-    from .runtime import warn
-
-    if model.features_without_data:
-        warn(
-            f"features {','.join(model.features_without_data)} had no value in any training "
-            "pixel: the model does not use them (its tables for them are uniform)"
-        )
 
 
 def print_objects(model) -> None:
@@ -121,136 +99,6 @@ def command_info(args) -> None:
         title = f"{args.model}: likelihood tables p(bin | object), {names[0]} dashed"
         write_png(Path(args.tables), tables_figure(model, reference, names=names, title=title))
         print(f"likelihood tables -> {args.tables}")
-
-
-def command_segment(args) -> None:
-    """Masks and overlays, written chunk by chunk: the frames done are on disk if a run stops."""
-    from .. import runs
-    from ..coco import CocoCollector
-    from ..files import write_text
-    from ..model_file import load_model
-    from ..overlay import object_colors
-
-    model = variant_model(args, load_model(args.model))
-    print_features_without_data(model)
-    output = Path(args.output)
-    args = with_absolute_paths(args) if on_cluster(args) else with_data_found(args)
-    check_apart(Path(args.data), output, "-o")
-    check_coco_file(args)
-    check_local_only(args, "coco")
-    options = {key: value for key, value in vars(args).items() if key not in IGNORED}
-    settings = runs.segment_settings(args.model, args.data, options)
-    written, coco = [], []  # coco: the COCO collector, made once the data set is open
-    extras = {"colors": object_colors(model.objects), "error_map": args.error_map}
-
-    def write(prepared, results) -> None:
-        for frame, result in zip(prepared.frames, results, strict=True):
-            runs.write_segments(
-                output, [frame], [result], settings, posteriors=args.posteriors, **extras
-            )
-            written.append(frame.name)
-            for collector in coco:
-                collector.add_segments(frame, result)
-
-    def work(dataset, indices, segmenter, **options):
-        segmenter.keep_posteriors = bool(args.coco or args.posteriors)
-        coco.extend([CocoCollector.for_dataset(dataset, model.objects)] if args.coco else [])
-        return runs.segment_in_chunks(dataset, indices, segmenter, handle=write, **options)
-
-    try:
-        with output_folder(output, args.force, resuming=args.resume):
-            skip = frames_to_skip(output, settings, args.resume, args.force)
-            if on_cluster(args):
-                write_options = {**extras, "posteriors": args.posteriors}
-                work = cluster_segment(args, output, settings, written, write_options)
-            timing = segment_selected(args, model, work, skip)
-    except KeyboardInterrupt:
-        if written:
-            print(
-                f"note: {counted(len(written), 'frame')} of this run are in {output}; the same "
-                "command with --resume segments the others",
-                file=sys.stderr,
-            )
-        raise
-    per_frame = f" ({timing.segmentation * 1000:.1f} ms per frame)" if timing.frames else ""
-    print(f"segmented {counted(timing.frames, 'frame')}{per_frame} -> {output}")
-    for collector in coco:
-        write_text(Path(args.coco), json.dumps(collector.results()))
-        print(f"{counted(len(collector.segments), 'segment')} as COCO results -> {args.coco}")
-
-
-def print_evaluation(evaluation) -> None:
-    print(f"{'object':<36} {'P':>6} {'R':>6} {'F0.5':>6} {'pairs':>5}")
-    for name, row in sorted(evaluation.per_object.items()):
-        print(f"{name:<36} {row.precision:6.3f} {row.recall:6.3f} {row.f05:6.3f} {row.n_pairs:5d}")
-    total = evaluation.summary
-    print(
-        f"{'ALL (F0.5 of mean P, mean R)':<36} {total.precision:6.3f} {total.recall:6.3f} "
-        f"{total.f05:6.3f} {total.n_pairs:5d}"
-    )
-    if evaluation.coco is not None:
-        coco = evaluation.coco
-        print(
-            f"COCO mask AP {coco.ap:.3f}, AP50 {coco.ap50:.3f}, AP75 {coco.ap75:.3f} "
-            f"({coco.n_segments} segments, {coco.n_truth} true instances)"
-        )
-    print(
-        f"segmentation {evaluation.seconds_per_frame * 1000:.1f} ms per frame (all targets, after "
-        f"compilation); features {evaluation.feature_seconds_per_frame * 1000:.1f} ms per frame"
-    )
-
-
-def check_test_frames(args, model) -> None:
-    """Before any segmenting: refuse test frames without labels; warn about those the model was
-    fitted on."""
-    from .. import runs
-    from .runtime import warn
-
-    refine = getattr(args, "refine_shelf", None)
-    dataset = runs.open_data(args.data, shelf_models=args.shelf_models, refine_shelf=refine)
-    indices, _ = runs.frames_to_segment(dataset, model, args.frames)  # unknown objects first
-    runs.check_labelled(dataset, indices)
-    trained = runs.training_overlap(model, args.data, dataset, indices)
-    if trained:
-        listed = ", ".join(trained[:3]) + (", ..." if len(trained) > 3 else "")
-        warn(
-            f"{counted(len(trained), 'test frame')} of {len(indices)} ({listed}) "
-            f"{'is a' if len(trained) == 1 else 'are'} training frame{'s' * (len(trained) > 1)} "
-            "of the model: the scores are not held out"
-        )
-
-
-def command_evaluate(args) -> None:
-    from .. import runs
-    from ..files import write_text
-    from ..model_file import load_model
-    from ..report import FrameViews, build_report
-
-    model = variant_model(args, load_model(args.model))
-    check_local_only(args, "report")
-    for path in (args.json, args.report):
-        if path:
-            check_new_file(Path(path), args.force)
-    check_test_frames(args, model)
-    views = FrameViews(model.objects) if args.report else None
-    work = functools.partial(runs.evaluate_in_chunks, also=views and views.add)
-    if on_cluster(args):
-        args, work = with_absolute_paths(args), cluster_work(args)
-    evaluation, unlabelled = segment_selected(args, model, work)
-    if unlabelled:
-        shown = ", ".join(unlabelled[:3]) + (", ..." if len(unlabelled) > 3 else "")
-        print(
-            f"note: {counted(len(unlabelled), 'selected frame')} without labels not scored "
-            f"({shown})",
-            file=sys.stderr,
-        )
-    print_evaluation(evaluation)
-    if args.json:
-        write_text(Path(args.json), json.dumps(evaluation.to_json(), indent=1))
-    if args.report:
-        summary = {"data set": args.data, "model": args.model, "frames": args.frames or "all"}
-        write_text(Path(args.report), build_report(evaluation, views, summary=summary))
-        print(f"report -> {args.report}")
 
 
 def command_demo(args) -> None:
