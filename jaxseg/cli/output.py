@@ -6,6 +6,7 @@ is, and a failed run leaves no empty folder behind."""
 from __future__ import annotations
 
 import argparse
+import json
 import sys
 from collections.abc import Callable
 from contextlib import contextmanager
@@ -19,19 +20,26 @@ from ..errors import JaxsegError
 OUTPUT_MARKER = ".jaxseg-output"
 
 
-def prepare_output_dir(path: Path, force: bool, resuming: bool = False) -> None:
-    """Create ``path``, or reuse it if empty, written by jaxseg before, or ``force``
-    (``resuming``: the caller says what stays)."""
+def prepare_output_dir(
+    path: Path, force: bool, resuming: bool = False, command: str | None = None
+) -> None:
+    """Create ``path``, or reuse it if empty, ``command``'s own output resumed, or ``force``
+    (``destination.check_reuse``: the one rule); ``command`` (default: the verb running) is
+    recorded in the folder's marker."""
+    from .destination import check_reuse, running_command
+
     if path.exists() and not path.is_dir():
         raise JaxsegError(f"{path} exists and is not a folder")
     check_parent(path)
+    command = command or running_command() or "jaxseg"
     earlier = (
         [entry for entry in path.iterdir() if entry.name != OUTPUT_MARKER] if path.is_dir() else []
     )
-    if earlier and not (path / OUTPUT_MARKER).exists() and not force:
-        raise JaxsegError(f"{path} is not empty; pass --force to write into it, or pick another -o")
+    marker = output_marker(path) if earlier else None
+    if earlier:
+        check_reuse(path, marker, force, resuming, command)
     if earlier and not resuming:
-        held = "earlier output" if (path / OUTPUT_MARKER).exists() else "files jaxseg did not write"
+        held = "earlier output" if marker is not None else "files jaxseg did not write"
         print(
             f"note: {path} holds {held} ({len(earlier)} "
             f"entr{'y' if len(earlier) == 1 else 'ies'}); files this run writes replace "
@@ -42,7 +50,24 @@ def prepare_output_dir(path: Path, force: bool, resuming: bool = False) -> None:
     from ..files import write_text
 
     path.mkdir(exist_ok=True)
-    write_text(path / OUTPUT_MARKER, "written by jaxseg; it may overwrite files here\n")
+    record = {"written by": "jaxseg; it may overwrite files here", "command": command}
+    write_text(path / OUTPUT_MARKER, json.dumps(record) + "\n")
+
+
+def output_marker(path: Path) -> dict | None:
+    """What ``path``'s ``OUTPUT_MARKER`` records (``command``: the verb that made the folder;
+    None for a marker of an older jaxseg); None without a marker (a folder jaxseg did not
+    write)."""
+    from ..files import JSON, read_json
+
+    marker = path / OUTPUT_MARKER
+    if not marker.exists():
+        return None
+    try:
+        record = read_json(marker, JSON, within=path)
+    except JaxsegError:
+        return {}
+    return record if isinstance(record, dict) else {}
 
 
 @contextmanager
@@ -127,6 +152,8 @@ def frames_to_skip(
             )
         if not resume:
             return set()
+        if not force:
+            check_same_run(output, records, settings)
         done = runs.frames_written(output, records, settings)
         other = sum(name not in done and made is not None for name, made in records.items())
         again = f"; {other} made with other settings or missing files are segmented again"
@@ -138,6 +165,35 @@ def frames_to_skip(
         return done
 
     return skip
+
+
+SETTING_NAMES = {  # settings.json keys, as a refusal names them
+    "model_sha256": "model",
+    "code_sha256": "jaxseg code",
+    "jaxseg": "jaxseg version",
+    "data": "data set",
+}
+
+
+def check_same_run(output: Path, records: dict, settings: dict) -> None:
+    """Refuse (one line) to resume into ``output`` where a frame's record (``records``: name ->
+    settings.json or None) was made with another model or other settings than ``settings``."""
+    from ..runs.records import RECORDED_FILES, same_settings
+
+    for name, made in records.items():
+        if made is None or same_settings(made, settings):
+            continue
+        ignored = {RECORDED_FILES} | ({"frames"} if not settings.get("extra_candidates") else set())
+        keys = sorted(
+            key
+            for key in set(made) | set(settings)
+            if key not in ignored and made.get(key) != settings.get(key)
+        )
+        shown = ", ".join(SETTING_NAMES.get(key, f"--{key.replace('_', '-')}") for key in keys)
+        raise JaxsegError(
+            f"--resume: frame {name} in {output} was made by another run (different "
+            f"{shown or 'settings'}): pick another -o, or add --force to segment such frames again"
+        )
 
 
 def check_coco_file(args) -> None:

@@ -56,8 +56,10 @@ def main(argv: list[str] | None = None, *, cache: Path | None = None) -> int:
 
             use_compilation_cache(cache)
         from .commands import COMMANDS
+        from .destination import writing
 
-        COMMANDS[args.verb](args)
+        with writing(args):  # its destinations locked, its summary line at the end
+            COMMANDS[args.verb](args)
 
     return reported("jaxseg", command)
 
