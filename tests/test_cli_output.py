@@ -7,6 +7,7 @@ import shutil
 import pytest
 
 from jaxseg.cli import main
+from jaxseg.errors import JaxsegError
 from jaxseg.cli.output import OUTPUT_MARKER, check_dataset_folder, output_folder, prepare_output_dir
 
 from .conftest import FEW_CANDIDATES
@@ -25,18 +26,25 @@ def test_a_foreign_output_folder_is_not_written_into(tmp_path, capsys):
     assert sorted(p.name for p in out.iterdir()) == ["holiday.png"]
 
 
-def test_writing_into_an_earlier_output_folder_says_what_stays(tmp_path, capsys):
+def test_writing_into_an_earlier_output_folder_needs_force_and_says_what_stays(tmp_path, capsys):
 
     out = tmp_path / "segments"
-    prepare_output_dir(out, force=False)
+    prepare_output_dir(out, force=False, command="segment")
     assert capsys.readouterr().err == ""
     (out / "frame-7").mkdir()  # an earlier run's frame
-    prepare_output_dir(out, force=False)
+    with pytest.raises(JaxsegError, match="holds an earlier segment run: --resume finishes it"):
+        prepare_output_dir(out, force=False, command="segment")
+    with pytest.raises(JaxsegError, match="holds the output of jaxseg segment; pass --force"):
+        prepare_output_dir(out, force=False, command="show")
+    prepare_output_dir(out, force=False, resuming=True, command="segment")  # its own, resumed
+    prepare_output_dir(out, force=True, command="segment")
     assert "holds earlier output (1 entry)" in capsys.readouterr().err
     assert (out / "frame-7").is_dir()
     photos = tmp_path / "photos"
     photos.mkdir()
     (photos / "holiday.png").write_text("keep")
+    with pytest.raises(JaxsegError, match="is not empty; pass --force"):
+        prepare_output_dir(photos, force=False, resuming=True, command="segment")
     prepare_output_dir(photos, force=True)
     assert "holds files jaxseg did not write (1 entry)" in capsys.readouterr().err
     assert (photos / "holiday.png").read_text() == "keep"
@@ -44,8 +52,8 @@ def test_writing_into_an_earlier_output_folder_says_what_stays(tmp_path, capsys)
 
 def test_a_run_that_fails_takes_away_only_the_empty_folder_it_made(tmp_path):
 
-    def fail_in(path, write=False):
-        with pytest.raises(KeyboardInterrupt), output_folder(path, force=False):
+    def fail_in(path, write=False, force=False):
+        with pytest.raises(KeyboardInterrupt), output_folder(path, force=force):
             if write:
                 (path / "frame-0").mkdir()
             raise KeyboardInterrupt
@@ -57,7 +65,7 @@ def test_a_run_that_fails_takes_away_only_the_empty_folder_it_made(tmp_path):
     (tmp_path / "mine").mkdir()
     fail_in(tmp_path / "mine")
     assert list((tmp_path / "mine").iterdir()) == []  # the user's folder stays, as it was
-    fail_in(tmp_path / "partial")
+    fail_in(tmp_path / "partial", force=True)
     assert (tmp_path / "partial" / OUTPUT_MARKER).is_file()  # an earlier run's output stays
 
 
@@ -170,7 +178,9 @@ def test_a_frame_segmented_again_holds_only_its_own_files(
     run = ["-q", "segment", str(model), str(data), "-o", str(tmp_path / "out")]
     assert main([*run, "--extra-candidates", "1"]) == 0
     with_extras = {path.name for path in first.iterdir()}
-    assert main([*run, "--resume"]) == 0  # other settings: both frames again, without extras
+    assert main([*run, "--resume"]) == 2  # other settings: refused, then with --force
+    assert "was made by another run (different --extra-candidates)" in capsys.readouterr().err
+    assert main([*run, "--resume", "--force"]) == 0  # both frames again, without extras
     fresh = tmp_path / "fresh"
     assert main(["-q", "segment", str(model), str(data), "-o", str(fresh)]) == 0
     assert (
@@ -192,6 +202,8 @@ def test_a_frame_segmented_again_holds_only_its_own_files(
     copy = write_generic_dataset(frames, tmp_path / "copy")  # the same frame names
     run[3] = str(copy)
     assert main(run) == 2
+    assert "holds an earlier segment run: --resume finishes it" in capsys.readouterr().err
+    assert main([*run, "--resume"]) == 2
     assert f"{first} holds frame {first.name} of another data set ({data.resolve()})" in (
         capsys.readouterr().err
     )
@@ -215,7 +227,9 @@ def test_a_wider_selection_resumes_the_frames_of_a_narrower_one(
     printed = capsys.readouterr()
     assert "resuming: 2 of 3 frames are in" in printed.err and "other settings" not in printed.err
     assert "segmented 1 frame " in printed.out
-    assert main(["-q", *arguments, "2", "--resume", "--extra-candidates", "1"]) == 0
+    extras = ["2", "--resume", "--extra-candidates", "1"]
+    assert main(["-q", *arguments, *extras]) == 2  # other settings
+    assert main(["-q", *arguments, *extras, "--force"]) == 0
     assert "0 of 1 frames are in" in capsys.readouterr().err  # extras: other settings
 
 

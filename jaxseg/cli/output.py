@@ -31,7 +31,7 @@ def prepare_output_dir(
     if path.exists() and not path.is_dir():
         raise JaxsegError(f"{path} exists and is not a folder")
     check_parent(path)
-    command = command or running_command() or "jaxseg"
+    command = command or running_command()
     earlier = (
         [entry for entry in path.iterdir() if entry.name != OUTPUT_MARKER] if path.is_dir() else []
     )
