@@ -6,6 +6,7 @@ new names only (``console.check_output``). docs/limits.md lists the limits."""
 
 from __future__ import annotations
 
+import errno
 import io
 import json
 import math
@@ -332,19 +333,37 @@ def write_bytes(path: str | Path, data: bytes, *, durable: bool = False) -> None
         handle, temporary = tempfile.mkstemp(
             dir=path.parent, prefix=f".{path.name[:40]}.", suffix=".tmp"
         )
-        with os.fdopen(handle, "wb") as stream:
-            stream.write(data)
-            if durable:
-                stream.flush()
-                os.fsync(stream.fileno())
+        fill_temporary(handle, data, durable)
         os.chmod(temporary, umask_mode(0o666))
         check_output(path)  # again, just before replacing it
         os.replace(temporary, path)
     except OSError as problem:
-        raise JaxsegError(f"cannot write {path}: {problem.strerror or problem}") from None
+        raise JaxsegError(f"cannot write {path}: {write_problem(problem)}") from None
     finally:
         if temporary is not None:
             Path(temporary).unlink(missing_ok=True)
+
+
+def fill_temporary(handle: int, data: bytes, durable: bool) -> None:
+    """Write ``data`` into the open temporary file ``handle`` and close it (synced first
+    with ``durable``): the one place every file jaxseg writes passes through."""
+    with os.fdopen(handle, "wb") as stream:
+        stream.write(data)
+        if durable:
+            stream.flush()
+            os.fsync(stream.fileno())
+
+
+def write_problem(problem: OSError) -> str:
+    """Why a write failed, for its one line; a full disk says what to do.
+
+    >>> write_problem(OSError(errno.ENOSPC, "No space left on device"))[:40]
+    'No space left on device: free some space'
+    """
+    reason = problem.strerror or str(problem)
+    if problem.errno in (errno.ENOSPC, errno.EDQUOT):
+        reason += ": free some space, then run the command again (segment: with --resume)"
+    return reason
 
 
 def write_text(path: str | Path, text: str, *, durable: bool = False) -> None:

@@ -24,6 +24,7 @@ from .output import (
     check_apart,
     check_coco_file,
     check_dataset_folder,
+    check_failed,
     check_new_file,
     frames_to_skip,
     output_folder,
@@ -141,6 +142,7 @@ def command_segment(args) -> None:
     options = {key: value for key, value in vars(args).items() if key not in IGNORED}
     settings = runs.segment_settings(args.model, args.data, options)
     written, coco = [], []  # coco: the COCO collector, made once the data set is open
+    failed = []  # frames that could not be read: they fail alone (jaxseg.runs.faults)
     extras = {"colors": object_colors(model.objects), "error_map": args.error_map}
 
     def write(prepared, results) -> None:
@@ -155,7 +157,9 @@ def command_segment(args) -> None:
     def work(dataset, indices, segmenter, **options):
         segmenter.keep_posteriors = bool(args.coco or args.posteriors)
         coco.extend([CocoCollector.for_dataset(dataset, model.objects)] if args.coco else [])
-        return runs.segment_in_chunks(dataset, indices, segmenter, handle=write, **options)
+        return runs.segment_in_chunks(
+            dataset, indices, segmenter, handle=write, failed=failed, **options
+        )
 
     try:
         with output_folder(output, args.force, resuming=args.resume):
@@ -177,6 +181,7 @@ def command_segment(args) -> None:
     for collector in coco:
         write_text(Path(args.coco), json.dumps(collector.results()))
         print(f"{counted(len(collector.segments), 'segment')} as COCO results -> {args.coco}")
+    check_failed(failed, timing.frames)
 
 
 def print_evaluation(evaluation) -> None:

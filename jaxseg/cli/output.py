@@ -205,3 +205,17 @@ def check_coco_file(args) -> None:
         raise JaxsegError("--coco writes the segments of one whole run: drop --resume or --coco")
     check_new_file(Path(args.coco), args.force)
     check_apart(Path(args.data), Path(args.coco), "--coco")
+
+
+def check_failed(failed: list, written: int) -> None:
+    """After a run: each frame that could not be read (``jaxseg.runs.faults``), one warning
+    line, and an error (exit status 2) naming them; nothing if all were read."""
+    from ..errors import DataError
+    from ..runs.faults import failure_message
+    from .runtime import warn
+
+    if not failed:
+        return
+    for frame in failed:
+        warn(f"frame {frame.name} not segmented: {frame.reason}")
+    raise DataError(failure_message(failed, written + len(failed)))

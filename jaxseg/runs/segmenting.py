@@ -25,6 +25,7 @@ from .evaluation import (
     scored,
     segment_timed,
 )
+from .faults import FailedFrame, read_frames
 from .records import write_segments
 from .variants import with_extra_candidates
 
@@ -105,16 +106,20 @@ def segment_in_chunks(
     chunk: int | None = None,
     progress: Progress | None = None,
     warnings: FrameWarnings | None = None,
+    failed: list[FailedFrame] | None = None,
 ) -> Timing:
     """Read, prepare and segment the frames ``indices`` in chunks (``chunk_bounds``: 1, 2, 4,
     ... frames, then ``chunk``, default ``SEGMENT_CHUNK``, at a time) and hand each chunk's
     ``(prepared, results)`` to ``handle``. ``positions``: the
     frames' places in the selection, on which extra candidates are drawn (default 0, 1, ...);
-    ``warnings`` collects the frames' warnings."""
+    ``warnings`` collects the frames' warnings; ``failed``: where given, frames that cannot
+    be read are added to it and the others go on (``faults.read_frames``)."""
     positions = list(range(len(indices)) if positions is None else positions)
-    seconds, feature_seconds = 0.0, 0.0
+    seconds, feature_seconds, done = 0.0, 0.0, 0
     for start, stop in chunk_bounds(len(indices), chunk or SEGMENT_CHUNK):
-        frames = [dataset[index] for index in indices[start:stop]]
+        frames, kept = read_frames(dataset, indices[start:stop], positions[start:stop], failed)
+        if not frames:
+            continue
         if warnings is not None:
             warnings.add(frames)
         prepared, results, per_frame = segment_chunk(
@@ -122,14 +127,15 @@ def segment_in_chunks(
             frames,
             extra_candidates=extra_candidates,
             seed=seed,
-            positions=positions[start:stop],
+            positions=kept,
             progress=progress,
         )
         handle(prepared, results)
         seconds += per_frame * len(frames)
         feature_seconds += prepared.feature_seconds_per_frame * len(frames)
-    count = max(len(indices), 1)
-    return Timing(len(indices), seconds / count, feature_seconds / count)
+        done += len(frames)
+    count = max(done, 1)
+    return Timing(done, seconds / count, feature_seconds / count)
 
 
 def segment_into(
