@@ -50,6 +50,7 @@ MAX_IMAGE_PIXELS = 8192 * 8192  # width x height, read from the header before de
 MAX_IMAGE_SIDE = 32768  # pixels, width or height
 JPEG_START = b"\xff\xd8\xff"
 PNG_START = b"\x89PNG\r\n\x1a\n"
+PNG_END = b"IEND\xaeB`\x82"  # the last chunk of every PNG, with its CRC
 _CHUNK = 16 * MIB
 _STRINGS = re.compile(rb'"[^"\\]*(?:\\.[^"\\]*)*"')
 _PNM = re.compile(rb"P[1-6](?:\s|#[^\n]*\n)+(\d{1,9})(?:\s|#[^\n]*\n)+(\d{1,9})")
@@ -255,6 +256,8 @@ def _image_bytes(path: Path, within: Path | None) -> bytes:
         )
     if data.startswith(JPEG_START) and not jpeg_is_complete(data):
         raise DataError(f"{path}: truncated JPEG (no end-of-image marker after its image data)")
+    if data.startswith(PNG_START) and PNG_END not in data[-4096:]:
+        raise DataError(f"{path}: truncated PNG (no IEND chunk at its end)")
     return data
 
 

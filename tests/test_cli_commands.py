@@ -28,9 +28,10 @@ def test_demo_writes_overlays_and_scores_well(tmp_path, capsys):
     overlays = sorted(out.glob("*/overlay.png"))
     height, width, _ = cv2.imread(str(overlays[0])).shape
     assert len(overlays) == 6 and height >= 240 and width > 320  # the frame and its legend
-    assert (
-        main(["-q", "demo", "-o", str(out), "--frames", "12", "--seed", "6"]) == 0
-    )  # its own folder
+    again = ["-q", "demo", "-o", str(out), "--frames", "12", "--seed", "6"]
+    assert main(again) == 2  # its own earlier output: --force to write over it
+    assert f"{out} holds the output of jaxseg demo; pass --force" in capsys.readouterr().err
+    assert main([*again, "--force"]) == 0
     assert main(["-q", "demo", "-o", str(out), "--frames", "4"]) == 2
     assert "at least 12" in capsys.readouterr().err
 
@@ -339,7 +340,9 @@ def test_a_stopped_segment_run_resumes_where_it_stopped(
     kept = {name: (resumed / name / "overlay.png").stat().st_mtime_ns for name in names[:2]}
     capsys.readouterr()
 
-    assert main([*arguments, "--resume"]) == 0
+    assert main([*arguments, "--resume"]) == 2  # frame 2 of another version: refused
+    assert "different jaxseg version): pick another -o, or add --force" in capsys.readouterr().err
+    assert main([*arguments, "--resume", "--force"]) == 0
     printed = capsys.readouterr()
     assert (
         f"resuming: 2 of 5 frames are in {resumed} already; 1 made with other settings or "
