@@ -154,7 +154,7 @@ def test_every_writing_command_refuses_an_existing_destination_without_force(
         assert "--force" in err and len(err.strip().splitlines()) == 1, (arguments, err)
     assert file.read_text() == "mine" and (tmp_path / "tables.png").read_bytes() == b"mine"
     assert sorted(path.name for path in folder.iterdir()) == ["mine.txt"]
-    assert sorted(path.name for path in tmp_path.iterdir()) == ["there", "there.json", "tables.png"]
+    assert sorted(path.name for path in tmp_path.iterdir()) == ["tables.png", "there", "there.json"]
 
 
 def test_resume_refuses_another_model_and_says_which_setting_differs(tmp_path, capsys, small_data):

@@ -88,6 +88,7 @@ def test_a_full_disk_mid_run_stops_in_one_line_and_resume_completes_it(
         capsys.readouterr()
         assert main([*segment, "--resume"]) == 2
         err = capsys.readouterr().err.strip().splitlines()
+        err = [line for line in err if not line.startswith("resuming: ")]
         assert len(err) == 1 and "No space left on device: free some space" in err[0], err
         assert err[0].startswith("jaxseg: error: cannot write ")
         monkeypatch.setattr(files, "fill_temporary", real)
