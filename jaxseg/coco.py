@@ -154,7 +154,7 @@ class CocoCollector:
         height, width = frame.color.shape[:2]
         self.images[image_id] = {
             "id": image_id,
-            "file_name": frame.name,
+            "file_name": frame.color_file or frame.name,
             "height": height,
             "width": width,
         }

@@ -38,6 +38,8 @@ class Frame:
         2015); training then uses it instead of "bin minus objects".
       pose_is_estimate: the bin pose is only an initial estimate (from kinematics, say), to be
         refined against the shelf model before computing shelf features.
+      color_file: the colour image's file, relative to its data set's folder (e.g.
+        "frame-000000.color.png"), as COCO's ``file_name``; None for a frame made in memory.
 
     >>> f = Frame("a", np.zeros((4, 4, 3), np.uint8), ("duck",), bin_mask=np.ones((4, 4), bool))
     >>> f.shape, f.has_geometry
@@ -58,6 +60,7 @@ class Frame:
     precomputed: Mapping[str, np.ndarray] = field(default_factory=dict)
     shelf_mask: np.ndarray | None = None
     pose_is_estimate: bool = False
+    color_file: str | None = None
 
     def __post_init__(self):
         where = f"frame {self.name!r}"

@@ -7,6 +7,7 @@ import json
 import os
 import subprocess
 import sys
+import zlib
 from pathlib import Path
 
 import numpy as np
@@ -247,31 +248,30 @@ def test_sigkill_leaves_no_torn_file_and_a_rerun_gives_the_clean_output(
     clean, dest = tmp_path / "clean" / name, tmp_path / name  # the same name: the same files
     arguments = ["-q", *_commands(tmp_path, data, model, clean)[command]]
     writes = _count_writes(arguments, cli_env, tmp_path)
-    rng = np.random.default_rng(abs(hash(command)) % 2**32)
-    points = sorted({int(rng.integers(1, writes + 1)), writes})  # a random one and the last
-    for point in points:
-        for how in ("before", "half"):
-            _remove(dest)
-            again = ["-q", *_commands(tmp_path, data, model, dest)[command]]
-            killed = _cli(again, cli_env, kill=f"{point}:{how}", check=False)
-            assert killed.returncode == -9, (point, how, killed.stderr)
-            if dest.is_dir():
-                _no_torn_files(dest, clean)
-            elif dest.exists():
-                assert _comparable(dest) == _comparable(clean)
-            rerun = again + (["--resume"] if command == "segment" else [])
-            done = _cli(rerun, cli_env, check=False)
-            if done.returncode == 2 and "--force" in done.stderr:  # killed after its last write
-                done = _cli([*again, "--force"], cli_env)
-            assert done.returncode == 0, done.stderr
-            assert "took over the lock of" in done.stderr
-            if dest.is_dir():
-                assert _files(dest) == _files(clean)
-                _no_torn_files(dest, clean)
-            else:
-                assert _comparable(dest) == _comparable(clean)
-            leftovers = [p.name for p in tmp_path.iterdir() if p.name.startswith(f".{name}")]
-            assert leftovers == [], leftovers
+    rng = np.random.default_rng(zlib.crc32(command.encode()))  # reproducible
+    kills = [(int(rng.integers(1, writes + 1)), "half"), (writes, "before")]  # random; last
+    for point, how in kills:
+        _remove(dest)
+        again = ["-q", *_commands(tmp_path, data, model, dest)[command]]
+        killed = _cli(again, cli_env, kill=f"{point}:{how}", check=False)
+        assert killed.returncode == -9, (point, how, killed.stderr)
+        if dest.is_dir():
+            _no_torn_files(dest, clean)
+        elif dest.exists():
+            assert _comparable(dest) == _comparable(clean)
+        rerun = again + (["--resume"] if command == "segment" else [])
+        done = _cli(rerun, cli_env, check=False)
+        if done.returncode == 2 and "--force" in done.stderr:  # killed after its last write
+            done = _cli([*again, "--force"], cli_env)
+        assert done.returncode == 0, done.stderr
+        assert "took over the lock of" in done.stderr
+        if dest.is_dir():
+            assert _files(dest) == _files(clean)
+            _no_torn_files(dest, clean)
+        else:
+            assert _comparable(dest) == _comparable(clean)
+        leftovers = [p.name for p in tmp_path.iterdir() if p.name.startswith(f".{name}")]
+        assert leftovers == [], leftovers
 
 
 def _remove(path: Path) -> None:

@@ -201,5 +201,6 @@ class BopScene:
             intrinsics=self.camera.per_frame[image_id],
             masks=masks,
             bin_mask=None if self.bin is not None else np.ones(shape, bool),
+            color_file=color_path.relative_to(self.path).as_posix(),
             **geometry,
         )

@@ -277,6 +277,7 @@ class MitScene:
         return Frame(
             name=name,
             color=read_rgb(self.path / f"{name}.color.png", within=self.path),
+            color_file=f"{name}.color.png",
             candidates=self.candidates,
             depth=self._depth(name),
             intrinsics=self.info["intrinsics"],

@@ -362,4 +362,5 @@ class RboFolder:
             bin_mask=bin_mask,
             precomputed=precomputed,
             shelf_mask=shelf_mask if shelf_mask is not None and shelf_mask.any() else None,
+            color_file=f"{name}.jpg",
         )

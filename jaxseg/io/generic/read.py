@@ -188,6 +188,7 @@ def read_frame(folder: Path, name: str) -> Frame:
         },
         shelf_mask=optional("shelf_mask", read_mask),
         pose_is_estimate=_flag(info, "pose_is_estimate", False, source),
+        color_file=f"{FRAMES_DIR}/{name}/{info['color']}",
     )
 
 
