@@ -32,6 +32,7 @@ PALETTE = [
 CORRECT, FALSE_POSITIVE, FALSE_NEGATIVE = (0, 158, 115), (230, 159, 0), (0, 114, 178)
 PANEL = (32, 32, 32)  # the legend's background
 TEXT = (235, 235, 235)
+LABEL_BOX, LABEL_TEXT = (12, 12, 12), (255, 255, 255)  # a name over the picture: contrast 19:1
 DASH = 4  # pixels per dash of a ground-truth outline
 
 
@@ -325,14 +326,31 @@ def mask_centre(mask: np.ndarray, box: tuple[int, int, int, int]) -> tuple[float
     return (int(rows.sum()) + top * count) / count, (int(columns.sum()) + left * count) / count
 
 
+def label_scale(height: int) -> float:
+    """The font scale of the names drawn over a picture ``height`` pixels high (0.7 at 480:
+    letters about 15 pixels high).
+
+    >>> label_scale(480), label_scale(100)
+    (0.7, 0.5)
+    """
+    return round(max(height / 480 * 0.7, 0.5), 3)
+
+
 def _label(picture, mask, box, text, rgb):
-    """``text`` at the centre of the pixels of ``mask`` (in ``box``, ``mask_box``)."""
+    """``text`` at the centre of the pixels of ``mask`` (in ``box``, ``mask_box``): white
+    letters on a near-black box framed in the object's colour ``rgb``, readable over any
+    colour."""
     if box is None:
         return
     row, column = mask_centre(mask, box)
-    scale = max(picture.shape[0] / 960, 0.35)
-    (width, height), _ = cv2.getTextSize(text, cv2.FONT_HERSHEY_SIMPLEX, scale, 1)
-    x = int(np.clip(column - width / 2, 0, max(picture.shape[1] - width, 0)))
-    y = int(np.clip(row + height / 2, height, picture.shape[0] - 1))
-    cv2.putText(picture, text, (x, y), cv2.FONT_HERSHEY_SIMPLEX, scale, (0, 0, 0), 3, cv2.LINE_AA)
-    cv2.putText(picture, text, (x, y), cv2.FONT_HERSHEY_SIMPLEX, scale, rgb, 1, cv2.LINE_AA)
+    scale = label_scale(picture.shape[0])
+    thickness = max(1, round(scale * 2.5))
+    (width, height), base = cv2.getTextSize(text, cv2.FONT_HERSHEY_SIMPLEX, scale, thickness)
+    pad = max(2, round(5 * scale))
+    x = int(np.clip(column - width / 2, pad, max(picture.shape[1] - width - pad, pad)))
+    y = int(np.clip(row + height / 2, height + pad, max(picture.shape[0] - base - pad, height)))
+    corners = (x - pad, y - height - pad), (x + width + pad, y + base + pad)
+    cv2.rectangle(picture, *corners, LABEL_BOX, -1)
+    cv2.rectangle(picture, *corners, rgb, 1)
+    font = cv2.FONT_HERSHEY_SIMPLEX
+    cv2.putText(picture, text, (x, y), font, scale, LABEL_TEXT, thickness, cv2.LINE_AA)

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import base64
 import html
+import shlex
 from collections import Counter, defaultdict
 from collections.abc import Mapping, Sequence
 
@@ -23,6 +24,7 @@ from .overlay import (
     object_colors,
     overlay_image,
 )
+from .version import __version__
 
 THUMBNAIL_WIDTH = 1000  # pixels: a frame's overlay and error map side by side, downscaled
 JPEG_QUALITY = 80
@@ -92,6 +94,41 @@ def confusion_counts(
         found = np.bincount(segment[inside], minlength=len(labels))
         counts.update({(name, str(labels[i])): int(n) for i, n in enumerate(found) if n})
     return counts
+
+
+def run_summary(
+    *,
+    command: Sequence[str],
+    model_path: str,
+    model_sha256: str,
+    model_info: Mapping,
+    data: str,
+    frames: str | None,
+    settings: Mapping,
+) -> dict[str, str]:
+    """The rows that head a report, saying what made it: the command line, jaxseg's version,
+    the model file (its SHA-256 and what it records of how it was made: its provenance), the
+    data set and frames, and the settings (the options, by name).
+
+    >>> rows = run_summary(command=["jaxseg", "evaluate", "m.json", "d"], model_path="m.json",
+    ...     model_sha256="ab" * 32, model_info={"data": "d0"}, data="d", frames=None,
+    ...     settings={"seed": 0, "labelling": "paper"})
+    >>> rows["command"], rows["model"]
+    ('jaxseg evaluate m.json d', 'm.json (SHA-256 abababababababab...)')
+    >>> rows["model made with"], rows["settings"]
+    ('data: d0', 'labelling=paper, seed=0')
+    """
+    made = "; ".join(f"{key}: {value}" for key, value in model_info.items())
+    shown = ", ".join(f"{key}={value}" for key, value in sorted(settings.items()))
+    return {
+        "command": shlex.join(command),
+        "jaxseg": __version__,
+        "model": f"{model_path} (SHA-256 {model_sha256[:16]}...)",
+        "model made with": made or "not recorded",
+        "data set": data,
+        "frames": frames or "all",
+        "settings": shown or "defaults",
+    }
 
 
 def build_report(

@@ -159,9 +159,9 @@ def test_segment_and_convert_write_coco_files_that_match(
         check.evaluate()
         check.accumulate()
         check.summarize()
-    assert [image["file_name"] for image in coco.dataset["images"]] == [
-        frame.name for frame in synthetic_frames[6:]
-    ]
+    names = [image["file_name"] for image in coco.dataset["images"]]
+    assert names == [f"frames/{frame.name}/color.png" for frame in synthetic_frames[6:]]
+    assert all((data / name).is_file() for name in names)  # the image's real file
     assert json.loads(evaluation.read_text())["coco"]["ap"] == pytest.approx(check.stats[0])
 
 
@@ -173,3 +173,15 @@ def test_an_object_only_the_labels_name_gets_the_next_category(synthetic_frames)
     assert len(visible) > 1 and coco.categories == visible  # in the labels' order
     assert {entry["image_id"] for entry in coco.truth} == {7}
     assert [c["id"] for c in coco.ground_truth()["categories"]] == list(range(1, len(visible) + 1))
+
+
+@pytest.mark.real_data
+def test_a_scenes_file_names_are_its_colour_images():
+    from .conftest import BIN_B, shared_path
+
+    scene = jaxseg.open_dataset(shared_path(BIN_B))
+    coco = CocoCollector.for_dataset(scene)
+    coco.add_truth(scene[0])
+    (image,) = coco.ground_truth()["images"]
+    assert image["file_name"] == "frame-000000.color.png"
+    assert (shared_path(BIN_B) / image["file_name"]).is_file()

@@ -2,7 +2,10 @@
 matrix's counts, evaluate --report, and the page as a real headless browser draws it."""
 
 import base64
+import hashlib
+import html
 import re
+import shlex
 import shutil
 import subprocess
 from html.parser import HTMLParser
@@ -117,9 +120,19 @@ def test_evaluate_writes_the_report(tmp_path, capsys, synthetic_frames, syntheti
     jaxseg.save_model(synthetic_model, model)
     report = tmp_path / "report.html"
     evaluate = ["-q", "evaluate", str(model), str(data), "--report", str(report)]
-    assert main(evaluate) == 0
+    assert main([*evaluate, "--seed", "3"]) == 0
     assert f"report -> {report}" in capsys.readouterr().out
-    assert Page(report.read_text()).rows["objects"] >= 2
+    text = report.read_text()
+    assert Page(text).rows["objects"] >= 2
+    summary = dict(re.findall(r"<tr><th>([^<]+)</th><td>(.*?)</td></tr>", text))
+    assert summary["command"] == html.escape(shlex.join(["jaxseg", *evaluate, "--seed", "3"]))
+    assert summary["jaxseg"] == jaxseg.__version__
+    sha = hashlib.sha256(model.read_bytes()).hexdigest()
+    assert summary["model"] == html.escape(f"{model} (SHA-256 {sha[:16]}...)")
+    made = "; ".join(f"{key}: {value}" for key, value in synthetic_model.info.items())
+    assert summary["model made with"] == html.escape(made or "not recorded")
+    assert summary["data set"] == html.escape(str(data)) and summary["frames"] == "all"
+    assert "seed=3" in summary["settings"] and "labelling=" in summary["settings"]
     assert main(evaluate) == 2  # not over an existing file without --force
     assert main([*evaluate, "--force"]) == 0
 
@@ -156,3 +169,30 @@ def test_a_headless_browser_draws_the_report(report, tmp_path):
     ).stdout.decode()
     rendered = Page(dom)
     assert rendered.rows == Page(report.read_text()).rows
+
+
+def _luminance(rgb):
+    """WCAG relative luminance of an sRGB colour."""
+    channels = np.asarray(rgb, float) / 255
+    linear = np.where(channels <= 0.04045, channels / 12.92, ((channels + 0.055) / 1.055) ** 2.4)
+    return float(linear @ [0.2126, 0.7152, 0.0722])
+
+
+@pytest.mark.parametrize("tint", [(255, 250, 200), (0, 0, 128), (128, 128, 128)])
+def test_overlay_labels_are_large_on_a_high_contrast_box(tint):
+    from jaxseg.overlay import LABEL_BOX, LABEL_TEXT, overlay_image
+
+    color = np.full((480, 640, 3), tint, np.uint8)
+    mask = np.zeros((480, 640), bool)
+    mask[200:300, 250:400] = True
+    picture = overlay_image(color, {"shelf": ~mask, "duck": mask}, colors={"duck": tint})
+    box = np.all(picture == LABEL_BOX, axis=-1)
+    rows, columns = np.nonzero(box)
+    assert rows.size and 200 <= rows.min() and rows.max() < 300  # over the segment
+    height = rows.max() - rows.min() + 1
+    assert height >= 22  # letters about 15 px high at 480 rows (the paper's frames)
+    inside = picture[rows.min() : rows.max() + 1, columns.min() : columns.max() + 1]
+    text = np.all(inside == LABEL_TEXT, axis=-1)
+    assert text.sum() >= 60  # the name's strokes, in white
+    lighter, darker = sorted([_luminance(LABEL_TEXT), _luminance(LABEL_BOX)], reverse=True)
+    assert (lighter + 0.05) / (darker + 0.05) >= 7  # WCAG AAA for text

@@ -28,6 +28,7 @@ from .output import (
     check_new_file,
     frames_to_skip,
     output_folder,
+    report_summary,
     with_data_found,
 )
 from .runtime import progress_bar
@@ -157,9 +158,7 @@ def command_segment(args) -> None:
     def work(dataset, indices, segmenter, **options):
         segmenter.keep_posteriors = bool(args.coco or args.posteriors)
         coco.extend([CocoCollector.for_dataset(dataset, model.objects)] if args.coco else [])
-        return runs.segment_in_chunks(
-            dataset, indices, segmenter, handle=write, failed=failed, **options
-        )
+        return runs.segment_in_chunks(dataset, indices, segmenter, write, failed=failed, **options)
 
     try:
         with output_folder(output, args.force, resuming=args.resume):
@@ -253,7 +252,7 @@ def command_evaluate(args) -> None:
     if args.json:
         write_text(Path(args.json), json.dumps(evaluation.to_json(), indent=1))
     if args.report:
-        summary = {"data set": args.data, "model": args.model, "frames": args.frames or "all"}
+        summary = report_summary(args, model, IGNORED | {"json", "report"})
         write_text(Path(args.report), build_report(evaluation, views, summary=summary))
         print(f"report -> {args.report}")
 

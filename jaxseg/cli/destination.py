@@ -15,7 +15,7 @@ import shutil
 import socket
 import sys
 import time
-from collections.abc import Iterator
+from collections.abc import Iterator, Sequence
 from contextlib import ExitStack, contextmanager
 from pathlib import Path
 
@@ -38,11 +38,18 @@ DESTINATIONS = {  # verb -> the arguments naming what it writes (None: not given
 TEMPORARY = re.compile(r"\..{1,40}\.[a-z0-9_]{8}\.tmp")  # files.write_bytes' temporary names
 PARTIAL = re.compile(r"\..+\.partial-[a-z0-9_]{8}")  # io.generic's unfinished data set folders
 _RUNNING = contextvars.ContextVar("jaxseg_running_command", default=None)
+_COMMAND_LINE = contextvars.ContextVar("jaxseg_command_line", default=())
 
 
 def running_command() -> str | None:
     """The verb ``writing`` runs now (None outside one): what an output folder's marker records."""
     return _RUNNING.get()
+
+
+def command_line() -> list[str]:
+    """The command line ``writing`` runs now, as typed (``jaxseg VERB ...``): what a report
+    records."""
+    return ["jaxseg", *_COMMAND_LINE.get()]
 
 
 def destinations(args) -> list[Path]:
@@ -52,11 +59,13 @@ def destinations(args) -> list[Path]:
 
 
 @contextmanager
-def writing(args) -> Iterator[None]:
-    """Run a command (its ``args``) holding a lock on each of its destinations; when it ends
-    well, print its summary line (``summary_line``). A command that writes nothing runs as is."""
+def writing(args, argv: Sequence[str] = ()) -> Iterator[None]:
+    """Run a command (its ``args``, parsed from ``argv``) holding a lock on each of its
+    destinations; when it ends well, print its summary line (``summary_line``). A command that
+    writes nothing runs as is."""
     paths = destinations(args)
     token = _RUNNING.set(args.verb if paths else None)
+    typed = _COMMAND_LINE.set(tuple(argv))
     start = time.perf_counter()
     try:
         with ExitStack() as locks:
@@ -67,6 +76,7 @@ def writing(args) -> Iterator[None]:
             print(summary_line(args.verb, time.perf_counter() - start, paths))
     finally:
         _RUNNING.reset(token)
+        _COMMAND_LINE.reset(typed)
 
 
 def summary_line(verb: str, seconds: float, paths: list[Path]) -> str:

@@ -219,3 +219,25 @@ def check_failed(failed: list, written: int) -> None:
     for frame in failed:
         warn(f"frame {frame.name} not segmented: {frame.reason}")
     raise DataError(failure_message(failed, written + len(failed)))
+
+
+def report_summary(args, model, ignored: set[str]) -> dict[str, str]:
+    """What an evaluate report records of its run (``jaxseg.report.run_summary``): the
+    settings are the options less ``ignored`` and the frames."""
+    import hashlib
+
+    from ..files import MODEL, read_bytes
+    from ..report import run_summary
+    from .destination import command_line
+
+    settings = {k: v for k, v in vars(args).items() if k not in ignored}
+    settings.pop("frames", None)
+    return run_summary(
+        command=command_line(),
+        model_path=args.model,
+        model_sha256=hashlib.sha256(read_bytes(args.model, MODEL)).hexdigest(),
+        model_info=model.info,
+        data=args.data,
+        frames=args.frames,
+        settings=settings,
+    )

@@ -58,7 +58,8 @@ def main(argv: list[str] | None = None, *, cache: Path | None = None) -> int:
         from .commands import COMMANDS
         from .destination import writing
 
-        with writing(args):  # its destinations locked, its summary line at the end
+        typed = sys.argv[1:] if argv is None else argv
+        with writing(args, typed):  # its destinations locked, its summary line at the end
             COMMANDS[args.verb](args)
 
     return reported("jaxseg", command)
