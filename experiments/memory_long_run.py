@@ -37,8 +37,8 @@ def rss_mib(pid: int) -> float | None:
         status = Path(f"/proc/{pid}/status").read_text()
     except OSError:
         return None
-    line = next(line for line in status.splitlines() if line.startswith("VmRSS:"))
-    return int(line.split()[1]) / 1024
+    lines = [line for line in status.splitlines() if line.startswith("VmRSS:")]
+    return int(lines[0].split()[1]) / 1024 if lines else None  # none: ended, not yet reaped
 
 
 def frames_done(output: Path) -> int:
@@ -89,6 +89,9 @@ def main() -> None:
     last = running[-1]
     peak = max(sample[2] for sample in running)
     print(out.decode().strip().splitlines()[-1])
+    for share in (0.25, 0.5, 0.75):
+        at = next(s for s in running if s[1] >= share * last[1])
+        print(f"  RSS after {at[1]} frames: {at[2]:.0f} MiB")
     print(
         f"RSS after {first[1]} frames: {first[2]:.0f} MiB; after {last[1]} frames: {last[2]:.0f} "
         f"MiB ({last[2] - first[2]:+.0f} MiB); peak {peak:.0f} MiB; "
