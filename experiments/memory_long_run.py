@@ -66,7 +66,8 @@ def main() -> None:
         scratch = Path(scratch)
         start = time.perf_counter()
         data = write_generic_dataset(frames_stream(args.frames, (height, width)), scratch / "data")
-        print(f"wrote {args.frames} frames of {width}x{height} in {time.perf_counter() - start:.0f} s")
+        seconds = time.perf_counter() - start
+        print(f"wrote {args.frames} frames of {width}x{height} in {seconds:.0f} s")
         training = jaxseg.generate_frames(12, seed=1, shape=(height, width))
         prepared = jaxseg.prepare(training)
         model = jaxseg.fit_model(training, prepared.features)
