@@ -5,6 +5,7 @@ run's files, byte for byte)."""
 import errno
 import json
 import os
+import re
 import subprocess
 import sys
 import zlib
@@ -293,3 +294,29 @@ def _own_frames(folder: Path, frames) -> None:
         cv2.imwrite(str(folder / f"{frame.name}.color.png"), small[..., ::-1])
         depth = np.nan_to_num(cv2.resize(frame.depth, (96, 72)), nan=0.0)
         cv2.imwrite(str(folder / f"{frame.name}.depth.png"), (depth * 1000).astype(np.uint16))
+
+
+WRITES = re.compile(
+    r"""open\([^)]*["'][wax]b?["']|\.write_(text|bytes)\(|np\.save|imwrite|json\.dump\(|os\.open\("""
+)
+WRITERS_ALLOWED = {  # (module, what it calls): why it is not a file written past write_bytes
+    ("files.py", 'open(handle, "wb"'): "the atomic writer itself",
+    ("files.py", "os.open("): "the reader (O_RDONLY)",
+    ("files.py", "np.save"): "into a BytesIO, then write_bytes",
+    ("runs/records.py", "np.save"): "into a BytesIO, then write_bytes",
+    ("console.py", "os.open("): "/dev/null over a closed stdout",
+    ("cli/destination.py", "os.open("): "a lock file, made with O_EXCL, never replaced",
+    ("cli/destination.py", 'open(handle, "w"'): "the same lock file",
+    ("cli/destination.py", ".write_text("): "a lock taken over: then os.replace",
+    ("distributed/tasks.py", ".write_bytes("): "a test-only count of executions (COUNT_ENV)",
+}
+
+
+def test_every_file_jaxseg_writes_goes_through_the_atomic_writer():
+    package = Path(__file__).parents[1] / "jaxseg"
+    found = {
+        (path.relative_to(package).as_posix(), match.group(0))
+        for path in package.rglob("*.py")
+        for match in WRITES.finditer(path.read_text())
+    }
+    assert found <= set(WRITERS_ALLOWED), found - set(WRITERS_ALLOWED)
