@@ -218,7 +218,15 @@ def _commands(tmp_path: Path, data: Path, model: Path, dest: Path) -> dict[str, 
         "fit": ["fit", str(data), "-o", str(dest)],
         "learn": ["learn", str(data), "--steps", "2", "-o", str(dest)],
         "convert": ["convert", str(data), str(dest)],
-        "benchmark": ["benchmark", "-o", str(dest), "--frames-per-split", "2", "--size", "96x72"],
+        "benchmark": [
+            "benchmark",
+            "-o",
+            str(dest),
+            "--frames-per-split",
+            "25,1,1",
+            "--size",
+            "96x72",
+        ],
         "import": [
             "import",
             str(dest),
@@ -226,6 +234,8 @@ def _commands(tmp_path: Path, data: Path, model: Path, dest: Path) -> dict[str, 
             str(colours / "*.color.png"),
             "--depth",
             str(colours / "*.depth.png"),
+            "--depth-scale",
+            "0.001",
             "--intrinsics",
             "300,300,48,36",
         ],
@@ -253,6 +263,7 @@ def test_sigkill_leaves_no_torn_file_and_a_rerun_gives_the_clean_output(
     kills = [(int(rng.integers(1, writes + 1)), "half"), (writes, "before")]  # random; last
     for point, how in kills:
         _remove(dest)
+        _remove(dest.with_suffix(".curve.png"))  # learn's
         again = ["-q", *_commands(tmp_path, data, model, dest)[command]]
         killed = _cli(again, cli_env, kill=f"{point}:{how}", check=False)
         assert killed.returncode == -9, (point, how, killed.stderr)
