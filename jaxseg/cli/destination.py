@@ -103,7 +103,7 @@ def lock_path(path: Path) -> Path:
 def locked(path: Path, verb: str) -> Iterator[None]:
     """Hold the lock of destination ``path`` while the block runs (``take_lock``); it is
     removed at the end, whatever the end, unless another process took it since."""
-    lock = take_lock(Path(path), verb)
+    lock = take_lock(Path(os.path.abspath(path)), verb)
     try:
         yield
     finally:
@@ -116,6 +116,12 @@ def take_lock(path: Path, verb: str) -> Path | None:
     the destination and the process), a stale one is taken over with a note. None where no
     lock can be made there (a missing or read-only folder, a name too long): the command's own
     checks then say why it cannot write."""
+    try:
+        odd = path.is_symlink() or (path.exists() and not (path.is_file() or path.is_dir()))
+    except OSError:  # a name too long
+        return None
+    if odd:  # a link, a device, a pipe: refused by the command's own checks, never locked
+        return None
     lock = lock_path(path)
     mine = json.dumps({"pid": os.getpid(), "host": socket.gethostname(), "command": verb})
     for _ in range(3):  # a lock that vanishes between the tries is tried again
