@@ -236,6 +236,8 @@ def _commands(tmp_path: Path, data: Path, model: Path, dest: Path) -> dict[str, 
             str(colours / "*.depth.png"),
             "--depth-scale",
             "0.001",
+            "--objects",
+            "duck,cube",
             "--intrinsics",
             "300,300,48,36",
         ],
@@ -273,10 +275,10 @@ def test_sigkill_leaves_no_torn_file_and_a_rerun_gives_the_clean_output(
             assert _comparable(dest) == _comparable(clean)
         rerun = again + (["--resume"] if command == "segment" else [])
         done = _cli(rerun, cli_env, check=False)
+        assert "took over the lock of" in done.stderr  # the killed run's
         if done.returncode == 2 and "--force" in done.stderr:  # killed after its last write
             done = _cli([*again, "--force"], cli_env)
         assert done.returncode == 0, done.stderr
-        assert "took over the lock of" in done.stderr
         if dest.is_dir():
             assert _files(dest) == _files(clean)
             _no_torn_files(dest, clean)
