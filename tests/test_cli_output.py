@@ -7,8 +7,8 @@ import shutil
 import pytest
 
 from jaxseg.cli import main
-from jaxseg.errors import JaxsegError
 from jaxseg.cli.output import OUTPUT_MARKER, check_dataset_folder, output_folder, prepare_output_dir
+from jaxseg.errors import JaxsegError
 
 from .conftest import FEW_CANDIDATES
 
