@@ -6,6 +6,7 @@ new names only (``console.check_output``). docs/limits.md lists the limits."""
 
 from __future__ import annotations
 
+import errno
 import io
 import json
 import math
@@ -50,6 +51,7 @@ MAX_BYTES = {  # the largest file of each kind read (the real ones are 100 to 10
 MAX_JSON_DEPTH = 64  # nesting levels of [ and { (jaxseg's own files use 4)
 MAX_IMAGE_PIXELS = 8192 * 8192  # width x height, read from the header before decoding
 MAX_IMAGE_SIDE = 32768  # pixels, width or height
+PNG_END = b"IEND\xaeB`\x82"  # the last chunk of every PNG, with its CRC
 _CHUNK = 16 * MIB
 _STRINGS = re.compile(rb'"[^"\\]*(?:\\.[^"\\]*)*"')
 
@@ -213,6 +215,8 @@ def _image_bytes(path: Path, within: Path | None) -> bytes:
         )
     if data.startswith(JPEG_START) and not jpeg_is_complete(data):
         raise DataError(f"{path}: truncated JPEG (no end-of-image marker after its image data)")
+    if data.startswith(PNG_START) and PNG_END not in data[-4096:]:
+        raise DataError(f"{path}: truncated PNG (no IEND chunk at its end)")
     return data
 
 
@@ -300,19 +304,37 @@ def write_bytes(path: str | Path, data: bytes, *, durable: bool = False) -> None
         handle, temporary = tempfile.mkstemp(
             dir=path.parent, prefix=f".{path.name[:40]}.", suffix=".tmp"
         )
-        with os.fdopen(handle, "wb") as stream:
-            stream.write(data)
-            if durable:
-                stream.flush()
-                os.fsync(stream.fileno())
+        fill_temporary(handle, data, durable)
         os.chmod(temporary, umask_mode(0o666))
         check_output(path)  # again, just before replacing it
         os.replace(temporary, path)
     except OSError as problem:
-        raise JaxsegError(f"cannot write {path}: {problem.strerror or problem}") from None
+        raise JaxsegError(f"cannot write {path}: {write_problem(problem)}") from None
     finally:
         if temporary is not None:
             Path(temporary).unlink(missing_ok=True)
+
+
+def fill_temporary(handle: int, data: bytes, durable: bool) -> None:
+    """Write ``data`` into the open temporary file ``handle`` and close it (synced first
+    with ``durable``): the one place every file jaxseg writes passes through."""
+    with os.fdopen(handle, "wb") as stream:
+        stream.write(data)
+        if durable:
+            stream.flush()
+            os.fsync(stream.fileno())
+
+
+def write_problem(problem: OSError) -> str:
+    """Why a write failed, for its one line; a full disk says what to do.
+
+    >>> write_problem(OSError(errno.ENOSPC, "No space left on device"))[:40]
+    'No space left on device: free some space'
+    """
+    reason = problem.strerror or str(problem)
+    if problem.errno in (errno.ENOSPC, errno.EDQUOT):
+        reason += ": free some space, then run the command again (segment: with --resume)"
+    return reason
 
 
 def write_text(path: str | Path, text: str, *, durable: bool = False) -> None:

@@ -6,6 +6,7 @@ progress bars and warnings, below it (``progress.py``)."""
 from __future__ import annotations
 
 import os
+import sys
 from pathlib import Path
 
 from ..console import (
@@ -33,8 +34,11 @@ def main(argv: list[str] | None = None, *, cache: Path | None = None) -> int:
 
             use_compilation_cache(cache)
         from .commands import COMMANDS
+        from .destination import writing
 
-        COMMANDS[args.verb](args)
+        typed = sys.argv[1:] if argv is None else argv
+        with writing(args, typed):  # its destinations locked, its summary line at the end
+            COMMANDS[args.verb](args)
 
     return reported("jaxseg", command)
 

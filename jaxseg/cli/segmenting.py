@@ -14,9 +14,11 @@ from .cluster import check_local_only, on_cluster, run_on_cluster, with_absolute
 from .output import (
     check_apart,
     check_coco_file,
+    check_failed,
     check_new_file,
     frames_to_skip,
     output_folder,
+    report_summary,
     with_data_found,
 )
 from .variants import frames_selected, open_with_notes, reporting, run_plan, variant_model
@@ -64,6 +66,7 @@ def command_segment(args) -> None:
         objects=model.objects,
     )
     written, coco = [], None
+    failed = []  # frames that could not be read: they fail alone (jaxseg.runs.faults)
     try:
         with output_folder(output, args.force, resuming=args.resume):
             dataset = open_with_notes(args)
@@ -86,7 +89,7 @@ def command_segment(args) -> None:
                         plan = replace(plan, segmenter=plan.segmenter.with_posteriors())
                     clock = runs.Clock()
                     for frame, result in runs.written_frames(
-                        plan, progress=step, warnings=lacking, clock=clock
+                        plan, progress=step, warnings=lacking, clock=clock, failed=failed
                     ):
                         written.append(frame.name)
                         if coco is not None:
@@ -105,6 +108,7 @@ def command_segment(args) -> None:
     if coco is not None:
         write_text(Path(args.coco), json.dumps(coco.results()))
         print(f"{counted(len(coco.segments), 'segment')} as COCO results -> {args.coco}")
+    check_failed(failed, timing.frames)
 
 
 def print_evaluation(evaluation) -> None:
@@ -182,6 +186,6 @@ def command_evaluate(args) -> None:
     if args.json:
         write_text(Path(args.json), json.dumps(evaluation.to_json(), indent=1))
     if args.report:
-        summary = {"data set": args.data, "model": args.model, "frames": args.frames or "all"}
+        summary = report_summary(args, model, IGNORED | {"json", "report"})
         write_text(Path(args.report), build_report(evaluation, views, summary=summary))
         print(f"report -> {args.report}")

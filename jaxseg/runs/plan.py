@@ -16,6 +16,7 @@ from ..model import Model
 from ..pipeline import Segmented, Segmenter
 from .data import FrameWarnings
 from .evaluation import Progress, prepare
+from .faults import FailedFrame, read_frames
 from .records import FileOptions
 from .variants import with_extra_candidates
 
@@ -144,18 +145,23 @@ def segmented(
     progress: Progress | None = None,
     warnings: FrameWarnings | None = None,
     clock: Clock | None = None,
+    failed: list[FailedFrame] | None = None,
 ) -> Iterator[tuple[Frame, Segmented]]:
     """Each frame of ``plan`` with its result, in order: read, prepared and segmented in chunks
     (``chunk_bounds``: 1, 2, 4, ... frames, then ``plan.chunk`` at a time), so memory stays flat
-    however many frames. ``warnings`` collects the frames' warnings, ``clock`` the timing."""
+    however many frames. ``warnings`` collects the frames' warnings, ``clock`` the timing;
+    with a ``failed`` list, a frame that cannot be read is added to it and the others go on."""
     for start, stop in chunk_bounds(len(plan.indices), plan.chunk or SEGMENT_CHUNK):
-        frames = [plan.dataset[index] for index in plan.indices[start:stop]]
+        indices, positions = plan.indices[start:stop], plan.positions[start:stop]
+        frames, positions = read_frames(plan.dataset, indices, positions, failed)
+        if not frames:
+            continue
         if warnings is not None:
             warnings.add(frames)
         made, results, seconds, features = segment_frames(
             plan.segmenter,
             frames,
-            plan.positions[start:stop],
+            positions,
             extra_candidates=plan.extra_candidates,
             seed=plan.seed,
             progress=progress,

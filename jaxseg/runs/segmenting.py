@@ -16,6 +16,7 @@ from ..overlay import object_colors
 from ..pipeline import Segmented, Segmenter
 from .data import FrameWarnings
 from .evaluation import Evaluation, Prepared, Progress, score_results, scored
+from .faults import FailedFrame
 from .plan import Clock, RunPlan, segmented
 from .plan import chunk_bounds as chunk_bounds  # where it was
 from .records import FileOptions, frame_files, write_frame
@@ -27,6 +28,7 @@ def written_frames(
     progress: Progress | None = None,
     warnings: FrameWarnings | None = None,
     clock: Clock | None = None,
+    failed: list[FailedFrame] | None = None,
 ) -> Iterator[tuple[Frame, Segmented]]:
     """``segmented(plan)``, each frame's files (``frame_files`` with ``plan.files``) written
     into ``plan.output/<frame>/`` before it is yielded. A plan whose files hold posteriors is
@@ -35,7 +37,8 @@ def written_frames(
         raise JaxsegError("a run that writes needs an output folder")
     if plan.files.posteriors:
         plan = dataclasses.replace(plan, segmenter=plan.segmenter.with_posteriors())
-    for frame, result in segmented(plan, progress=progress, warnings=warnings, clock=clock):
+    run = segmented(plan, progress=progress, warnings=warnings, clock=clock, failed=failed)
+    for frame, result in run:
         write_frame(plan.output, frame.name, frame_files(frame, result, plan.files))
         yield frame, result
 
