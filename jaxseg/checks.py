@@ -249,6 +249,40 @@ def check_bin_box(box: BinBox, where: str) -> BinBox:
     return box
 
 
+NAME_MAX = 255  # bytes of one file name (Linux, macOS and Windows file systems)
+PATH_MAX = 4096  # bytes of a whole path (Linux)
+
+
+def check_path_name(text, what: str) -> str:
+    """``text`` if a file system could take it as a path: no part over ``NAME_MAX`` bytes, the
+    whole within ``PATH_MAX``, no NUL; else DataError naming ``what`` (never the OSError that
+    ``Path.exists`` raises for such a name).
+
+    >>> check_path_name("out/a.json", "--output")
+    'out/a.json'
+    >>> check_path_name("a" * 300, "--output")  # doctest: +ELLIPSIS
+    Traceback (most recent call last):
+    ...
+    jaxseg.errors.DataError: --output: 'aaa... has a part of 300 bytes; file names allow at most 255
+    """
+    import os
+
+    encoded = os.fsencode(text)
+    if b"\0" in encoded:
+        raise DataError(f"{what}: {shown(text, quote=True)} holds a NUL character")
+    longest = max((len(part) for part in encoded.split(b"/")), default=0)
+    if longest > NAME_MAX:
+        raise DataError(
+            f"{what}: {shown(text, quote=True)} has a part of {longest} bytes; file names "
+            f"allow at most {NAME_MAX}"
+        )
+    if len(encoded) > PATH_MAX:
+        raise DataError(
+            f"{what}: a path of {len(encoded)} bytes; paths allow at most {PATH_MAX}"
+        )
+    return text
+
+
 def check_png_name(path: str | Path) -> None:
     """Refuse a name for a PNG file that does not end in .png (callers check before work)."""
     if Path(path).suffix.lower() != ".png":

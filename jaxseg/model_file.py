@@ -12,6 +12,7 @@ from pathlib import Path
 import jax.numpy as jnp
 import numpy as np
 
+from .checks import is_finite_number, shown
 from .errors import ModelFileError
 from .features import FEATURES, N_BINS
 from .files import MODEL, read_json, write_text
@@ -130,13 +131,14 @@ def _natural(value, params: Params) -> None:
         raise FieldError("params_natural", f"has an unknown parameter {unknown[0]!r}")
     for name, natural in naturals.items():
         given = value.get(name)
-        close = isinstance(given, (int, float)) and np.isclose(given, natural, 1e-4, 1e-6)
-        if not close:  # the copy is rounded to 6 decimals
+        close = is_finite_number(given) and np.isclose(float(given), natural, 1e-4, 1e-6)
+        if not close:  # the copy is rounded to 6 decimals; 10**4300 is no finite float
             raise FieldError(
                 "params_natural",
-                f"{name} is {given!r}, but params give {natural:.6g}: params_natural is a copy for "
-                "reading; edit params (unconstrained) and delete params_natural, or re-save "
-                "the model with jaxseg.make_params and jaxseg.save_model",
+                f"{name} is {shown(given, quote=True)}, but params give {natural:.6g}: "
+                "params_natural is a copy for reading; edit params (unconstrained) and delete "
+                "params_natural, or re-save the model with jaxseg.make_params and "
+                "jaxseg.save_model",
             )
 
 

@@ -4,7 +4,9 @@ and argument errors come at once."""
 from __future__ import annotations
 
 import argparse
+import difflib
 
+from ..checks import check_path_name
 from ..console import whole_number
 from ..constants import (
     DEFAULT_FRAMES,
@@ -20,6 +22,7 @@ from ..constants import (
     SELECTIONS,
     SPLITS,
 )
+from ..errors import JaxsegError
 from ..version import __version__
 from .options import (
     add_cluster_arguments,
@@ -34,6 +37,68 @@ DESCRIPTION = (
     "The jaxseg command: fit, learn, segment, evaluate, demo, convert, import, show, info, "
     "benchmark."
 )
+
+
+PATH_OPTIONS = (  # the arguments that name files or folders: checked by ``check_path_name``
+    "output", "dest", "model", "data", "json", "report", "coco", "tables", "against", "color",
+    "depth", "bin", "camera_pose", "bin_in_camera", "bin_to_world", "camera_to_world",
+    "shelf_models", "forest_train", "params", "init", "val_scene", "intrinsics", "labels",
+)  # fmt: skip
+
+
+def did_you_mean(given: str, known) -> str:
+    """`` (did you mean X?)`` for the closest of ``known`` to ``given``, else nothing.
+
+    >>> did_you_mean("--frame", ["--frames", "--force"]), did_you_mean("zzz", ["fit"])
+    (' (did you mean --frames?)', '')
+    """
+    close = difflib.get_close_matches(given, list(known), n=1, cutoff=0.6)
+    return f" (did you mean {close[0]}?)" if close else ""
+
+
+class Parser(argparse.ArgumentParser):
+    """argparse with no prefix matching (``--frame`` is not ``--frames``), a "did you mean"
+    for unknown commands, choices and options, and path arguments the file system could take
+    (``PATH_OPTIONS``)."""
+
+    def __init__(self, *args, **kwargs):
+        kwargs.setdefault("allow_abbrev", False)
+        super().__init__(*args, **kwargs)
+
+    def _check_value(self, action, value):
+        if action.choices is not None and value not in action.choices:
+            choices = ", ".join(map(repr, action.choices))
+            raise argparse.ArgumentError(
+                action,
+                f"invalid choice: {value!r}{did_you_mean(value, action.choices)} "
+                f"(choose from {choices})",
+            )
+
+    def parse_args(self, args=None, namespace=None):
+        parsed, extras = self.parse_known_args(args, namespace)
+        if extras:
+            verb = self._verb_parser(parsed)
+            known = [o for p in (self, verb) if p for a in p._actions for o in a.option_strings]
+            unknown = next((e for e in extras if e.startswith("-")), extras[0])
+            hint = did_you_mean(unknown.split("=", 1)[0], known) if unknown[:1] == "-" else ""
+            (verb or self).error(f"unrecognized argument {unknown}{hint}")
+        verb = self._verb_parser(parsed) or self
+        for action in verb._actions:
+            value = getattr(parsed, action.dest, None) if action.dest in PATH_OPTIONS else None
+            for text in value if isinstance(value, list) else [value]:
+                try:
+                    if isinstance(text, str):
+                        check_path_name(text, f"argument {argparse._get_action_name(action)}")
+                except JaxsegError as error:
+                    verb.error(str(error))
+        return parsed
+
+    def _verb_parser(self, parsed):
+        """The subcommand's parser that ``parsed`` ran, or None."""
+        for action in self._actions:
+            if isinstance(action, argparse._SubParsersAction):
+                return action.choices.get(getattr(parsed, action.dest, None))
+        return None
 
 
 def parse_names(text: str | None) -> tuple[str, ...]:
@@ -102,10 +167,10 @@ def add_variant_arguments(parser) -> None:
 
 def build_parser() -> argparse.ArgumentParser:
     """The ``jaxseg`` parser; ``verb`` names the command to run."""
-    parser = argparse.ArgumentParser(prog="jaxseg", description=DESCRIPTION)
+    parser = Parser(prog="jaxseg", description=DESCRIPTION)
     parser.add_argument("-q", "--quiet", action="store_true", help="no progress bars")
     parser.add_argument("--version", action="version", version=f"jaxseg {__version__}")
-    quiet = argparse.ArgumentParser(add_help=False)  # -q after the verb too
+    quiet = Parser(add_help=False)  # -q after the verb too
     quiet.add_argument(
         "-q", "--quiet", action="store_true", default=argparse.SUPPRESS, help="no progress bars"
     )
