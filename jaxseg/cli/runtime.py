@@ -24,11 +24,17 @@ from ..console import (
 @contextmanager
 def progress_bar(total: int, description: str, quiet: bool, unit: str = "frame"):
     """A bar on stderr and its step function; a step after a stop signal stops the command
-    (``jaxseg.console.stop_on_signal``)."""
+    (``jaxseg.console.stop_on_signal``). Only on a terminal (``disable=None``): in a log or a
+    pipe a bar's carriage returns would leave its remains on the next line, an error's."""
     from tqdm import tqdm
 
     with tqdm(
-        total=total, desc=description, unit=unit, disable=quiet, file=sys.stderr, leave=False
+        total=total,
+        desc=description,
+        unit=unit,
+        disable=True if quiet else None,
+        file=sys.stderr,
+        leave=False,
     ) as bar:
 
         def step(count: int = 1) -> None:

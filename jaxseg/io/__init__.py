@@ -3,6 +3,7 @@ frames, their bin pose as given (the shelf stage, ``jaxseg.shelf``, fits and ref
 
 from __future__ import annotations
 
+import itertools
 import os
 import re
 from collections.abc import Callable, Sequence
@@ -61,10 +62,30 @@ def resolve_data_path(path: str | Path) -> Path:
     path = Path(path)
     if path.is_dir():
         return path
-    shared = data_root() / path
-    if not path.is_absolute() and shared.is_dir():
-        return shared
-    raise DataError(f"no data set folder {path} (nor {shared}; set ${DATA_ENV} to the data folder)")
+    root = data_root()
+    if not path.is_absolute() and (root / path).is_dir():
+        return root / path
+    if path.exists():
+        raise DataError(f"{path} is a file, not a data set folder")
+    if path.is_absolute() or not root.is_dir():
+        where = "" if path.is_absolute() else f" (nor ${DATA_ENV}: {root} is no folder)"
+        raise DataError(f"no data set folder {path}{where}")
+    return _missing_data_set(path, root)
+
+
+def _missing_data_set(path: Path, root: Path):
+    """The error for a relative name found neither here nor under ``root``: the closest
+    names of ``root``'s folders, if any is close."""
+    import difflib
+
+    try:
+        names = sorted(entry.name for entry in root.iterdir() if entry.is_dir())
+    except OSError:
+        names = []
+    lower = {name.lower(): name for name in names}  # binb is binB, not bins
+    close = difflib.get_close_matches(str(path).lower(), list(lower), n=1, cutoff=0.6)
+    hint = f"; did you mean {lower[close[0]]}?" if close else ""
+    raise DataError(f"no data set folder {path} here or in {root} (${DATA_ENV}){hint}")
 
 
 def read_dataset(path: str | Path, *, shelf_models: str | Path | None = None) -> Dataset:
@@ -87,7 +108,7 @@ def read_dataset(path: str | Path, *, shelf_models: str | Path | None = None) ->
         return BopScene(path)
     if (path / DATASET_FILE).is_file():  # a damaged one: GenericDataset names the problem
         return GenericDataset(path)
-    raise DataError(f"{path}: unknown data set format; known formats: {KNOWN_FORMATS}")
+    raise DataError(f"{path}: unknown data set format; {_import_hint(path)}")
 
 
 KNOWN_FORMATS = (
@@ -95,6 +116,28 @@ KNOWN_FORMATS = (
     "RBO 2015 (*_bin_A.jpg + .pbm [+ .pkl]), RBO 2016 (*_bin_a.jpg + .pbm + .pkl), "
     "BOP scene (scene_camera.json + scene_gt.json + rgb/)"
 )
+
+
+IMPORT_HINT = (
+    "jaxseg import DEST --color FOLDER --depth FOLDER --depth-scale M_PER_UNIT "
+    "--intrinsics FILE|FX,FY,CX,CY [--bin-box W,H,D --camera-pose JSON] [--labels PATTERN]"
+)
+
+
+def _import_hint(path: Path) -> str:
+    """What reads a folder of no known format: the known formats, and for a folder of images
+    the ``jaxseg import`` command that makes a data set of them (docs/own-frames.md)."""
+    suffixes = (".png", ".jpg", ".jpeg", ".bmp", ".ppm", ".pgm", ".npy")
+    try:  # a look at the first thousand entries: a folder of millions must not take long
+        entries = itertools.islice(path.rglob("*"), 1000)
+        images = any(entry.suffix.lower() in suffixes for entry in entries)
+    except OSError:
+        images = False
+    make = "images of your own" if images else "a folder of your own colour and depth images"
+    return (
+        f"known formats: {KNOWN_FORMATS}; for {make}, make a data set with `{IMPORT_HINT}` "
+        "(docs/own-frames.md), then give DEST"
+    )
 
 
 def describe_dataset(dataset: Dataset) -> str:
