@@ -287,3 +287,81 @@ def check_png_name(path: str | Path) -> None:
     """Refuse a name for a PNG file that does not end in .png (callers check before work)."""
     if Path(path).suffix.lower() != ".png":
         raise JaxsegError(f"{path} would hold a PNG: give a name ending in .png")
+
+
+DEPTH_WINDOW_M = (0.1, 10.0)  # median depth of RGB-D cameras' working range, metres
+BOX_MARGIN_M = 0.1  # a depth point within this of the bin box counts as in it
+LEAST_IN_BOX = 0.5  # share of depth points in the box below which the depth or pose is wrong
+DEPTH_DISTANCE_RATIO = 3.0  # median depth over the camera's distance to the box's centre
+ACCEPT_FLAG = "--accept-implausible-depth"
+
+
+def depth_in_box(depth, intrinsics, bin_from_camera, box, step: int = 4) -> tuple[float, float]:
+    """(share of the valid depth points within ``BOX_MARGIN_M`` of ``box``, the camera's
+    distance to the box's centre), on every ``step``-th pixel; ``box`` in the bin frame."""
+    import numpy as np
+
+    sampled = depth[::step, ::step]
+    rows, columns = np.mgrid[0 : depth.shape[0] : step, 0 : depth.shape[1] : step]
+    valid = np.isfinite(sampled) & (sampled > 0)
+    z = sampled[valid].astype(np.float64)
+    x = (columns[valid] - intrinsics[0, 2]) / intrinsics[0, 0] * z
+    y = (rows[valid] - intrinsics[1, 2]) / intrinsics[1, 1] * z
+    points = bin_from_camera[:3, :3] @ np.stack([x, y, z]) + bin_from_camera[:3, 3:4]
+    low = np.array([0.0, box.right, box.floor]) - BOX_MARGIN_M
+    high = np.array([box.depth, box.left, box.ceiling]) + BOX_MARGIN_M
+    inside = np.all((points > low[:, None]) & (points < high[:, None]), axis=0)
+    centre = (low + high) / 2
+    share = float(inside.mean()) if inside.size else 1.0
+    return share, float(np.linalg.norm(bin_from_camera[:3, 3] - centre))
+
+
+def check_depth_plausible(
+    depth, where: str, *, scale=None, intrinsics=None, bin_from_camera=None, box=None, fix=""
+) -> None:
+    """Refuse depth (metres, NaN = none) that a wrong depth scale or pose makes: a median
+    outside ``DEPTH_WINDOW_M``; with the bin's geometry, a median more than
+    ``DEPTH_DISTANCE_RATIO`` times off the camera's distance to the box, or fewer than
+    ``LEAST_IN_BOX`` of the points in the box. One line: ``where``, the figure, the likely
+    fix (``fix``: how to keep the depth anyway)."""
+    import numpy as np
+
+    valid = depth[np.isfinite(depth) & (depth > 0)]
+    if not valid.size:
+        return
+    median = float(np.median(valid))
+    keep = f"; {fix}" if fix else ""
+
+    def rescaled(ratio: float) -> str:
+        better = 10 ** round(math.log10(scale / ratio)) if scale else None
+        wrong = better not in (None, scale)
+        return f" ({better:g} metres per unit, not {scale:g}?)" if wrong else ""
+
+    low, high = DEPTH_WINDOW_M
+    if not low <= median <= high:
+        ratio = median / math.sqrt(low * high)  # to put the median near 1 m
+        raise DataError(
+            f"{where}: median depth {median:.3g} m is outside {low:g}-{high:g} m, RGB-D "
+            f"cameras' range: the depth scale is likely wrong{rescaled(ratio)}{keep}"
+        )
+    if bin_from_camera is None or box is None or intrinsics is None:
+        return
+    share, distance = depth_in_box(depth, intrinsics, bin_from_camera, box)
+    ratio = median / max(distance, 1e-6)
+    if not 1 / DEPTH_DISTANCE_RATIO <= ratio <= DEPTH_DISTANCE_RATIO:
+        raise DataError(
+            f"{where}: median depth {median:.3g} m, but the pose puts the camera {distance:.2f} m "
+            f"from the bin's centre ({ratio:.1f} x): the depth scale is likely wrong"
+            f"{rescaled(ratio)}, or the pose{keep}"
+        )
+    if share < LEAST_IN_BOX:
+        inverse, _ = depth_in_box(depth, intrinsics, np.linalg.inv(bin_from_camera), box)
+        likely = (
+            f"the pose is given the other way round (its inverse puts {inverse:.0%} in the box)"
+            if inverse >= LEAST_IN_BOX
+            else "check the pose (the camera in the bin frame, metres) and the box"
+        )
+        raise DataError(
+            f"{where}: only {share:.0%} of the depth points lie within {BOX_MARGIN_M:g} m of "
+            f"the bin box (at least {LEAST_IN_BOX:.0%} should): {likely}{keep}"
+        )

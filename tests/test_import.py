@@ -176,7 +176,8 @@ def test_bad_depth_scale_and_labels_are_named(tmp_path, synthetic_frames):
     user_files(synthetic_frames[:1], tmp_path / "user")
     user = tmp_path / "user"
     common = {"color": user / "rgb", "depth": user / "depth", "objects": ["blue_can"]}
-    with pytest.raises(DataError, match=r"_depth.png: median depth .* m with depth scale 1 m"):
+    wrong = r"_depth.png: median depth .* m is outside 0.1-10 m.* \(0.001 metres per unit, not 1"
+    with pytest.raises(DataError, match=wrong):
         import_frames(tmp_path / "a", depth_scale=1, **common)
     with pytest.raises(DataError, match="need a depth scale"):
         import_frames(tmp_path / "a", **common)

@@ -13,18 +13,18 @@ from typing import NamedTuple
 import cv2
 import numpy as np
 
-from ..checks import check_name, counted, json_kind
+from ..checks import ACCEPT_FLAG, check_depth_plausible, check_name, counted, json_kind
 from ..errors import DataError
 from ..files import read_image, read_json, read_npy, read_rgb
 from ..frame import Frame
 from .generic import write_generic_dataset
+from .generic.read import IMPLAUSIBLE_DEPTH_NOTE
 from .rig import BinPlacement, Intrinsics, check_depth_scale
 
 IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".bmp", ".ppm", ".pgm")  # what files.read_image reads
 DEPTH_SUFFIXES = (".png", ".npy")
 ROLE_WORDS = ("color", "colour", "rgb", "image", "depth")  # dropped from file names
 _ROLE = re.compile(rf"(^|[._-])({'|'.join(ROLE_WORDS)})(?=$|[._-])", re.IGNORECASE)
-DEPTH_RANGE_M = (0.05, 20.0)  # a median depth outside: the depth scale is wrong
 NO_BIN_NOTE = (
     "no bin box: the whole image counts as the bin, and the features dist2shelf, height3d and "
     "height2d are missing (colour, edge and miss3d only); give the bin's box and pose for all six"
@@ -105,9 +105,13 @@ def _check_keys(keys: Sequence[str], colors: Sequence[Path]) -> None:
         seen[key.lower()] = path
 
 
-def read_depth_file(path: Path, scale: float, shape: tuple[int, int]) -> np.ndarray:
+def read_depth_file(
+    path: Path, scale: float, shape: tuple[int, int], geometry=None, accept: bool = False
+) -> np.ndarray:
     """Depth in metres (NaN = none) from a 16-bit PNG or a .npy of ``scale`` metres per
-    unit; 0 or less = none. A median depth outside ``DEPTH_RANGE_M`` is a wrong scale."""
+    unit; 0 or less = none. 8-bit depth is refused; so is depth that a wrong scale or pose
+    makes (``check_depth_plausible``, with ``geometry``: intrinsics, bin_from_camera, box),
+    unless ``accept``."""
     if path.suffix.lower() == ".npy":
         raw = read_npy(path)
     else:
@@ -116,6 +120,11 @@ def read_depth_file(path: Path, scale: float, shape: tuple[int, int]) -> np.ndar
         raise DataError(
             f"{path}: depth must be one channel of numbers, not {raw.dtype} {raw.shape}"
         )
+    if raw.dtype.itemsize == 1:
+        raise DataError(
+            f"{path}: 8-bit depth ({raw.dtype}: 256 levels) is a picture of depth, not depth; "
+            "give the camera's 16-bit PNGs or float .npy files"
+        )
     if raw.shape != shape:
         raise DataError(
             f"{path}: depth is {raw.shape[1]} x {raw.shape[0]}, its colour image "
@@ -123,16 +132,29 @@ def read_depth_file(path: Path, scale: float, shape: tuple[int, int]) -> np.ndar
         )
     with np.errstate(invalid="ignore"):
         depth = np.where(raw > 0, raw.astype(np.float64) * scale, np.nan).astype(np.float32)
-    valid = depth[np.isfinite(depth)]
-    if valid.size:
-        median = float(np.median(valid))
-        low, high = DEPTH_RANGE_M
-        if not low <= median <= high:
-            raise DataError(
-                f"{path}: median depth {median:.4g} m with depth scale {scale:g} m per unit: "
-                f"outside {low}-{high} m, so the scale is wrong (0.001 for millimetres)"
+    if not accept:
+        fix = f"{ACCEPT_FLAG} imports it as it is"
+        if _bit_rotated(raw):
+            fix = (
+                "its values are multiples of 8, as MIT-Princeton's bit-rotated depth PNGs: "
+                "read the scene itself (jaxseg fit SCENE) or decode with "
+                f"jaxseg.io.mit.decode_depth; {fix}"
             )
+        intrinsics, pose, box = geometry or (None, None, None)
+        check_depth_plausible(
+            depth, str(path), scale=scale, intrinsics=intrinsics, bin_from_camera=pose, box=box,
+            fix=fix,
+        )
     return depth
+
+
+def _bit_rotated(raw: np.ndarray) -> bool:
+    """Whether integer depth looks like MIT-Princeton's bit rotation read as plain numbers
+    (depth below 0.82 m becomes 8 x its value: nearly every value a multiple of 8)."""
+    if raw.dtype.kind not in "ui":
+        return False
+    values = raw[raw > 0]
+    return values.size > 100 and np.mean(values % 8 == 0) > 0.95
 
 
 class Labels(NamedTuple):
@@ -238,6 +260,7 @@ def import_frames(
     name: str | None = None,
     overwrite: bool = False,
     progress: Callable[[int], None] | None = None,
+    accept_implausible_depth: bool = False,
 ) -> Imported:
     """Make a generic data set at ``dest`` from a user's files.
 
@@ -253,6 +276,8 @@ def import_frames(
         the labels show. A candidate without a mask in a labelled frame is not in view.
       pairing: "stem" (colour and depth named alike) or "order" (sorted order).
       name, overwrite, progress: as ``write_generic_dataset``'s.
+      accept_implausible_depth: keep depth that ``check_depth_plausible`` refuses (the data
+        set records it in a note, and its reader does not check it again).
     """
     colors = list_files(color, IMAGE_SUFFIXES, "colour files")
     depths = None if depth is None else list_files(depth, DEPTH_SUFFIXES, "depth files")
@@ -274,19 +299,22 @@ def import_frames(
     for key, _, _ in pairs if bin is not None else ():
         bin.bin_from_camera(key)  # every frame has its pose, before anything is written
     notes = () if bin is not None else (NO_BIN_NOTE,)
+    recorded = [*getattr(bin, "notes", ())]
+    if accept_implausible_depth and depths is not None:
+        recorded.append(IMPLAUSIBLE_DEPTH_NOTE)
 
     def frames() -> Iterator[Frame]:
         for key, color_path, depth_path in pairs:
             yield _frame(
                 key,
-                color_path,
-                depth_path,
+                (color_path, depth_path),
                 depth_scale,
                 intrinsics,
                 bin,
                 found.get(key),
                 labels,
                 candidates,
+                accept_implausible_depth,
             )
 
     labelled = tuple(key for key, _, _ in pairs if found.get(key))
@@ -297,10 +325,11 @@ def import_frames(
         dest,
         name=name,
         splits={split: members for split, members in splits.items() if members},
+        notes=recorded,
         overwrite=overwrite,
         progress=progress,
     )
-    return Imported(folder, tuple(key for key, _, _ in pairs), labelled, notes)
+    return Imported(folder, tuple(key for key, _, _ in pairs), labelled, (*notes, *recorded))
 
 
 def _disowned(found: dict) -> dict:
@@ -337,14 +366,19 @@ def _candidates(objects, found: dict, labels: Labels | None) -> tuple[str, ...]:
     return candidates
 
 
-def _frame(key, color_path, depth_path, scale, intrinsics, bin, files, labels, candidates):
+def _frame(key, paths, scale, intrinsics, bin, files, labels, candidates, accept):
+    color_path, depth_path = paths
     color = read_rgb(color_path)
     shape = color.shape[:2]
-    depth = None if depth_path is None else read_depth_file(depth_path, scale, shape)
     matrix = None
     if intrinsics is not None:
         image_id = int(key) if key.isdigit() else None
         matrix = intrinsics.for_frame(image_id, str(color_path))
+        intrinsics.check_size(shape, color_path)
+    geometry = None if bin is None else (matrix, bin.bin_from_camera(key), bin.box)
+    depth = None
+    if depth_path is not None:
+        depth = read_depth_file(depth_path, scale, shape, geometry, accept)
     masks = None
     if files:
         shown = read_labels(files, labels, shape)

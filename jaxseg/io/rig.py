@@ -59,6 +59,15 @@ class Intrinsics(NamedTuple):
     matrix: np.ndarray | None
     per_frame: Mapping[int, np.ndarray]
     depth_scale: float | None
+    size: tuple[int, int] | None = None  # (width, height) where the file gives them
+
+    def check_size(self, shape: tuple[int, int], where) -> None:
+        """Refuse an image of another size than the camera file's (``shape``: rows, columns)."""
+        if self.size is not None and (shape[1], shape[0]) != self.size:
+            raise DataError(
+                f"{where} is {shape[1]} x {shape[0]}, but the intrinsics are for "
+                f"{self.size[0]} x {self.size[1]} images (another camera, or resized images)"
+            )
 
     def for_frame(self, image_id: int | None, where: str) -> np.ndarray:
         if self.matrix is not None:

@@ -12,7 +12,15 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from ...checks import check_bin_box, check_name, clash, finite_float, json_kind
+from ...checks import (
+    ACCEPT_FLAG,
+    check_bin_box,
+    check_depth_plausible,
+    check_name,
+    clash,
+    finite_float,
+    json_kind,
+)
 from ...errors import DataError
 from ...files import check_inside, read_image, read_json, read_mask, read_npy, read_rgb
 from ...frame import PRECOMPUTED_KEYS, Frame
@@ -23,6 +31,10 @@ VERSION = 1
 DATASET_FILE = "dataset.json"
 FRAME_FILE = "frame.json"
 FRAMES_DIR = "frames"
+IMPLAUSIBLE_DEPTH_NOTE = (
+    "depth kept as imported although implausible (--accept-implausible-depth): its frames' "
+    "depth is not checked against the bin"
+)
 
 
 def is_generic_dataset(path: Path) -> bool:
@@ -251,6 +263,19 @@ class GenericDataset:
 
     def __getitem__(self, index: int) -> Frame:
         """The frame, its bin pose as the files give it (``pose_is_estimate`` says whether it
-        is only an estimate; the shelf stage refines it)."""
+        is only an estimate; the shelf stage refines it). Depth that a wrong scale or pose
+        made is refused (``check_depth_plausible``), unless the data set's notes say it was
+        kept on purpose (``IMPLAUSIBLE_DEPTH_NOTE``)."""
         name = self.frame_names[index]
-        return read_frame(check_inside(self.path / FRAMES_DIR / name, self.path), name)
+        frame = read_frame(check_inside(self.path / FRAMES_DIR / name, self.path), name)
+        if frame.depth is not None and IMPLAUSIBLE_DEPTH_NOTE not in self.notes:
+            geometry = {}
+            if frame.has_geometry and frame.intrinsics is not None:
+                geometry = {
+                    "intrinsics": frame.intrinsics,
+                    "bin_from_camera": frame.bin_from_camera,
+                    "box": frame.bin_box,
+                }
+            fix = f"re-import it with {ACCEPT_FLAG} to keep it"
+            check_depth_plausible(frame.depth, f"{self.path}: frame {name}", fix=fix, **geometry)
+        return frame
