@@ -277,9 +277,7 @@ def check_path_name(text, what: str) -> str:
             f"allow at most {NAME_MAX}"
         )
     if len(encoded) > PATH_MAX:
-        raise DataError(
-            f"{what}: a path of {len(encoded)} bytes; paths allow at most {PATH_MAX}"
-        )
+        raise DataError(f"{what}: a path of {len(encoded)} bytes; paths allow at most {PATH_MAX}")
     return text
 
 

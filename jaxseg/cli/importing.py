@@ -7,13 +7,14 @@ from pathlib import Path
 
 from ..checks import counted
 from ..errors import JaxsegError
+from ..files import parse_json
 from .output import check_dataset_folder
 from .parser import parse_names
 from .runtime import progress_bar, warn
 
 
 def intrinsics_option(text: str | None):
-    """``--intrinsics``: four numbers, or a JSON file (``read_intrinsics``)."""
+    """``--intrinsics``: four numbers, or a camera file (``read_intrinsics``)."""
     from ..io.rig import parse_intrinsics_numbers, read_intrinsics
 
     if text is None:
@@ -23,12 +24,15 @@ def intrinsics_option(text: str | None):
     return parse_intrinsics_numbers(text, "--intrinsics")
 
 
+POSE_OPTIONS = ("camera_pose", "bin_in_camera", "bin_to_world", "camera_to_world")
+
+
 def bin_option(args):
-    """``--bin``, or ``--bin-box`` with ``--camera-pose`` or ``--bin-in-camera``; None without a
-    box."""
+    """``--bin``, or ``--bin-box`` (or ``auto``) with ``--camera-pose``, ``--bin-in-camera``
+    or ``--bin-to-world`` with ``--camera-to-world``; None without a box."""
     from ..io.rig import parse_box_numbers, place_bin, read_bin_file
 
-    poses = args.camera_pose or args.bin_in_camera
+    poses = [name for name in POSE_OPTIONS if getattr(args, name)]
     if args.bin is not None:
         if args.bin_box or poses:
             raise JaxsegError("--bin holds the box and the pose: give it alone")
@@ -38,32 +42,42 @@ def bin_option(args):
         )
     if args.bin_box is None:
         if poses or args.pose_is_estimate:
-            raise JaxsegError("a camera or bin pose needs --bin-box W,H,D (the bin's size)")
+            raise JaxsegError("a camera or bin pose needs --bin-box W,H,D (or auto)")
         return None
-    if args.camera_pose and args.bin_in_camera:
-        raise JaxsegError("give --camera-pose or --bin-in-camera, not both")
-    if not poses:
+    world = {"bin_to_world", "camera_to_world"} & set(poses)
+    if len(poses) - len(world) + bool(world) != 1 or len(world) == 1:
         raise JaxsegError(
-            "--bin-box needs the camera's pose to the bin: --camera-pose JSON (the camera in "
-            "the bin frame) or --bin-in-camera JSON (the bin in the camera frame)"
+            "--bin-box needs the camera's pose to the bin, one way: --camera-pose JSON (the "
+            "camera in the bin frame), --bin-in-camera JSON (the bin in the camera frame), or "
+            "--bin-to-world with --camera-to-world (JSON, or a cam.info.txt)"
         )
+    auto = args.bin_box.strip().lower() == "auto"
     return place_bin(
-        parse_box_numbers(args.bin_box, "--bin-box"),
+        None if auto else parse_box_numbers(args.bin_box, "--bin-box"),
         camera_in_bin=args.camera_pose,
         bin_in_camera=args.bin_in_camera,
+        bin_to_world=args.bin_to_world,
+        camera_to_world=args.camera_to_world,
         pose_is_estimate=args.pose_is_estimate,
     )
 
 
 def labels_option(args):
-    from ..io.importer import Labels, read_label_values
+    """``--labels`` with ``--label-names``: inline JSON (``{"1": "cup"}``) or a JSON file."""
+    from ..io.importer import Labels, label_values, read_label_values
 
     if args.labels is None:
         if args.label_names:
             raise JaxsegError("--label-names needs --labels PATTERN (the instance PNGs)")
         return None
-    values = read_label_values(args.label_names) if args.label_names else None
-    return Labels(args.labels, values)
+    names = args.label_names
+    if names is None:
+        return Labels(args.labels, None)
+    if names.lstrip().startswith("{"):
+        return Labels(
+            args.labels, label_values(parse_json(names, "--label-names"), "--label-names")
+        )
+    return Labels(args.labels, read_label_values(names))
 
 
 def command_import(args) -> None:
@@ -87,6 +101,7 @@ def command_import(args) -> None:
             name=args.name,
             overwrite=args.force,
             progress=step,
+            accept_implausible_depth=args.accept_implausible_depth,
             **options,
         )
     for note in imported.notes:

@@ -176,8 +176,15 @@ def add_import_arguments(parser) -> None:
     )
     parser.add_argument(
         "--intrinsics",
-        metavar="FX,FY,CX,CY|JSON",
-        help="four numbers, or a camera_info JSON (K), a BOP camera.json or scene_camera.json",
+        metavar="FX,FY,CX,CY|FILE",
+        help="four numbers, or a file: an MIT cam.info.txt, a ROS camera_info YAML or JSON (K), "
+        "a 3x3 matrix (JSON or .npy), a BOP camera.json or scene_camera.json",
+    )
+    parser.add_argument(
+        "--accept-implausible-depth",
+        action="store_true",
+        help="keep depth that looks wrong (a median far from the camera's distance to the bin, "
+        "most points outside the bin box); the data set records it",
     )
     parser.add_argument(
         "--pair",
@@ -193,7 +200,9 @@ def add_import_arguments(parser) -> None:
         "(an instance PNG) with --label-names",
     )
     parser.add_argument(
-        "--label-names", metavar="JSON", help="an instance PNG's values -> object names"
+        "--label-names",
+        metavar="JSON",
+        help='an instance PNG\'s values -> object names: inline (\'{"1": "cup"}\') or a file',
     )
     parser.add_argument(
         "--objects", help="the objects in the bin, comma-separated (default: those labelled)"
@@ -204,12 +213,26 @@ def add_import_arguments(parser) -> None:
         help="the bin in one file: box (width, height, depth) and camera_in_bin or bin_in_camera",
     )
     parser.add_argument(
-        "--bin-box", metavar="W,H,D", help="the bin's inside width, height, depth in metres"
+        "--bin-box",
+        metavar="W,H,D|auto",
+        help="the bin's inside width, height, depth in metres, or auto: estimated from the depth",
     )
     parser.add_argument(
         "--camera-pose",
+        "--camera-in-bin",
         metavar="JSON",
         help="the camera's pose in the bin frame: one 4x4, or frame name -> 4x4",
+    )
+    parser.add_argument(
+        "--bin-to-world",
+        metavar="JSON|CAM_INFO",
+        help="the bin's pose in the world (one 4x4, or frame name -> 4x4; or a cam.info.txt), "
+        "with --camera-to-world",
+    )
+    parser.add_argument(
+        "--camera-to-world",
+        metavar="JSON|CAM_INFO",
+        help="the camera's pose in the world (one 4x4, or frame name -> 4x4; or a cam.info.txt)",
     )
     parser.add_argument(
         "--bin-in-camera", metavar="JSON", help="the bin's pose in the camera frame (one 4x4)"

@@ -13,13 +13,14 @@ from typing import NamedTuple
 import cv2
 import numpy as np
 
-from ..checks import ACCEPT_FLAG, check_depth_plausible, check_name, counted, json_kind
+from ..checks import check_name, counted, json_kind, shown
 from ..errors import DataError
-from ..files import read_image, read_json, read_npy, read_rgb
+from ..files import read_image, read_json, read_rgb
 from ..frame import Frame
 from .generic import write_generic_dataset
 from .generic.read import IMPLAUSIBLE_DEPTH_NOTE
 from .rig import BinPlacement, Intrinsics, check_depth_scale
+from .user_depth import estimated_bin, read_depth_file
 
 IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".bmp", ".ppm", ".pgm")  # what files.read_image reads
 DEPTH_SUFFIXES = (".png", ".npy")
@@ -105,58 +106,6 @@ def _check_keys(keys: Sequence[str], colors: Sequence[Path]) -> None:
         seen[key.lower()] = path
 
 
-def read_depth_file(
-    path: Path, scale: float, shape: tuple[int, int], geometry=None, accept: bool = False
-) -> np.ndarray:
-    """Depth in metres (NaN = none) from a 16-bit PNG or a .npy of ``scale`` metres per
-    unit; 0 or less = none. 8-bit depth is refused; so is depth that a wrong scale or pose
-    makes (``check_depth_plausible``, with ``geometry``: intrinsics, bin_from_camera, box),
-    unless ``accept``."""
-    if path.suffix.lower() == ".npy":
-        raw = read_npy(path)
-    else:
-        raw = read_image(path, cv2.IMREAD_UNCHANGED)
-    if raw.ndim != 2 or raw.dtype.kind not in "uif":
-        raise DataError(
-            f"{path}: depth must be one channel of numbers, not {raw.dtype} {raw.shape}"
-        )
-    if raw.dtype.itemsize == 1:
-        raise DataError(
-            f"{path}: 8-bit depth ({raw.dtype}: 256 levels) is a picture of depth, not depth; "
-            "give the camera's 16-bit PNGs or float .npy files"
-        )
-    if raw.shape != shape:
-        raise DataError(
-            f"{path}: depth is {raw.shape[1]} x {raw.shape[0]}, its colour image "
-            f"{shape[1]} x {shape[0]} (depth must be registered to colour)"
-        )
-    with np.errstate(invalid="ignore"):
-        depth = np.where(raw > 0, raw.astype(np.float64) * scale, np.nan).astype(np.float32)
-    if not accept:
-        fix = f"{ACCEPT_FLAG} imports it as it is"
-        if _bit_rotated(raw):
-            fix = (
-                "its values are multiples of 8, as MIT-Princeton's bit-rotated depth PNGs: "
-                "read the scene itself (jaxseg fit SCENE) or decode with "
-                f"jaxseg.io.mit.decode_depth; {fix}"
-            )
-        intrinsics, pose, box = geometry or (None, None, None)
-        check_depth_plausible(
-            depth, str(path), scale=scale, intrinsics=intrinsics, bin_from_camera=pose, box=box,
-            fix=fix,
-        )
-    return depth
-
-
-def _bit_rotated(raw: np.ndarray) -> bool:
-    """Whether integer depth looks like MIT-Princeton's bit rotation read as plain numbers
-    (depth below 0.82 m becomes 8 x its value: nearly every value a multiple of 8)."""
-    if raw.dtype.kind not in "ui":
-        return False
-    values = raw[raw > 0]
-    return values.size > 100 and np.mean(values % 8 == 0) > 0.95
-
-
 class Labels(NamedTuple):
     """Label masks: ``pattern`` names a frame's files with ``{frame}`` and ``{object}`` (one
     PNG per object per frame; non-zero = the object), or with ``{frame}`` only (an instance
@@ -168,17 +117,23 @@ class Labels(NamedTuple):
 
 def read_label_values(path: str | Path) -> dict[int, str]:
     """A name map JSON: pixel value -> object name (``{"1": "book", "2": "cup"}``)."""
-    info = read_json(Path(path))
+    return label_values(read_json(Path(path)), str(path))
+
+
+def label_values(info, where: str) -> dict[int, str]:
+    """Pixel value -> object name from a parsed name map (``where`` names it in errors)."""
     if not isinstance(info, dict) or not info:
-        raise DataError(f"{path} must map pixel values to object names, not {json_kind(info)}")
+        raise DataError(f"{where} must map pixel values to object names, not {json_kind(info)}")
     values = {}
     for key, name in info.items():
-        if not (key.isascii() and key.isdigit() and 0 < int(key) < 65536):
-            raise DataError(f"{path}: {key!r} is not a pixel value from 1 to 65535")
+        if not (key.isascii() and key.isdigit() and len(key) < 6 and 0 < int(key) < 65536):
+            raise DataError(
+                f"{where}: {shown(key, quote=True)} is not a pixel value from 1 to 65535"
+            )
         try:
             values[int(key)] = check_name(name, "object")
         except DataError as error:
-            raise DataError(f"{path}: value {key}: {error}") from None
+            raise DataError(f"{where}: value {key}: {error}") from None
     return values
 
 
@@ -298,6 +253,8 @@ def import_frames(
     candidates = _candidates(objects, found, labels)
     for key, _, _ in pairs if bin is not None else ():
         bin.bin_from_camera(key)  # every frame has its pose, before anything is written
+    if bin is not None and bin.box is None:
+        bin = estimated_bin(bin, pairs, depth_scale, intrinsics, accept_implausible_depth)
     notes = () if bin is not None else (NO_BIN_NOTE,)
     recorded = [*getattr(bin, "notes", ())]
     if accept_implausible_depth and depths is not None:

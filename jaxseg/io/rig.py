@@ -16,6 +16,15 @@ from ..errors import DataError
 from ..files import read_json
 from ..frame import check_intrinsics
 from ..geometry import BinBox
+from .camera_files import (
+    BIN_TO_WORLD,
+    CAMERA_TO_WORLD,
+    cam_info_intrinsics,
+    cam_info_poses,
+    is_cam_info,
+    read_matrix_npy,
+    read_ros_yaml,
+)
 
 
 def camera_matrix(fx: float, fy: float, cx: float, cy: float) -> np.ndarray:
@@ -83,15 +92,25 @@ def read_intrinsics(path: str | Path) -> Intrinsics:
     ``fy``, ``cx``, ``cy``, ``depth_scale``) or BOP's ``scene_camera.json`` (image id ->
     ``cam_K``, ``depth_scale``)."""
     path = Path(path)
+    if path.suffix.lower() == ".npy":
+        return Intrinsics(read_matrix_npy(path), {}, None)
+    if path.suffix.lower() in (".yaml", ".yml"):
+        matrix, size = read_ros_yaml(path)
+        return Intrinsics(matrix, {}, None, size)
+    if is_cam_info(path):
+        return Intrinsics(cam_info_intrinsics(path), {}, None)
     info = read_json(path)
+    if isinstance(info, list):
+        return Intrinsics(_nine(info, f"{path}: the camera matrix"), {}, None)
     if not isinstance(info, dict):
-        raise DataError(f"{path} must hold a JSON object, not {json_kind(info)}")
+        raise DataError(f"{path} must hold a JSON object or a 3x3 matrix, not {json_kind(info)}")
+    size = _json_size(info)
     for key in ("K", "k"):
         if key in info:
-            return Intrinsics(_nine(info[key], f"{path}: {key}"), {}, None)
+            return Intrinsics(_nine(info[key], f"{path}: {key}"), {}, None, size)
     if isinstance(info.get("camera_matrix"), dict):
         return Intrinsics(
-            _nine(info["camera_matrix"].get("data"), f"{path}: camera_matrix"), {}, None
+            _nine(info["camera_matrix"].get("data"), f"{path}: camera_matrix"), {}, None, size
         )
     if {"fx", "fy", "cx", "cy"} <= info.keys():
         numbers = [finite_float(info[key], f"{path}: {key}") for key in ("fx", "fy", "cx", "cy")]
@@ -103,6 +122,15 @@ def read_intrinsics(path: str | Path) -> Intrinsics:
         f"{path}: no intrinsics found: expected K (camera_info), camera_matrix.data, "
         "fx/fy/cx/cy (BOP camera.json) or image ids with cam_K (BOP scene_camera.json)"
     )
+
+
+def _json_size(info: dict) -> tuple[int, int] | None:
+    """(width, height) of a camera JSON (``width``/``height`` or ``image_width``/...)."""
+    for keys in (("width", "height"), ("image_width", "image_height")):
+        values = [info.get(key) for key in keys]
+        if all(isinstance(v, int) and not isinstance(v, bool) and 0 < v < 1e6 for v in values):
+            return values[0], values[1]
+    return None
 
 
 def read_scene_camera(path: Path, info: dict | None = None) -> Intrinsics:
@@ -191,13 +219,15 @@ def _pose(value, where: str) -> np.ndarray:
 
 class BinPlacement(NamedTuple):
     """Where the bin is: its box (bin frame) and the camera's pose in the bin frame
-    (``bin_from_camera``), one for every frame (``pose``) or per frame name (``per_frame``)."""
+    (``bin_from_camera``), one for every frame (``pose``) or per frame name (``per_frame``);
+    ``notes`` say what is only estimated."""
 
-    box: BinBox
+    box: BinBox | None  # None: to be estimated from the depth (``--bin-box auto``)
     pose: np.ndarray | None
     per_frame: Mapping[str, np.ndarray]
     pose_is_estimate: bool = False
     source: str = "the camera poses"
+    notes: tuple[str, ...] = ()  # what the data set records about it (an estimated box)
 
     def bin_from_camera(self, frame: str) -> np.ndarray:
         if self.pose is not None:
@@ -207,9 +237,14 @@ class BinPlacement(NamedTuple):
         return self.per_frame[frame]
 
 
-def read_poses(path: str | Path) -> tuple[np.ndarray | None, dict[str, np.ndarray]]:
-    """A JSON file of one 4x4 pose, or of frame name -> 4x4 pose."""
+def read_poses(
+    path: str | Path, title: str | None = None
+) -> tuple[np.ndarray | None, dict[str, np.ndarray]]:
+    """A JSON file of one 4x4 pose, or of frame name -> 4x4 pose; with ``title``
+    (``BIN_TO_WORLD`` or ``CAMERA_TO_WORLD``) a cam.info.txt's blocks of that title too."""
     path = Path(path)
+    if title is not None and is_cam_info(path):
+        return cam_info_poses(path, title)
     value = read_json(path)
     if isinstance(value, list):
         return _pose(value, str(path)), {}
@@ -219,20 +254,27 @@ def read_poses(path: str | Path) -> tuple[np.ndarray | None, dict[str, np.ndarra
 
 
 def place_bin(
-    box: BinBox,
+    box: BinBox | None,
     *,
     camera_in_bin: str | Path | None = None,
     bin_in_camera: str | Path | None = None,
+    bin_to_world: str | Path | None = None,
+    camera_to_world: str | Path | None = None,
     pose_is_estimate: bool = False,
 ) -> BinPlacement:
-    """The bin's placement from a box and one of two pose files: ``camera_in_bin``, the camera's
-    pose in the bin frame (``bin_from_camera``: one 4x4, or frame name -> 4x4 for a moving
-    camera), or ``bin_in_camera``, the bin's pose in the camera frame (``camera_from_bin``, one
-    4x4: a fixed camera)."""
-    if (camera_in_bin is None) == (bin_in_camera is None):
+    """The bin's placement from a box and its poses, one way of three: ``camera_in_bin``, the
+    camera's pose in the bin frame (``bin_from_camera``: one 4x4, or frame name -> 4x4 for a
+    moving camera); ``bin_in_camera``, the bin's pose in the camera frame (``camera_from_bin``,
+    one 4x4: a fixed camera); or ``bin_to_world`` with ``camera_to_world`` (JSON as above, or a
+    cam.info.txt): camera_in_bin = inv(bin_to_world) @ camera_to_world."""
+    given = [p is not None for p in (camera_in_bin, bin_in_camera, bin_to_world or camera_to_world)]
+    if sum(given) != 1 or (bin_to_world is None) != (camera_to_world is None):
         raise DataError(
-            "place the bin with one pose file: the camera in the bin, or the bin in the camera"
+            "place the bin one way: the camera in the bin, the bin in the camera, or the bin "
+            "to world together with the camera to world"
         )
+    if bin_to_world is not None:
+        return _from_world(box, bin_to_world, camera_to_world, pose_is_estimate)
     if camera_in_bin is not None:
         pose, per_frame = read_poses(camera_in_bin)
         return BinPlacement(box, pose, per_frame, pose_is_estimate, str(camera_in_bin))
@@ -242,6 +284,23 @@ def place_bin(
             f"{bin_in_camera}: the bin's pose in the camera is one 4x4 (a fixed camera)"
         )
     return BinPlacement(box, np.linalg.inv(pose), {}, pose_is_estimate)
+
+
+def _from_world(box, bin_to_world, camera_to_world, pose_is_estimate) -> BinPlacement:
+    """camera_in_bin = inv(bin_to_world) @ camera_to_world, per frame where either is."""
+    bin_pose, bin_poses = read_poses(bin_to_world, BIN_TO_WORLD)
+    camera_pose, camera_poses = read_poses(camera_to_world, CAMERA_TO_WORLD)
+    if bin_pose is not None and camera_pose is not None:
+        return BinPlacement(box, np.linalg.inv(bin_pose) @ camera_pose, {}, pose_is_estimate)
+    names = sorted(set(bin_poses) | set(camera_poses))
+    per_frame = {}
+    for name in names:
+        world_from_bin = bin_pose if bin_pose is not None else bin_poses.get(name)
+        world_from_camera = camera_pose if camera_pose is not None else camera_poses.get(name)
+        if world_from_bin is not None and world_from_camera is not None:
+            per_frame[name] = np.linalg.inv(world_from_bin) @ world_from_camera
+    source = f"{bin_to_world} with {camera_to_world}"
+    return BinPlacement(box, None, per_frame, pose_is_estimate, source)
 
 
 def read_bin_file(path: str | Path, frame_name: Callable[[str], str] = str) -> BinPlacement:
