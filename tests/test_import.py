@@ -328,3 +328,264 @@ def test_fit_warns_about_a_frame_whose_refinement_failed(tmp_path, capsys, synth
     assert main(["-q", "fit", str(data), "-o", str(tmp_path / "m.json")]) == 0
     error = capsys.readouterr().err
     assert f"warning: frame {first.name!r}: shelf refinement failed (shelf refinement" in error
+
+
+# ---- own frames without guesswork (issue 33) -----------------------------------------------
+
+ROS1_YAML = """image_width: {w}
+image_height: {h}
+camera_name: narrow_stereo
+camera_matrix:
+  rows: 3
+  cols: 3
+  data: [{fx}, 0.0, {cx},
+         0.0, {fy}, {cy}, 0.0, 0.0, 1.0]
+distortion_coefficients:
+  rows: 1
+  cols: 5
+  data: [0.1, 0, 0, 0, 0]
+"""
+ROS2_YAML = "header:\n  frame_id: camera\nheight: {h}\nwidth: {w}\nd:\n- 0.0\nk:\n" + "".join(
+    f"- {{{key}}}\n" for key in ("fx", "z", "cx", "z", "fy", "cy", "z", "z", "one")
+)
+CAM_INFO = """# Environment: shelf
+# Bin ID: B
+
+# Color camera intrinsic matrix
+ {fx} 0 {cx}
+ 0 {fy} {cy}
+ 0 0 1
+
+# Depth camera intrinsic matrix
+ 1 0 0
+ 0 1 0
+ 0 0 1
+"""
+
+
+def test_intrinsics_in_every_format_give_one_matrix(tmp_path):
+    values = {"fx": 612.5, "fy": 611.0, "cx": 318.0, "cy": 241.5, "w": 640, "h": 480}
+    K = [[612.5, 0, 318.0], [0, 611.0, 241.5], [0, 0, 1]]
+    files = {
+        "ros.yaml": ROS1_YAML.format(**values),
+        "ros2.yml": ROS2_YAML.format(**values, z=0.0, one=1.0),
+        "cam.info.txt": CAM_INFO.format(**values),
+        "matrix.json": json.dumps(K),
+    }
+    for name, text in files.items():
+        (tmp_path / name).write_text(text)
+    np.save(tmp_path / "matrix.npy", np.array(K))
+    for name in [*files, "matrix.npy"]:
+        read = read_intrinsics(tmp_path / name)
+        np.testing.assert_array_equal(read.matrix, K, err_msg=name)
+        assert read.size == ((640, 480) if "yaml" in name or "yml" in name else None), name
+    np.testing.assert_array_equal(parse_intrinsics_numbers("612.5,611,318,241.5"), K)
+    (tmp_path / "short.yaml").write_text("camera_matrix:\n  data: [1, 0, 0, 1]\n")
+    with pytest.raises(DataError, match="short.yaml: the camera matrix must be 9 numbers, got 4"):
+        read_intrinsics(tmp_path / "short.yaml")
+    (tmp_path / "bad.yaml").write_text("K: [600, 0, 320, 0, x, 240, 0, 0, 1]\n")
+    with pytest.raises(DataError, match="bad.yaml: camera matrix entry 5 must be a number"):
+        read_intrinsics(tmp_path / "bad.yaml")
+
+
+def test_intrinsics_for_images_of_another_size_are_refused(tmp_path, synthetic_frames):
+    user_files(synthetic_frames[:1], tmp_path / "user")
+    user = tmp_path / "user"
+    K = synthetic_frames[0].intrinsics
+    values = {"fx": K[0, 0], "fy": K[1, 1], "cx": K[0, 2], "cy": K[1, 2], "w": 1280, "h": 720}
+    (user / "camera.yaml").write_text(ROS1_YAML.format(**values))
+    with pytest.raises(DataError, match=r"_rgb.png is 320 x 240, but the intrinsics are for 1280"):
+        import_frames(
+            tmp_path / "data",
+            color=user / "rgb",
+            intrinsics=read_intrinsics(user / "camera.yaml"),
+            objects=["blue_can"],
+        )
+
+
+def test_label_names_inline_or_from_a_file(tmp_path):
+    import argparse
+
+    from jaxseg.cli.importing import labels_option
+
+    (tmp_path / "names.json").write_text('{"1": "cup", "2": "book"}')
+    for given in ['{"1": "cup", "2": "book"}', str(tmp_path / "names.json")]:
+        args = argparse.Namespace(labels="l/{frame}.png", label_names=given)
+        assert labels_option(args).values == {1: "cup", 2: "book"}, given
+    args = argparse.Namespace(labels="l/{frame}.png", label_names='{"0": "cup"}')
+    with pytest.raises(DataError, match="--label-names: '0' is not a pixel value from 1 to 65535"):
+        labels_option(args)
+    args = argparse.Namespace(labels="l/{frame}.png", label_names='{"1": "cup"')
+    with pytest.raises(DataError, match="--label-names"):
+        labels_option(args)
+
+
+def world_poses(frames, folder: Path, moving_bin: bool = False) -> tuple[Path, Path]:
+    """The frames' bin-to-world and camera-to-world poses as JSON files."""
+    bins = {f.name: f.bin_pose.tolist() for f in frames} if moving_bin else frames[0].bin_pose
+    (folder / "bin_to_world.json").write_text(json.dumps(bins if moving_bin else bins.tolist()))
+    cameras = {f.name: f.camera_pose.tolist() for f in frames}
+    (folder / "camera_to_world.json").write_text(json.dumps(cameras))
+    return folder / "bin_to_world.json", folder / "camera_to_world.json"
+
+
+@pytest.mark.parametrize("moving_bin", [False, True])
+def test_poses_to_the_world_give_the_camera_in_the_bin(tmp_path, synthetic_frames, moving_bin):
+    frames = synthetic_frames[:3]
+    if not moving_bin:  # one bin pose for all: give each camera its pose to that bin
+        frames = [
+            dataclasses.replace(
+                f, bin_pose=frames[0].bin_pose, camera_pose=frames[0].bin_pose @ f.bin_from_camera
+            )
+            for f in frames
+        ]
+    bin_to_world, camera_to_world = world_poses(frames, tmp_path, moving_bin)
+    placed = place_bin(
+        frames[0].bin_box, bin_to_world=bin_to_world, camera_to_world=camera_to_world
+    )
+    for frame in frames:
+        expected = np.linalg.inv(frame.bin_pose) @ frame.camera_pose
+        np.testing.assert_allclose(placed.bin_from_camera(frame.name), expected, atol=1e-12)
+    with pytest.raises(DataError, match="place the bin one way"):
+        place_bin(frames[0].bin_box, bin_to_world=bin_to_world)
+
+
+def test_poses_from_a_cam_info_file(tmp_path):
+    from tests.conftest import BIN_B, shared_path
+
+    try:
+        cam_info = shared_path(BIN_B) / "cam.info.txt"
+    except BaseException:  # noqa: BLE001  (skipped: the real data is absent)
+        pytest.skip("real data absent")
+    placed = place_bin(
+        parse_box_numbers("0.295,0.258,0.429"), bin_to_world=cam_info, camera_to_world=cam_info
+    )
+    assert len(placed.per_frame) == 15
+    from jaxseg.io.mit import parse_cam_info
+
+    info = parse_cam_info(cam_info.read_text())
+    expected = np.linalg.inv(info["bin_pose"]) @ info["poses"]["frame-000003"]
+    np.testing.assert_allclose(placed.bin_from_camera("frame-000003"), expected)
+
+
+def test_eight_bit_depth_is_refused(tmp_path, synthetic_frames):
+    user_files(synthetic_frames[:1], tmp_path / "user")
+    user = tmp_path / "user"
+    (path,) = (user / "depth").iterdir()
+    write_png(path, np.nan_to_num(np.clip(synthetic_frames[0].depth * 100, 0, 255)).astype(np.uint8))
+    with pytest.raises(DataError, match=r"_depth.png: 8-bit depth \(uint8: 256 levels\)"):
+        import_frames(
+            tmp_path / "data",
+            color=user / "rgb",
+            depth=user / "depth",
+            depth_scale=0.01,
+            objects=["blue_can"],
+        )
+
+
+def own_import(tmp_path, frames, **changes):
+    """``import_frames`` of ``frames`` as a user's files, with a bin; ``changes`` override."""
+    user, dest = tmp_path / "user", tmp_path / changes.pop("dest", "data")
+    if not user.exists():
+        user_files(frames, user)
+    options = {
+        "color": user / "rgb",
+        "depth": user / "depth",
+        "depth_scale": 0.001,
+        "intrinsics": read_intrinsics(user / "camera_info.json"),
+        "bin": place_bin(frames[0].bin_box, camera_in_bin=user / "poses.json"),
+        "labels": Labels(f"{user}/labels/{{frame}}_{{object}}.png"),
+        **changes,
+    }
+    return import_frames(dest, **options)
+
+
+def test_depth_or_poses_that_miss_the_bin_are_refused_with_the_likely_fix(
+    tmp_path, synthetic_frames
+):
+    frames = synthetic_frames[:2]
+    own_import(tmp_path, frames)  # as given: plausible
+    with pytest.raises(
+        DataError,
+        match=r"median depth .* but the pose puts the camera .* m from "
+        r"the bin's centre \(\d.\d x\).*0.001 metres per unit, not 0.01\?",
+    ):
+        own_import(tmp_path, frames, dest="ten", depth_scale=0.01)
+    poses = json.loads((tmp_path / "user" / "poses.json").read_text())
+    inverse = {name: np.linalg.inv(pose).tolist() for name, pose in poses.items()}
+    (tmp_path / "inverse.json").write_text(json.dumps(inverse))
+    turned = place_bin(frames[0].bin_box, camera_in_bin=tmp_path / "inverse.json")
+    with pytest.raises(
+        DataError,
+        match=r"of the depth points lie within 0.1 m of the bin box.*"
+        r"the pose is given the other way round \(its inverse puts (9\d|100)% in",
+    ):
+        own_import(tmp_path, frames, dest="turned", bin=turned)
+    kept = own_import(
+        tmp_path, frames, dest="kept", depth_scale=0.01, accept_implausible_depth=True
+    )
+    assert kept.notes[-1].startswith("depth kept as imported although implausible")
+    data = jaxseg.open_dataset(kept.folder)
+    assert np.nanmedian(data[0].depth) > 4  # kept as it was (10 x), and read
+
+
+def test_the_generic_reader_refuses_implausible_depth_too(tmp_path, synthetic_frames):
+    from jaxseg.io import write_generic_dataset
+
+    frame = synthetic_frames[0]
+    far = dataclasses.replace(frame, depth=frame.depth * 10)
+    folder = write_generic_dataset([synthetic_frames[1], far], tmp_path / "d")
+    data = jaxseg.io.read_dataset(folder)
+    data[0]
+    with pytest.raises(
+        DataError,
+        match=rf"d: frame {frame.name}: median depth .* \(\d+.\d x\).*"
+        "re-import it with --accept-implausible-depth",
+    ):
+        data[1]
+    assert main(["-q", "fit", str(folder), "-o", str(tmp_path / "m.json")]) == 2
+
+
+@pytest.mark.real_data
+def test_bin_box_auto_estimates_the_box_and_says_so(tmp_path, capsys):
+    from tests.conftest import BIN_B, shared_path
+
+    truth = jaxseg.open_dataset(shared_path(BIN_B))[0].bin_box
+    user = tmp_path / "user"
+    example = ROOT / "experiments" / "make_own_frames_example.py"
+    command = [sys.executable, str(example), str(user), "--frames", "0,4,8,12"]
+    subprocess.run(command, check=True, capture_output=True, cwd=tmp_path)
+    argv = ["-q", "import", str(tmp_path / "data"), "--color", str(user / "color")]
+    argv += ["--depth", str(user / "depth"), "--depth-scale", "0.001", "--objects", "a"]
+    argv += ["--intrinsics", str(user / "camera_info.json"), "--bin-box", "auto"]
+    assert main([*argv, "--camera-pose", str(user / "camera_poses.json")]) == 0
+    assert (
+        "warning: bin box estimated from the depth of 4 frames at import" in capsys.readouterr().err
+    )
+    notes = json.loads((tmp_path / "data" / "dataset.json").read_text())["notes"]
+    assert notes[0].startswith("bin box estimated from the depth of 4 frames")
+    box = jaxseg.io.read_dataset(tmp_path / "data")[0].bin_box
+    width, height = box.left - box.right, box.ceiling - box.floor
+    assert abs(width - (truth.left - truth.right)) < 0.03, box
+    assert abs(box.depth - truth.depth) < 0.03, box
+    assert abs(height - (truth.ceiling - truth.floor)) < 0.06, box
+
+
+@pytest.mark.real_data
+def test_mit_raw_depth_read_as_plain_numbers_is_refused(tmp_path, capsys):
+    """The issue's case: MIT's bit-rotated depth PNGs imported with 0.0001 m per unit (median
+    4.1-4.4 m; the truth is 0.52-0.55 m), intrinsics and poses from its cam.info.txt."""
+    from tests.conftest import BIN_B, shared_path
+
+    scene = shared_path(BIN_B)
+    cam_info = str(scene / "cam.info.txt")
+    argv = ["-q", "import", str(tmp_path / "data"), "--color", f"{scene}/*.color.png"]
+    argv += ["--depth", f"{scene}/*.depth.png", "--depth-scale", "0.0001", "--objects", "a"]
+    argv += ["--intrinsics", cam_info, "--bin-to-world", cam_info, "--camera-to-world", cam_info]
+    assert main([*argv, "--bin-box", "0.295,0.258,0.429"]) == 2
+    (line,) = capsys.readouterr().err.splitlines()
+    assert (
+        "frame-000000.depth.png: median depth 4.38 m, but the pose puts the camera 0.54 m" in line
+    )
+    assert "multiples of 8, as MIT-Princeton's bit-rotated depth PNGs" in line
+    assert not (tmp_path / "data").exists()
