@@ -472,7 +472,8 @@ def test_eight_bit_depth_is_refused(tmp_path, synthetic_frames):
     user_files(synthetic_frames[:1], tmp_path / "user")
     user = tmp_path / "user"
     (path,) = (user / "depth").iterdir()
-    write_png(path, np.nan_to_num(np.clip(synthetic_frames[0].depth * 100, 0, 255)).astype(np.uint8))
+    centimetres = np.nan_to_num(np.clip(synthetic_frames[0].depth * 100, 0, 255))
+    write_png(path, centimetres.astype(np.uint8))
     with pytest.raises(DataError, match=r"_depth.png: 8-bit depth \(uint8: 256 levels\)"):
         import_frames(
             tmp_path / "data",
