@@ -394,3 +394,97 @@ def test_damaged_ascii_ply_bodies_are_one_line(tmp_path):
         path = _ply(tmp_path / "bin.ply", VERTICES, body, fmt="ascii")
         with pytest.raises(DataError, match="bin.ply"):
             read_ply_points(path)
+
+
+# ---- did you mean, said once (issue 33) -----------------------------------------------------
+
+
+def cli_error(capsys, argv) -> str:
+    """The one error line of a command that fails on its arguments or data."""
+    from jaxseg.cli import main
+
+    try:
+        status = main(argv)
+    except SystemExit as stop:
+        status = stop.code
+    assert status == 2
+    lines = [line for line in capsys.readouterr().err.splitlines() if "error:" in line]
+    assert len(lines) == 1, lines
+    return lines[0]
+
+
+def test_no_prefix_matching_and_did_you_mean(capsys, tmp_path):
+    out = str(tmp_path / "m.json")
+    line = cli_error(capsys, ["fit", "data", "--frame", "0-7", "-o", out])
+    assert line.endswith("error: unrecognized argument --frame (did you mean --frames?)")
+    assert "did you mean fit?" in cli_error(capsys, ["fitt", "data", "-o", out])
+    line = cli_error(capsys, ["segment", "m", "d", "-o", out, "--labelling", "max_smoth"])
+    assert "invalid choice: 'max_smoth' (did you mean max_smooth?)" in line
+    assert cli_error(capsys, ["fit", "data", "-o", out, "extra"]).endswith(
+        "unrecognized argument extra"
+    )
+    assert not (tmp_path / "m.json").exists()
+
+
+def test_data_set_names_are_said_once_with_the_closest(capsys, tmp_path, monkeypatch):
+    for name in ("apc2016-mit-binB", "rbo-apc2016-sample"):
+        (tmp_path / "shared" / name).mkdir(parents=True)
+    monkeypatch.setenv("JAXSEG_DATA", str(tmp_path / "shared"))
+    monkeypatch.chdir(tmp_path)
+    out = str(tmp_path / "m.json")
+    line = cli_error(capsys, ["-q", "fit", "apc2016-mit-binb", "-o", out])
+    assert line.endswith(
+        f"no data set folder apc2016-mit-binb here or in {tmp_path / 'shared'} ($JAXSEG_DATA); "
+        "did you mean apc2016-mit-binB?"
+    )
+    line = cli_error(capsys, ["-q", "fit", str(tmp_path / "nowhere"), "-o", out])
+    assert line.endswith(f"no data set folder {tmp_path / 'nowhere'}")  # once, no "(nor ..."
+
+
+def test_a_plain_folder_of_images_names_jaxseg_import(capsys, tmp_path):
+    from jaxseg.files import write_png
+
+    (tmp_path / "shots").mkdir()
+    write_png(tmp_path / "shots" / "0001_rgb.png", np.zeros((4, 4, 3), np.uint8))
+    line = cli_error(capsys, ["-q", "fit", str(tmp_path / "shots"), "-o", str(tmp_path / "m")])
+    assert "shots: unknown data set format; known formats: jaxseg generic" in line
+    assert "for images of your own, make a data set with `jaxseg import DEST --color" in line
+
+
+def test_no_progress_bar_remains_before_an_error_line(tmp_path):
+    """Through a pipe (a log), as a user's batch job sees it: one line, no carriage return."""
+    import os
+    import subprocess
+    import sys
+
+    from jaxseg.files import write_png
+
+    (tmp_path / "rgb").mkdir()
+    (tmp_path / "depth").mkdir()
+    for n in range(3):
+        write_png(tmp_path / "rgb" / f"{n}_rgb.png", np.zeros((8, 8, 3), np.uint8))
+        depth = np.full((8, 8) if n < 2 else (4, 4), 1000, np.uint16)  # the last: wrong size
+        write_png(tmp_path / "depth" / f"{n}_depth.png", depth)
+    command = [sys.executable, "-m", "jaxseg", "import", str(tmp_path / "d"), "--color"]
+    command += [str(tmp_path / "rgb"), "--depth", str(tmp_path / "depth"), "--objects", "a"]
+    env = {**os.environ, "JAXSEG_CACHE": "off"}
+    done = subprocess.run(
+        [*command, "--depth-scale", "0.001"], capture_output=True, text=True, env=env
+    )
+    assert done.returncode == 2
+    assert "\r" not in done.stderr
+    assert done.stderr.splitlines()[-1].startswith("jaxseg: error: ")
+    assert "2_depth.png: depth is 4 x 4, its colour image 8 x 8" in done.stderr
+
+
+def test_path_arguments_the_file_system_cannot_take_are_one_line(capsys, tmp_path):
+    long = "a" * 300
+    for argv in (
+        ["fit", "data", "-o", f"{tmp_path}/{long}.json"],
+        ["segment", "m.json", "data", "-o", f"{tmp_path}/{long}"],
+        ["fit", long, "-o", f"{tmp_path}/m.json"],
+        ["import", f"{tmp_path}/{long}", "--color", "c"],
+        ["evaluate", "m.json", "data", "--json", f"{tmp_path}/{long}.json"],
+    ):
+        line = cli_error(capsys, argv)
+        assert "has a part of 30" in line and "file names allow at most 255" in line
