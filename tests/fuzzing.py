@@ -1,9 +1,10 @@
 """The fuzz test's engine: cases run in a worker process under a memory limit and two time limits,
 the trees they may touch hashed before and after, and the outcome judged.
 
-API cases run in one long-lived worker (``python -m tests.fuzzing api``): each case under an
-interval timer (a blocked read is interrupted) and the worker under ``RLIMIT_AS``; a case that
-does not return (a C loop) is killed by the parent after ``HARD_SECONDS`` and the worker restarted.
+API cases run in one long-lived worker (``python -m tests.fuzzing api``): each case under a CPU
+time limit (a profiling interval timer) and a wall-clock backstop scaled by the machine's load (a
+blocked read is interrupted), the worker under ``RLIMIT_AS``; a case that does not return (a C
+loop) is killed by the parent after the backstop and ``HARD_MARGIN``, and the worker restarted.
 CLI cases run ``jaxseg.cli.run`` in a child forked per case from a server that has imported JAX
 and the CLI but computed nothing (``python -m tests.fuzzing cli``): what ``python -m jaxseg`` does,
 without paying JAX's start-up per case.
@@ -29,12 +30,28 @@ from pathlib import Path
 from typing import NamedTuple
 
 MEMORY_BYTES = 3 << 30  # RLIMIT_AS of every case: a decompression bomb fails, it cannot swap
-SOFT_SECONDS = 5.0  # an API case's own time limit (interval timer in the worker)
-MIT_SECONDS = 30.0  # a MIT-Princeton case (a pose that looks estimated is refined: ICP compiles)
-HARD_MARGIN = 7.0  # after its limit and this the parent kills the worker (a case stuck in C code)
-CLI_SECONDS = 30.0  # a CLI case, JAX's start-up in the child included
+# Time limits are CPU seconds (the process's, all threads), which a loaded machine does not
+# stretch: a case that computes too long is a hang on any machine. A case blocked without
+# computing (a read from a FIFO) is caught by a wall-clock backstop, ``WALL_FACTOR`` times the
+# limit and scaled by the machine's load (``load_scale``).
+SOFT_SECONDS = 10.0  # an API case's CPU time limit (a profiling interval timer in the worker)
+MIT_SECONDS = 60.0  # a MIT-Princeton case (a pose that looks estimated is refined: ICP compiles)
+HARD_MARGIN = 7.0  # after its backstop and this the parent kills the worker (stuck in C code)
+CLI_SECONDS = 60.0  # a CLI case's CPU time (RLIMIT_CPU), JAX's start-up in the child included
+WALL_FACTOR = 3.0  # the wall-clock backstop: this times the CPU limit, times ``load_scale``
 CONTROL = {*map(chr, range(32)), "\x7f"} - {"\n", "\t", "\r"}  # never printed raw
 REPO = Path(__file__).resolve().parents[1]
+
+
+def load_scale() -> float:
+    """How many times busier than its cores the machine is (at least 1): the last minute's
+    load average per core."""
+    return max(1.0, os.getloadavg()[0] / (os.cpu_count() or 1))
+
+
+def wall_limit(cpu_seconds: float) -> float:
+    """The wall-clock backstop of a case with ``cpu_seconds`` of CPU time."""
+    return cpu_seconds * WALL_FACTOR * load_scale()
 
 
 class Case(NamedTuple):
@@ -127,7 +144,19 @@ def selection(text, count) -> None:
         raise AssertionError(f"wrong selection {chosen[:5]} for {text!r} of {count}")
 
 
-ACTIONS = {f.__name__: f for f in (read_all, load_model, read_records, make_params, selection)}
+def read_camera(path: str) -> None:
+    """What ``jaxseg import`` reads of a camera file (``camera*``: intrinsics) or a pose file."""
+    from jaxseg.io.rig import read_intrinsics, read_poses
+
+    if Path(path).name.startswith("camera"):
+        read_intrinsics(path)
+    else:
+        read_poses(path)
+
+
+ACTIONS = {
+    f.__name__: f for f in (read_all, load_model, read_records, make_params, selection, read_camera)
+}
 
 
 # ---- the worker's side ---------------------------------------------------------------------
@@ -153,19 +182,21 @@ def _timeout(signum, frame):
 def _api_case(action: str, args: tuple, seconds: float) -> tuple[str, str]:
     from jaxseg import JaxsegError
 
-    signal.setitimer(signal.ITIMER_REAL, seconds)
+    signal.setitimer(signal.ITIMER_PROF, seconds)  # CPU time: a busy machine does not stretch it
+    signal.setitimer(signal.ITIMER_REAL, wall_limit(seconds))  # a case blocked without computing
     try:
         ACTIONS[action](*args)
         return "ok", ""
     except JaxsegError as error:
         return "jaxseg", str(error)[:300]
     except CaseTimeout:
-        return "hang", f"still running after {seconds:g} s"
+        return "hang", f"still running after {seconds:g} s of CPU time (or blocked)"
     except BaseException as error:  # what the test is looking for
         where = traceback.extract_tb(error.__traceback__)[-1]
         place = f"{Path(where.filename).name}:{where.lineno}"
         return "escaped", f"{type(error).__name__} at {place}: {str(error)[:160]}"
     finally:
+        signal.setitimer(signal.ITIMER_PROF, 0)
         signal.setitimer(signal.ITIMER_REAL, 0)
 
 
@@ -176,7 +207,9 @@ def _cli_case(argv: list[str], cwd: str, env: dict, log: str) -> tuple[str, str]
         code = 1
         try:
             resource.setrlimit(resource.RLIMIT_AS, (MEMORY_BYTES, MEMORY_BYTES))
-            for signum in (signal.SIGINT, signal.SIGTERM, signal.SIGALRM):
+            limit = int(CLI_SECONDS)  # the child's own CPU time (it starts at 0)
+            resource.setrlimit(resource.RLIMIT_CPU, (limit, limit + 5))  # SIGXCPU, then KILL
+            for signum in (signal.SIGINT, signal.SIGTERM, signal.SIGALRM, signal.SIGXCPU):
                 signal.signal(signum, signal.SIG_DFL)
             os.dup2(os.open(os.devnull, os.O_RDONLY), 0)
             for fd, suffix in ((1, ".out"), (2, ".err")):
@@ -198,7 +231,7 @@ def _cli_case(argv: list[str], cwd: str, env: dict, log: str) -> tuple[str, str]
             sys.stdout.flush()
             sys.stderr.flush()
             os._exit(code)
-    deadline = time.monotonic() + CLI_SECONDS
+    deadline = time.monotonic() + wall_limit(CLI_SECONDS)
     while True:
         done, status = os.waitpid(pid, os.WNOHANG)
         if done:
@@ -206,8 +239,10 @@ def _cli_case(argv: list[str], cwd: str, env: dict, log: str) -> tuple[str, str]
         if time.monotonic() > deadline:
             os.kill(pid, signal.SIGKILL)
             os.waitpid(pid, 0)
-            return "hang", f"still running after {CLI_SECONDS:g} s"
+            return "hang", f"blocked: still running after {wall_limit(CLI_SECONDS):.0f} s"
         time.sleep(0.01)
+    if os.WIFSIGNALED(status) and os.WTERMSIG(status) in (signal.SIGXCPU, signal.SIGKILL):
+        return "hang", f"still running after {CLI_SECONDS:g} s of CPU time"
     if os.WIFSIGNALED(status):
         return "crash", f"killed by signal {os.WTERMSIG(status)}"
     return "exit", str(os.WEXITSTATUS(status))
@@ -227,6 +262,7 @@ def serve(mode: str) -> None:
     else:
         resource.setrlimit(resource.RLIMIT_AS, (MEMORY_BYTES, MEMORY_BYTES))
         signal.signal(signal.SIGALRM, _timeout)
+        signal.signal(signal.SIGPROF, _timeout)
         jaxseg.load_model  # noqa: B018
     _send(answers, "ready")
     while (request := _receive(requests)) is not None:
@@ -234,7 +270,7 @@ def serve(mode: str) -> None:
         try:
             answer = _cli_case(*args) if action == "cli" else _api_case(action, args, seconds)
         except CaseTimeout:  # the timer fired as the case's exception was being reported
-            answer = "hang", f"still running after {SOFT_SECONDS:g} s"
+            answer = "hang", f"still running after {seconds:g} s of CPU time (or blocked)"
         except BaseException as error:
             answer = "escaped", f"{type(error).__name__} (while being reported)"
         _send(answers, answer)
@@ -282,7 +318,7 @@ class Worker:
             self.start()
         try:
             _send(self.process.stdin, (action, args, seconds))
-            answer = self._answer(seconds + HARD_MARGIN)
+            answer = self._answer(wall_limit(seconds) + HARD_MARGIN)
         except BrokenPipeError:
             answer = None
         if answer == "overran":
@@ -350,7 +386,7 @@ class Fuzzer:
             before = snapshot(case.root)
             if case.action == "cli":
                 log = str(self.logs / f"{name}-{count}")
-                status, detail = self.cli.run("cli", (*case.args, log), CLI_SECONDS + 10)
+                status, detail = self.cli.run("cli", (*case.args, log), CLI_SECONDS)
                 if status == "exit":
                     out, err = (Path(log + s).read_text(errors="replace") for s in (".out", ".err"))
             else:

@@ -38,6 +38,7 @@ from .fuzzing import (
     judge,
     report,
     snapshot,
+    wall_limit,
 )
 
 SEED = 26
@@ -974,6 +975,69 @@ def values(maker: Maker, count: int):
             )
 
 
+NOT_FLOATS = [  # JSON numbers that are no finite float64 (Python parses each)
+    "1" + "0" * 4299,  # 4300 digits: Python's most
+    "-" + "9" * 4300,
+    "9" * 400,
+    "1e400",
+    "-1e400",
+    "NaN",
+    "Infinity",
+    "-Infinity",
+]
+
+
+def number_paths(value, prefix=()):
+    """The paths of a JSON value's numbers (not true/false)."""
+    if isinstance(value, dict | list):
+        for key, item in value.items() if isinstance(value, dict) else enumerate(value):
+            yield from number_paths(item, (*prefix, key))
+    elif isinstance(value, int | float) and not isinstance(value, bool):
+        yield prefix
+
+
+def with_raw_number(value, path, raw: str) -> str:
+    """``value`` as JSON with the number at ``path`` written as ``raw``."""
+    value = copy.deepcopy(value)
+    parent = value
+    for key in path[:-1]:
+        parent = parent[key]
+    parent[path[-1]] = "@NUMBER@"
+    return json.dumps(value).replace('"@NUMBER@"', raw)
+
+
+def not_floats(maker: Maker, count: int):
+    """Numbers that are not finite floats, in every file that holds numbers: a model file
+    (counts, sizes, params, params_natural, info), a generic frame.json (intrinsics, poses, the
+    bin box) and the camera files ``import`` reads (intrinsics, poses)."""
+    rng = maker.rng
+    for n in range(count):
+        target = ("model", "frame", "camera", "poses")[n % 4]
+        if target == "model":
+            root, data = maker.fresh("model")
+            path, action = data / "model.json", "load_model"
+        elif target == "frame":
+            root, data = maker.fresh("generic")
+            path, action = maker.frame_dir(data) / "frame.json", "read_all"
+        else:
+            root, data = maker.fresh("generic")
+            path, action = root / "outside" / f"{target}.json", "read_camera"
+            value = {"K": [600, 0, 320, 0, 600, 240, 0, 0, 1], "width": 64, "height": 48}
+            pose = np.eye(4).tolist()
+            write_json(path, value if target == "camera" else {"frame-1": pose, "frame-2": pose})
+        value = json.loads(path.read_text())
+        paths = list(number_paths(value))
+        field = rng.choice(sorted({str(path[0]) for path in paths}))  # each field as often
+        where = rng.choice([path for path in paths if str(path[0]) == field])
+        raw = rng.choice(NOT_FLOATS)
+        path.write_text(with_raw_number(value, where, raw))
+        place = "/".join(str(key) for key in where)[-40:]
+        argument = str(path if action != "read_all" else data)
+        free = where[0] in ("info", "width", "height")  # not read as numbers: any outcome
+        expect = "any" if free else "refuse"
+        yield Case(f"{path.name} {place}={raw[:6]}", action, (argument,), root, expect)
+
+
 def device_at(path: Path) -> str:
     """A character device node (null's numbers) at ``path`` where we may make one, else a FIFO:
     either is not a regular file, and no system file is ever given as an output."""
@@ -1213,6 +1277,53 @@ def cli_cases(maker: Maker):
     return cases
 
 
+REFUSED_NAMES = {  # names no file system takes: over NAME_MAX (255 bytes) or PATH_MAX (4096)
+    "256 bytes": "n" * 256,
+    "300 bytes": "n" * 300 + ".json",
+    "130 two-byte letters": "\u00e9" * 130,
+    "a path of 4250 bytes": "/".join(["b" * 249] * 17),
+}
+
+
+def refused_names(maker: Maker):
+    """Every writing command (and a reading one) with a name the file system refuses where a
+    file or folder goes: one line, exit 2, nothing written."""
+    writers = [
+        ("fit -o", lambda r, d, n: ["fit", str(d), "-o", n]),
+        ("segment -o", lambda r, d, n: ["segment", str(r / "model.json"), str(d), "-o", n]),
+        (
+            "segment --coco",
+            lambda r, d, n: ["segment", str(r / "model.json"), str(d), "-o", "o", "--coco", n],
+        ),
+        (
+            "evaluate --json",
+            lambda r, d, n: ["evaluate", str(r / "model.json"), str(d), "--json", n],
+        ),
+        (
+            "evaluate --report",
+            lambda r, d, n: ["evaluate", str(r / "model.json"), str(d), "--report", n],
+        ),
+        ("convert DEST", lambda r, d, n: ["convert", str(d), n]),
+        ("import DEST", lambda r, d, n: ["import", n, "--color", str(d), "--objects", "a"]),
+        ("show -o", lambda r, d, n: ["show", str(d), "-o", n]),
+        ("info --tables", lambda r, d, n: ["info", str(r / "model.json"), "--tables", n]),
+        ("benchmark -o", lambda r, d, n: ["benchmark", "-o", n]),
+        ("learn -o", lambda r, d, n: ["learn", str(d), "-o", n]),
+        ("demo -o", lambda r, d, n: ["demo", "-o", n]),
+        ("fit DATA", lambda r, d, n: ["fit", n, "-o", "m.json"]),
+        ("segment MODEL", lambda r, d, n: ["segment", n, str(d), "-o", "o"]),
+    ]
+    cases = []
+    for command, argv_of in writers:
+        for kind, name in REFUSED_NAMES.items():
+
+            def make(root, data, argv_of=argv_of, name=name):
+                return argv_of(root, data, name), (), "refuse"
+
+            cases.append((f"{command} {kind}", "generic", make))
+    return cases
+
+
 def cli(maker: Maker, cases=None):
     for kind, template, make in cases or cli_cases(maker):
         root, data = maker.fresh(template)
@@ -1247,6 +1358,7 @@ CLASSES = {  # name -> (generator, cases, least cases asserted)
     "names": (names, 184, 184),
     "pickles": (pickles, 300, 300),
     "values": (values, 300, 300),
+    "not-floats": (not_floats, 160, 160),
 }
 MIT_CLASSES = {"cam-info", "mit-files"}
 
@@ -1267,6 +1379,13 @@ def test_hostile_input_through_the_command_line(made, fuzzer):
     assert not failures, report(failures)
 
 
+def test_names_the_file_system_refuses_are_one_line(made, fuzzer):
+    maker = Maker(made, "refused-names")
+    failures = fuzzer.check("refused-names", cli(maker, refused_names(maker)))
+    assert fuzzer.stats["refused-names"][0] == 14 * len(REFUSED_NAMES)
+    assert not failures, report(failures)
+
+
 def test_the_real_command_as_well(made, fuzzer, tmp_path):
     """A few cases through ``python -m jaxseg`` itself (JAX's start-up each), all at once."""
     start, runs = time.monotonic(), []
@@ -1276,12 +1395,13 @@ def test_the_real_command_as_well(made, fuzzer, tmp_path):
             argv, cwd, env = case.args
             env = {**env, "PYTHONPATH": str(Path(__file__).resolve().parents[1])}
             before = snapshot(case.root)
-            limited = ["sh", "-c", f'ulimit -v {MEMORY_BYTES >> 10} && exec "$@"', "jaxseg"]
+            limits = f"ulimit -v {MEMORY_BYTES >> 10} && ulimit -t {int(CLI_SECONDS)}"
+            limited = ["sh", "-c", f'{limits} && exec "$@"', "jaxseg"]
             command = [*limited, sys.executable, "-m", "jaxseg", *argv]
             pipe = subprocess.PIPE
             process = subprocess.Popen(command, cwd=cwd, env=env, stdout=pipe, stderr=pipe)
             runs.append((case, before, process))
-    failures, deadline = [], time.monotonic() + CLI_SECONDS
+    failures, deadline = [], time.monotonic() + wall_limit(CLI_SECONDS)  # a backstop: CPU first
     for case, before, process in runs:
         try:
             out, err = process.communicate(timeout=max(0.1, deadline - time.monotonic()))
@@ -1289,7 +1409,7 @@ def test_the_real_command_as_well(made, fuzzer, tmp_path):
         except subprocess.TimeoutExpired:
             process.kill()
             out, err = process.communicate()
-            status, detail = "hang", f"still running after {CLI_SECONDS:g} s"
+            status, detail = "hang", f"blocked: still running after {wall_limit(CLI_SECONDS):.0f} s"
         problems = judge(
             case, status, detail, out.decode(errors="replace"), err.decode(errors="replace")
         )
