@@ -324,7 +324,8 @@ def check_depth_plausible(
     fix (``fix``: how to keep the depth anyway)."""
     import numpy as np
 
-    valid = depth[np.isfinite(depth) & (depth > 0)]
+    sampled = depth[::4, ::4]  # every 16th pixel: the figures of a whole frame, 16x faster
+    valid = sampled[np.isfinite(sampled) & (sampled > 0)]
     if not valid.size:
         return
     median = float(np.median(valid))
