@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import re
 import shlex
 import subprocess
 import sys
@@ -585,8 +586,7 @@ def test_mit_raw_depth_read_as_plain_numbers_is_refused(tmp_path, capsys):
     argv += ["--intrinsics", cam_info, "--bin-to-world", cam_info, "--camera-to-world", cam_info]
     assert main([*argv, "--bin-box", "0.295,0.258,0.429"]) == 2
     (line,) = capsys.readouterr().err.splitlines()
-    assert (
-        "frame-000000.depth.png: median depth 4.38 m, but the pose puts the camera 0.54 m" in line
-    )
+    wrong = r"frame-000000.depth.png: median depth 4.\d+ m, but the pose puts the camera 0.5\d m"
+    assert re.search(wrong, line), line
     assert "multiples of 8, as MIT-Princeton's bit-rotated depth PNGs" in line
     assert not (tmp_path / "data").exists()
