@@ -315,13 +315,23 @@ def depth_in_box(depth, intrinsics, bin_from_camera, box, step: int = 4) -> tupl
 
 
 def check_depth_plausible(
-    depth, where: str, *, scale=None, intrinsics=None, bin_from_camera=None, box=None, fix=""
+    depth,
+    where: str,
+    *,
+    scale=None,
+    intrinsics=None,
+    bin_from_camera=None,
+    box=None,
+    fix="",
+    alternatives=None,
 ) -> None:
     """Refuse depth (metres, NaN = none) that a wrong depth scale or pose makes: a median
     outside ``DEPTH_WINDOW_M``; with the bin's geometry, a median more than
     ``DEPTH_DISTANCE_RATIO`` times off the camera's distance to the box, or fewer than
     ``LEAST_IN_BOX`` of the points in the box. One line: ``where``, the figure, the likely
-    fix (``fix``: how to keep the depth anyway)."""
+    fix (``fix``: how to keep the depth anyway); where most points miss the box, the pose's
+    inverse and ``alternatives`` (what was likely mistaken -> the pose it gives, e.g. a world
+    pose given the other way round) are tried, and the first that fits is named."""
     import numpy as np
 
     sampled = depth[::4, ::4]  # every 16th pixel: the figures of a whole frame, 16x faster
@@ -347,20 +357,32 @@ def check_depth_plausible(
         return
     share, distance = depth_in_box(depth, intrinsics, bin_from_camera, box)
     ratio = median / max(distance, 1e-6)
+    fits = share >= LEAST_IN_BOX and 1 / DEPTH_DISTANCE_RATIO <= ratio <= DEPTH_DISTANCE_RATIO
+    if fits:
+        return
+    mended = _mended_pose(depth, median, intrinsics, bin_from_camera, box, alternatives)
     if not 1 / DEPTH_DISTANCE_RATIO <= ratio <= DEPTH_DISTANCE_RATIO:
+        likely = mended or f"the depth scale is likely wrong{rescaled(ratio)}, or the pose"
         raise DataError(
             f"{where}: median depth {median:.3g} m, but the pose puts the camera {distance:.2f} m "
-            f"from the bin's centre ({ratio:.1f} x): the depth scale is likely wrong"
-            f"{rescaled(ratio)}, or the pose{keep}"
+            f"from the bin's centre ({ratio:.1f} x): {likely}{keep}"
         )
-    if share < LEAST_IN_BOX:
-        inverse, _ = depth_in_box(depth, intrinsics, np.linalg.inv(bin_from_camera), box)
-        likely = (
-            f"the pose is given the other way round (its inverse puts {inverse:.0%} in the box)"
-            if inverse >= LEAST_IN_BOX
-            else "check the pose (the camera in the bin frame, metres) and the box"
-        )
-        raise DataError(
-            f"{where}: only {share:.0%} of the depth points lie within {BOX_MARGIN_M:g} m of "
-            f"the bin box (at least {LEAST_IN_BOX:.0%} should): {likely}{keep}"
-        )
+    likely = mended or "check the pose (the camera in the bin frame, metres) and the box"
+    raise DataError(
+        f"{where}: only {share:.0%} of the depth points lie within {BOX_MARGIN_M:g} m of "
+        f"the bin box (at least {LEAST_IN_BOX:.0%} should): {likely}{keep}"
+    )
+
+
+def _mended_pose(depth, median, intrinsics, bin_from_camera, box, alternatives) -> str:
+    """What the first pose that fits the depth says was mistaken ("" where none fits): the
+    pose's inverse, then ``alternatives`` (what was mistaken -> the pose it gives)."""
+    import numpy as np
+
+    tried = {"the pose is given the other way round (its inverse": np.linalg.inv(bin_from_camera)}
+    for what, pose in {**tried, **(alternatives or {})}.items():
+        share, distance = depth_in_box(depth, intrinsics, pose, box)
+        ratio = median / max(distance, 1e-6)
+        if share >= LEAST_IN_BOX and 1 / DEPTH_DISTANCE_RATIO <= ratio <= DEPTH_DISTANCE_RATIO:
+            return f"{what} puts {share:.0%} of the points in the box)"
+    return ""

@@ -520,7 +520,7 @@ def test_depth_or_poses_that_miss_the_bin_are_refused_with_the_likely_fix(
     with pytest.raises(
         DataError,
         match=r"of the depth points lie within 0.1 m of the bin box.*"
-        r"the pose is given the other way round \(its inverse puts (9\d|100)% in",
+        r"the pose is given the other way round \(its inverse puts (9\d|100)% of the points in",
     ):
         own_import(tmp_path, frames, dest="turned", bin=turned)
     kept = own_import(
@@ -590,3 +590,26 @@ def test_mit_raw_depth_read_as_plain_numbers_is_refused(tmp_path, capsys):
     assert re.search(wrong, line), line
     assert "multiples of 8, as MIT-Princeton's bit-rotated depth PNGs" in line
     assert not (tmp_path / "data").exists()
+
+
+def test_world_poses_given_the_other_way_round_are_named(tmp_path, synthetic_frames):
+    frames = synthetic_frames[:2]
+    bin_to_world, camera_to_world = world_poses(frames, tmp_path, moving_bin=True)
+    own_import(
+        tmp_path,
+        frames,
+        bin=place_bin(
+            frames[0].bin_box, bin_to_world=bin_to_world, camera_to_world=camera_to_world
+        ),
+    )  # as given: plausible
+    turned = {f.name: np.linalg.inv(f.bin_pose).tolist() for f in frames}  # world-to-bin
+    bin_to_world.write_text(json.dumps(turned))
+    placed = place_bin(
+        frames[0].bin_box, bin_to_world=bin_to_world, camera_to_world=camera_to_world
+    )
+    with pytest.raises(
+        DataError,
+        match=r"--bin-to-world and --camera-to-world: the bin's pose is "
+        r"given the other way round \(world-to-bin; that puts \d+% of the points in the box\)",
+    ):
+        own_import(tmp_path, frames, dest="turned", bin=placed)

@@ -332,7 +332,9 @@ def _frame(key, paths, scale, intrinsics, bin, files, labels, candidates, accept
         image_id = int(key) if key.isdigit() else None
         matrix = intrinsics.for_frame(image_id, str(color_path))
         intrinsics.check_size(shape, color_path)
-    geometry = None if bin is None else (matrix, bin.bin_from_camera(key), bin.box)
+    geometry = None
+    if bin is not None:
+        geometry = (matrix, bin.bin_from_camera(key), bin.box, bin.mistaken(key))
     depth = None
     if depth_path is not None:
         depth = read_depth_file(depth_path, scale, shape, geometry, accept)

@@ -228,6 +228,22 @@ class BinPlacement(NamedTuple):
     pose_is_estimate: bool = False
     source: str = "the camera poses"
     notes: tuple[str, ...] = ()  # what the data set records about it (an estimated box)
+    world: tuple = ()  # (world_from_bin, world_from_camera) per frame name, where given so
+
+    def mistaken(self, frame: str) -> dict[str, np.ndarray]:
+        """The poses a user's likely mistakes with world poses give, by what was mistaken."""
+        poses = dict(self.world)
+        bin_pose, camera_pose = poses.get(frame, poses.get("*", (None, None)))
+        if bin_pose is None:
+            return {}
+        given = "--bin-to-world and --camera-to-world"
+        return {
+            f"{given}: the bin's pose is given the other way round (world-to-bin; that": bin_pose
+            @ camera_pose,
+            f"{given}: the camera's pose is given the other way round (world-to-camera; that": (
+                np.linalg.inv(bin_pose) @ np.linalg.inv(camera_pose)
+            ),
+        }
 
     def bin_from_camera(self, frame: str) -> np.ndarray:
         if self.pose is not None:
@@ -290,17 +306,19 @@ def _from_world(box, bin_to_world, camera_to_world, pose_is_estimate) -> BinPlac
     """camera_in_bin = inv(bin_to_world) @ camera_to_world, per frame where either is."""
     bin_pose, bin_poses = read_poses(bin_to_world, BIN_TO_WORLD)
     camera_pose, camera_poses = read_poses(camera_to_world, CAMERA_TO_WORLD)
-    if bin_pose is not None and camera_pose is not None:
-        return BinPlacement(box, np.linalg.inv(bin_pose) @ camera_pose, {}, pose_is_estimate)
+    if bin_pose is not None and camera_pose is not None:  # "*": every frame's
+        pose, world = np.linalg.inv(bin_pose) @ camera_pose, (("*", (bin_pose, camera_pose)),)
+        return BinPlacement(box, pose, {}, pose_is_estimate, world=world)
     names = sorted(set(bin_poses) | set(camera_poses))
-    per_frame = {}
+    world = {}
     for name in names:
         world_from_bin = bin_pose if bin_pose is not None else bin_poses.get(name)
         world_from_camera = camera_pose if camera_pose is not None else camera_poses.get(name)
         if world_from_bin is not None and world_from_camera is not None:
-            per_frame[name] = np.linalg.inv(world_from_bin) @ world_from_camera
+            world[name] = (world_from_bin, world_from_camera)
+    per_frame = {name: np.linalg.inv(b) @ c for name, (b, c) in world.items()}
     source = f"{bin_to_world} with {camera_to_world}"
-    return BinPlacement(box, None, per_frame, pose_is_estimate, source)
+    return BinPlacement(box, None, per_frame, pose_is_estimate, source, world=tuple(world.items()))
 
 
 def read_bin_file(path: str | Path, frame_name: Callable[[str], str] = str) -> BinPlacement:

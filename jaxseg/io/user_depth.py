@@ -21,7 +21,8 @@ def read_depth_file(
 ) -> np.ndarray:
     """Depth in metres (NaN = none) from a 16-bit PNG or a .npy of ``scale`` metres per
     unit; 0 or less = none. 8-bit depth is refused; so is depth that a wrong scale or pose
-    makes (``check_depth_plausible``, with ``geometry``: intrinsics, bin_from_camera, box),
+    makes (``check_depth_plausible``, with ``geometry``: intrinsics, bin_from_camera, box and
+    the alternative poses to try),
     unless ``accept``."""
     if path.suffix.lower() == ".npy":
         raw = read_npy(path)
@@ -52,7 +53,7 @@ def read_depth_file(
                 "read the scene itself (jaxseg fit SCENE) or decode with "
                 f"jaxseg.io.mit.decode_depth; {fix}"
             )
-        intrinsics, pose, box = geometry or (None, None, None)
+        intrinsics, pose, box, alternatives = geometry or (None, None, None, None)
         check_depth_plausible(
             depth,
             str(path),
@@ -61,6 +62,7 @@ def read_depth_file(
             bin_from_camera=pose,
             box=box,
             fix=fix,
+            alternatives=alternatives,
         )
     return depth
 
