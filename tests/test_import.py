@@ -613,3 +613,15 @@ def test_world_poses_given_the_other_way_round_are_named(tmp_path, synthetic_fra
         r"given the other way round \(world-to-bin; that puts \d+% of the points in the box\)",
     ):
         own_import(tmp_path, frames, dest="turned", bin=placed)
+
+
+def test_the_box_estimate_finds_a_synthetic_bins_walls(synthetic_frames):
+    from jaxseg.io.bin_estimate import bin_points, estimate_box
+
+    frames = synthetic_frames[:6]
+    points = [bin_points(f.depth, f.intrinsics, f.bin_from_camera) for f in frames]
+    box, truth = estimate_box(np.concatenate(points)), frames[0].bin_box
+    for field in ("depth", "right", "left", "ceiling"):
+        assert abs(getattr(box, field) - getattr(truth, field)) < 0.01, (field, box, truth)
+    with pytest.raises(DataError, match="--bin-box auto: only 0 depth points lie ahead"):
+        estimate_box(points[0] - [5.0, 0, 0])  # the poses put the bin far from the points

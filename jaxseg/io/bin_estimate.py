@@ -2,8 +2,8 @@
 (origin in the middle of the opening's bottom edge, x into the bin, y to the left, z up).
 
 Walls are planes: the back wall and the side walls crowd the densest 1 cm slices ahead and to
-either side of the bin's middle; the points under the ceiling fill a run of slices that ends at
-it (nothing is seen through it). An estimate: ``import`` says so and records it in the data
+either side of the bin's middle; the back wall's points end at the ceiling (the bin above shows
+only past the ceiling board's gap). An estimate: ``import`` says so and records it in the data
 set's notes; docs/own-frames.md gives its error on the sample scenes."""
 
 from __future__ import annotations
@@ -98,7 +98,10 @@ def estimate_box(points: np.ndarray, where: str = "--bin-box auto") -> BinBox:
     half = abs(half)  # the opening's middle is the origin: the walls at -W/2 and W/2
     on_back = (np.abs(x - back) < SLICE_M) & (np.abs(y) < half) & (z > 0.02) & (z < 0.6)
     if on_back.sum() < LEAST_POINTS // 10:
-        raise DataError(f"{where}: the back wall is hardly seen ({on_back.sum()} points)")
+        raise DataError(
+            f"{where}: the back wall is hardly seen ({on_back.sum()} depth points on it): give "
+            "the box (--bin-box W,H,D)"
+        )
     ceiling = run_end(z[on_back], float(np.median(z[on_back])), +1)  # a gap: the ceiling
     return check_bin_box(BinBox(back, -half, half, 0.0, ceiling), where)
 
