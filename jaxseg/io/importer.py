@@ -13,18 +13,19 @@ from typing import NamedTuple
 import cv2
 import numpy as np
 
-from ..checks import check_name, counted, json_kind
+from ..checks import check_name, counted, json_kind, shown
 from ..errors import DataError
-from ..files import read_image, read_json, read_npy, read_rgb
+from ..files import read_image, read_json, read_rgb
 from ..frame import Frame
 from .generic import write_generic_dataset
+from .generic.read import IMPLAUSIBLE_DEPTH_NOTE
 from .rig import BinPlacement, Intrinsics, check_depth_scale
+from .user_depth import estimated_bin, read_depth_file
 
 IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".bmp", ".ppm", ".pgm")  # what files.read_image reads
 DEPTH_SUFFIXES = (".png", ".npy")
 ROLE_WORDS = ("color", "colour", "rgb", "image", "depth")  # dropped from file names
 _ROLE = re.compile(rf"(^|[._-])({'|'.join(ROLE_WORDS)})(?=$|[._-])", re.IGNORECASE)
-DEPTH_RANGE_M = (0.05, 20.0)  # a median depth outside: the depth scale is wrong
 NO_BIN_NOTE = (
     "no bin box: the whole image counts as the bin, and the features dist2shelf, height3d and "
     "height2d are missing (colour, edge and miss3d only); give the bin's box and pose for all six"
@@ -105,36 +106,6 @@ def _check_keys(keys: Sequence[str], colors: Sequence[Path]) -> None:
         seen[key.lower()] = path
 
 
-def read_depth_file(path: Path, scale: float, shape: tuple[int, int]) -> np.ndarray:
-    """Depth in metres (NaN = none) from a 16-bit PNG or a .npy of ``scale`` metres per
-    unit; 0 or less = none. A median depth outside ``DEPTH_RANGE_M`` is a wrong scale."""
-    if path.suffix.lower() == ".npy":
-        raw = read_npy(path)
-    else:
-        raw = read_image(path, cv2.IMREAD_UNCHANGED)
-    if raw.ndim != 2 or raw.dtype.kind not in "uif":
-        raise DataError(
-            f"{path}: depth must be one channel of numbers, not {raw.dtype} {raw.shape}"
-        )
-    if raw.shape != shape:
-        raise DataError(
-            f"{path}: depth is {raw.shape[1]} x {raw.shape[0]}, its colour image "
-            f"{shape[1]} x {shape[0]} (depth must be registered to colour)"
-        )
-    with np.errstate(invalid="ignore"):
-        depth = np.where(raw > 0, raw.astype(np.float64) * scale, np.nan).astype(np.float32)
-    valid = depth[np.isfinite(depth)]
-    if valid.size:
-        median = float(np.median(valid))
-        low, high = DEPTH_RANGE_M
-        if not low <= median <= high:
-            raise DataError(
-                f"{path}: median depth {median:.4g} m with depth scale {scale:g} m per unit: "
-                f"outside {low}-{high} m, so the scale is wrong (0.001 for millimetres)"
-            )
-    return depth
-
-
 class Labels(NamedTuple):
     """Label masks: ``pattern`` names a frame's files with ``{frame}`` and ``{object}`` (one
     PNG per object per frame; non-zero = the object), or with ``{frame}`` only (an instance
@@ -146,17 +117,23 @@ class Labels(NamedTuple):
 
 def read_label_values(path: str | Path) -> dict[int, str]:
     """A name map JSON: pixel value -> object name (``{"1": "book", "2": "cup"}``)."""
-    info = read_json(Path(path))
+    return label_values(read_json(Path(path)), str(path))
+
+
+def label_values(info, where: str) -> dict[int, str]:
+    """Pixel value -> object name from a parsed name map (``where`` names it in errors)."""
     if not isinstance(info, dict) or not info:
-        raise DataError(f"{path} must map pixel values to object names, not {json_kind(info)}")
+        raise DataError(f"{where} must map pixel values to object names, not {json_kind(info)}")
     values = {}
     for key, name in info.items():
-        if not (key.isascii() and key.isdigit() and 0 < int(key) < 65536):
-            raise DataError(f"{path}: {key!r} is not a pixel value from 1 to 65535")
+        if not (key.isascii() and key.isdigit() and len(key) < 6 and 0 < int(key) < 65536):
+            raise DataError(
+                f"{where}: {shown(key, quote=True)} is not a pixel value from 1 to 65535"
+            )
         try:
             values[int(key)] = check_name(name, "object")
         except DataError as error:
-            raise DataError(f"{path}: value {key}: {error}") from None
+            raise DataError(f"{where}: value {key}: {error}") from None
     return values
 
 
@@ -238,6 +215,7 @@ def import_frames(
     name: str | None = None,
     overwrite: bool = False,
     progress: Callable[[int], None] | None = None,
+    accept_implausible_depth: bool = False,
 ) -> Imported:
     """Make a generic data set at ``dest`` from a user's files.
 
@@ -253,6 +231,8 @@ def import_frames(
         the labels show. A candidate without a mask in a labelled frame is not in view.
       pairing: "stem" (colour and depth named alike) or "order" (sorted order).
       name, overwrite, progress: as ``write_generic_dataset``'s.
+      accept_implausible_depth: keep depth that ``check_depth_plausible`` refuses (the data
+        set records it in a note, and its reader does not check it again).
     """
     colors = list_files(color, IMAGE_SUFFIXES, "colour files")
     depths = None if depth is None else list_files(depth, DEPTH_SUFFIXES, "depth files")
@@ -273,20 +253,25 @@ def import_frames(
     candidates = _candidates(objects, found, labels)
     for key, _, _ in pairs if bin is not None else ():
         bin.bin_from_camera(key)  # every frame has its pose, before anything is written
+    if bin is not None and bin.box is None:
+        bin = estimated_bin(bin, pairs, depth_scale, intrinsics, accept_implausible_depth)
     notes = () if bin is not None else (NO_BIN_NOTE,)
+    recorded = [*getattr(bin, "notes", ())]
+    if accept_implausible_depth and depths is not None:
+        recorded.append(IMPLAUSIBLE_DEPTH_NOTE)
 
     def frames() -> Iterator[Frame]:
         for key, color_path, depth_path in pairs:
             yield _frame(
                 key,
-                color_path,
-                depth_path,
+                (color_path, depth_path),
                 depth_scale,
                 intrinsics,
                 bin,
                 found.get(key),
                 labels,
                 candidates,
+                accept_implausible_depth,
             )
 
     labelled = tuple(key for key, _, _ in pairs if found.get(key))
@@ -297,10 +282,11 @@ def import_frames(
         dest,
         name=name,
         splits={split: members for split, members in splits.items() if members},
+        notes=recorded,
         overwrite=overwrite,
         progress=progress,
     )
-    return Imported(folder, tuple(key for key, _, _ in pairs), labelled, notes)
+    return Imported(folder, tuple(key for key, _, _ in pairs), labelled, (*notes, *recorded))
 
 
 def _disowned(found: dict) -> dict:
@@ -337,14 +323,21 @@ def _candidates(objects, found: dict, labels: Labels | None) -> tuple[str, ...]:
     return candidates
 
 
-def _frame(key, color_path, depth_path, scale, intrinsics, bin, files, labels, candidates):
+def _frame(key, paths, scale, intrinsics, bin, files, labels, candidates, accept):
+    color_path, depth_path = paths
     color = read_rgb(color_path)
     shape = color.shape[:2]
-    depth = None if depth_path is None else read_depth_file(depth_path, scale, shape)
     matrix = None
     if intrinsics is not None:
         image_id = int(key) if key.isdigit() else None
         matrix = intrinsics.for_frame(image_id, str(color_path))
+        intrinsics.check_size(shape, color_path)
+    geometry = None
+    if bin is not None:
+        geometry = (matrix, bin.bin_from_camera(key), bin.box, bin.mistaken(key))
+    depth = None
+    if depth_path is not None:
+        depth = read_depth_file(depth_path, scale, shape, geometry, accept)
     masks = None
     if files:
         shown = read_labels(files, labels, shape)
