@@ -2,8 +2,8 @@
 and 8 labelled training frames, scored on the test frames.
 
     python experiments/label_budget.py --train apc2016-mit-binB:0-7 --test apc2016-mit-binB:8-14
-    python experiments/label_budget.py --name synthetic-scene --train scene:3:8 \\
-        --test scene:3:15 --test-frames 8-14
+    python experiments/label_budget.py --name synthetic-scene --train scene:1:8 \\
+        --test scene:1:15 --test-frames 8-14
 
 For each budget k, ``--draws`` random k-frame subsets of the training frames (seeded; every
 subset where there are fewer) are drawn. On each: the paper's parameters with histograms fitted

@@ -1,5 +1,5 @@
 """Where a result came from: the commit and the header line every result table starts with (the
-line experiments/pages.py reads). Imports nothing of jaxseg's, so scripts that drive another
+command, its seconds, the commit). Imports nothing of jaxseg's, so scripts that drive another
 checkout can use it."""
 
 from __future__ import annotations

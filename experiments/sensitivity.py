@@ -59,7 +59,23 @@ def sweep(model: jaxseg.Model, tests, args, names=tuple(SLOTS)) -> dict:
                 rows[name] = sweep_one(model, split, base, name, centre[name])
                 bar.update()
         out[split.label] = {"f05": round(base.summary.f05, 6), "parameters": rows}
+        out[split.label]["_pairs"] = base.pairs  # for learned_minus_paper; not written
     return out
+
+
+def learned_minus_paper(results: dict) -> dict:
+    """Per test set: the learned centre's F0.5 minus the paper's, with its paired interval
+    (and the pairs taken out of ``results``)."""
+    pairs = {
+        name: {label: t.pop("_pairs") for label, t in c["tests"].items()}
+        for name, c in results.items()
+    }
+    if "learned" not in pairs:
+        return {}
+    return {
+        label: data.interval_json(bootstrap_difference([(paper, pairs["learned"][label])]))
+        for label, paper in pairs["paper"].items()
+    }
 
 
 def sweep_one(model, split, base, name: str, centre: float) -> dict:
@@ -202,8 +218,10 @@ def main(argv=None) -> None:
         name: {"params": describe(model.params), "tests": sweep(model, tests, args, names)}
         for name, model in models.items()
     }
+    difference = learned_minus_paper(results)
     fig = plot(results, args.name)
     numbers = {"scene": args.name, "learn_seconds": learn_seconds, "centres": results}
+    numbers["learned_minus_paper"] = difference
     numbers["grid"] = {"factors": list(FACTORS), "p_uni": list(P_UNI_GRID)}
     harness.write_outputs(args, fig, report(results), numbers)
 
