@@ -21,7 +21,8 @@ LINK = re.compile(r"!?\[[^\]]*\]\(([^)\s]+)\)")
 
 
 def load_pages_script():
-    spec = importlib.util.spec_from_file_location("pages", ROOT / "experiments" / "pages.py")
+    path = ROOT / "experiments" / "results_page.py"
+    spec = importlib.util.spec_from_file_location("results_page", path)
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
     return module
@@ -38,12 +39,20 @@ def anchors(path):
     return {slug(m[1]) for m in re.finditer(r"^#+ (.+)$", text, flags=re.M)}
 
 
-def test_experiment_pages_are_generated_from_the_results():
+def test_results_page_and_readme_block_are_generated_from_the_results():
     pages = load_pages_script()
-    page = ROOT / "experiments" / "README.md"
-    assert page.read_text() == pages.build_page(), "run python experiments/pages.py"
+    page = ROOT / "docs" / "results.md"
+    assert page.read_text() == pages.build_page(), "run python experiments/results_page.py"
     readme = (ROOT / "README.md").read_text()
-    assert readme == pages.build_readme(readme), "run python experiments/pages.py"
+    assert readme == pages.build_readme(readme), "run python experiments/results_page.py"
+
+
+def test_experiments_readme_is_an_index_of_every_script():
+    text = (ROOT / "experiments" / "README.md").read_text()
+    assert len(text.splitlines()) <= 200
+    scripts = sorted(p.name for p in (ROOT / "experiments").glob("*.py"))
+    missing = [name for name in scripts + ["run_all.sh"] if f"`{name}`" not in text]
+    assert not missing, f"experiments/README.md does not list {missing}"
 
 
 def test_readme_is_short_and_opens_with_the_two_commands():

@@ -14,8 +14,12 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "experiments"))
 import ablate_learned  # noqa: E402
 import compare_models  # noqa: E402
 import fig4_objects  # noqa: E402
+import label_budget  # noqa: E402
 import learning_ceiling  # noqa: E402
 import learning_spread  # noqa: E402
+import research_data  # noqa: E402
+import results_page  # noqa: E402
+import sensitivity  # noqa: E402
 
 from jaxseg import JaxsegError, fit_model, make_params, paper_params, save_model  # noqa: E402
 
@@ -119,3 +123,109 @@ def test_parameters_of_another_model_are_fitted_on_the_training_frames(
     assert compare_models.named_file("a=b=c") == ("a", "b=c")
     with pytest.raises(JaxsegError, match="expected NAME=FILE, got 'moved.json'"):
         compare_models.named_file("moved.json")
+
+
+def write_json(path, record):
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(record))
+
+
+def test_results_page_shows_missing_inputs_as_not_yet_run(tmp_path):
+    page = results_page.build_page(tmp_path)
+    for section in ("Paper vs learned", "black-box tuners", "sensitivity", "Label budget"):
+        assert section in page
+    assert page.count(results_page.NOT_RUN) == 7  # one per section, none of them failing
+    block = results_page.readme_block(tmp_path)
+    assert results_page.NOT_RUN in block and "docs/results.md" in block
+
+
+def test_results_page_renders_every_gain_with_its_interval(tmp_path):
+    difference = {"value": 0.031, "ci95": [0.004, 0.058]}
+    budget = {
+        "1": {"summary": {"draws": 3, "paper": 0.5, "learned": None, "difference": None}},
+        "8": {"summary": {"draws": 1, "paper": 0.56, "learned": 0.591, "difference": difference}},
+    }
+    write_json(tmp_path / "label_budget" / "sceneA.json", {"scene": "sceneA", "budgets": budget})
+    sweep = {
+        "f05": 0.6,
+        "parameters": {
+            "sigma_hue": {"plateau": True, "largest_effect": 0.0, "range": 0.004},
+            "p_uni_edge": {"plateau": False, "largest_effect": -0.12, "range": 0.2},
+        },
+    }
+    centres = {"paper": {"tests": {"t": sweep}}, "learned": {"tests": {"t": sweep}}}
+    loss = {"value": -0.02, "ci95": [-0.05, -0.001]}
+    write_json(
+        tmp_path / "sensitivity" / "sceneA.json",
+        {"centres": centres, "learned_minus_paper": {"t": loss}},
+    )
+    write_json(
+        tmp_path / "compare" / "ab.json",
+        {"f05_a": 0.5, "f05_b": 0.52, "difference": 0.02, "ci95": [-0.01, 0.05]},
+    )
+    page = results_page.build_page(tmp_path)
+    assert "| sceneA | test | 0.560 | 0.591 | +0.031 (+0.004 .. +0.058) | learned better |" in page
+    assert "-0.020 (-0.050 .. -0.001) | paper better" in page
+    assert "+0.020 (-0.010 .. +0.050) | no clear difference" in page
+    assert "matter: p_uni_edge -0.120 (F0.5 range 0.200); 1 of 2 on a plateau" in page
+    assert "| 1 | 3 | 0.500 | learn refuses |" in page
+    assert "+0.031 (+0.004 .. +0.058)" in results_page.readme_block(tmp_path)
+    assert results_page.NOT_RUN in page  # tuners, transfer, figures and speed: absent here
+
+
+def test_mean_difference_of_one_draw_is_the_paired_bootstrap(synthetic_model, synthetic_prepared):
+    from jaxseg import evaluate
+    from jaxseg.stats import bootstrap_difference
+
+    test = synthetic_prepared._replace(
+        frames=synthetic_prepared.frames[6:12], features=synthetic_prepared.features[6:12]
+    )
+    a = evaluate(synthetic_model, test).pairs
+    other = research_data.with_natural(synthetic_model.params, "posterior_sigma", 1.0)
+    b = evaluate(synthetic_model.with_params(other), test).pairs
+    ours = research_data.mean_difference([(a, b)])
+    theirs = research_data.interval_json(bootstrap_difference([(a, b)]))
+    assert ours == theirs and ours["ci95"][0] <= ours["value"] <= ours["ci95"][1]
+    twice = research_data.mean_difference([(a, b), (a, a)])  # the mean of b - a and of 0
+    assert twice["value"] == pytest.approx(ours["value"] / 2, abs=1e-6)
+
+
+def test_label_budget_draws_distinct_seeded_subsets():
+    assert label_budget.draws(8, 2, 3, 0) == label_budget.draws(8, 2, 3, 0)
+    assert label_budget.draws(8, 2, 3, 0) != label_budget.draws(8, 2, 3, 1)
+    assert len(label_budget.draws(8, 1, 10, 0)) == 8  # every subset where there are fewer
+    assert all(len(d) == 4 and len(set(d)) == 4 for d in label_budget.draws(8, 4, 5, 0))
+
+
+@pytest.mark.slow
+def test_sensitivity_sweeps_each_parameter_around_its_centre(tmp_path, synthetic_prepared):
+    argv = ["--train", "synthetic:0-5", "--test", "synthetic:6-11", "--name", "tiny"]
+    argv += ["--synthetic-frames", "12", "--synthetic-seed", "3", "--no-learned", "-q"]
+    argv += ["--parameters", "posterior_sigma,p_uni_edge", "--out", str(tmp_path)]
+    sensitivity.main(argv)
+    record = json.loads((tmp_path / "tiny.json").read_text())
+    sweeps = record["centres"]["paper"]["tests"]["synthetic:6-11"]["parameters"]
+    assert list(sweeps) == ["posterior_sigma", "p_uni_edge"]
+    sigma = sweeps["posterior_sigma"]
+    assert sigma["values"] == [1.0, 2.0, 4.0, 8.0, 16.0]
+    centre = sigma["values"].index(4.0)
+    assert sigma["difference"][centre] == {"value": 0.0, "ci95": [0.0, 0.0]}
+    assert all(0 <= f <= 1 for f in sigma["f05"]) and max(sigma["f05"]) > min(sigma["f05"])
+    real = [research_data.excludes_zero(d["ci95"]) for d in sigma["difference"]]
+    assert sigma["plateau"] == (not any(real))
+    assert len(sweeps["p_uni_edge"]["values"]) == 7  # the grid holds the centre, 0.4
+    assert cv2.imread(str(tmp_path / "tiny.png")).shape[2] == 3
+
+
+@pytest.mark.slow
+def test_label_budget_with_one_frame_scores_the_paper_only(tmp_path):
+    argv = ["--train", "scene:3:2", "--test", "scene:3:4", "--test-frames", "2-3"]
+    argv += ["--budgets", "1", "--draws", "2", "--name", "tiny", "--out", str(tmp_path), "-q"]
+    label_budget.main(argv)
+    record = json.loads((tmp_path / "tiny.json").read_text())
+    summary = record["budgets"]["1"]["summary"]
+    assert summary["draws"] == 2 and summary["learned"] is None and "2 frames" in summary["note"]
+    assert [row["frames"] for row in record["budgets"]["1"]["draws"]] == [[0], [1]]
+    assert 0 <= summary["paper"] <= 1
+    with pytest.raises(JaxsegError, match="include training frame"):
+        label_budget.main([*argv[:4], "--test-frames", "1-2", *argv[6:], "--force"])
