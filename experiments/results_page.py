@@ -16,351 +16,29 @@ shown as a value, never as a gain.
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 from pathlib import Path
+
+from results_sections import (
+    NOT_RUN,
+    faithfulness,
+    in_short,
+    label_budget,
+    paper_vs_learned,
+    paper_vs_learned_rows,
+    sensitivity,
+    speed,
+    table,
+    transfer,
+    tuners,
+)
 
 ROOT = Path(__file__).resolve().parent.parent
 RESULTS = ROOT / "experiments" / "results"
 PAGE = ROOT / "docs" / "results.md"
 README = ROOT / "README.md"
-LINK = "../experiments/results"  # the results folder as seen from docs/
 BEGIN = "<!-- results:begin (made by python experiments/results_page.py) -->"
 END = "<!-- results:end -->"
-NOT_RUN = "not yet run"
-SCENES = ("apc2016-mit-binB", "apc2016-mit-pencilcup", "synthetic-scene", "synthetic")
-FIGURE_SETS = ("apc2016-mit-binB", "synthetic", "benchmark")
-
-
-def read(path: Path) -> dict | None:
-    """A result file's JSON, or None where it is missing or unreadable."""
-    try:
-        return json.loads(path.read_text())
-    except (OSError, ValueError):
-        return None
-
-
-def records(folder: Path) -> dict[str, dict]:
-    """Every readable JSON of a results folder, by file stem, in SCENES order then by name."""
-    found = {p.stem: read(p) for p in sorted(folder.glob("*.json"))} if folder.is_dir() else {}
-    found = {name: record for name, record in found.items() if record is not None}
-    return dict(sorted(found.items(), key=lambda item: (order(item[0]), item[0])))
-
-
-def order(name: str) -> int:
-    return SCENES.index(name) if name in SCENES else len(SCENES)
-
-
-def gain(difference: dict | None) -> str:
-    """``+0.025 (+0.003 .. +0.052)``; with no interval recorded, says so.
-
-    >>> gain({"value": 0.025, "ci95": [0.003, 0.052]})
-    '+0.025 (+0.003 .. +0.052)'
-    >>> gain(None)
-    '-'
-    """
-    if difference is None:
-        return "-"
-    if difference.get("ci95") is None:
-        return f"{difference['value']:+.3f} (no interval: < 2 frames)"
-    low, high = difference["ci95"]
-    return f"{difference['value']:+.3f} ({low:+.3f} .. {high:+.3f})"
-
-
-def verdict(difference: dict | None) -> str:
-    """Whether an interval says B beats A, loses, or cannot tell.
-
-    >>> verdict({"value": 0.02, "ci95": [-0.01, 0.05]})
-    'no clear difference'
-    """
-    if difference is None or difference.get("ci95") is None:
-        return "-"
-    low, high = difference["ci95"]
-    return "learned better" if low > 0 else "paper better" if high < 0 else "no clear difference"
-
-
-def table(headers: list[str], rows: list[list]) -> list[str]:
-    """Markdown table lines; floats with three decimals."""
-
-    def cell(value):
-        return f"{value:.3f}" if isinstance(value, float) else str(value)
-
-    lines = ["| " + " | ".join(headers) + " |", "|" + "---|" * len(headers)]
-    return lines + ["| " + " | ".join(cell(v) for v in row) + " |" for row in rows]
-
-
-def paper_vs_learned_rows(results: Path) -> list[list]:
-    """Rows (scene, test frames, paper, learned, learned - paper, verdict, source): the label
-    budget's 8-frame run, the sensitivity runs' centres, ``jaxseg compare`` files."""
-    rows = []
-    for name, record in records(results / "label_budget").items():
-        budget = record.get("budgets", {}).get("8")
-        if budget and budget["summary"]["learned"] is not None:
-            s = budget["summary"]
-            source = f"[label_budget]({LINK}/label_budget/{name}.json), 8 frames"
-            rows.append(
-                [
-                    name,
-                    "test",
-                    s["paper"],
-                    s["learned"],
-                    gain(s["difference"]),
-                    verdict(s["difference"]),
-                    source,
-                ]
-            )
-    for name, record in records(results / "sensitivity").items():
-        centres = record.get("centres", {})
-        for test, difference in (record.get("learned_minus_paper") or {}).items():
-            source = f"[sensitivity]({LINK}/sensitivity/{name}.json) centres"
-            rows.append(
-                [
-                    name,
-                    test,
-                    centres["paper"]["tests"][test]["f05"],
-                    centres["learned"]["tests"][test]["f05"],
-                    gain(difference),
-                    verdict(difference),
-                    source,
-                ]
-            )
-    for name, record in records(results / "compare").items():
-        difference = {"value": record["difference"], "ci95": record.get("ci95")}
-        rows.append(
-            [
-                name,
-                record.get("data", "-"),
-                record["f05_a"],
-                record["f05_b"],
-                gain(difference),
-                verdict(difference),
-                f"[jaxseg compare]({LINK}/compare/{name}.json)",
-            ]
-        )
-    return rows
-
-
-def paper_vs_learned(results: Path) -> list[str]:
-    rows = paper_vs_learned_rows(results)
-    lines = ["## Paper vs learned", ""]
-    lines.append(
-        "The paper's hand-tuned parameters against `jaxseg.learn_parameters` with its default "
-        "configuration, both fitted on the scene's training frames only (real scenes: frames "
-        "0-7, tested on 8-14; the synthetic benchmark: lab-train, tested on lab-test and "
-        "venue-test), with the 95 % paired bootstrap interval over test frames of learned "
-        "minus paper."
-    )
-    lines.append("")
-    if not rows:
-        return lines + [f"*{NOT_RUN}* (experiments/label_budget.py, sensitivity.py).", ""]
-    headers = [
-        "scene",
-        "test",
-        "paper F0.5",
-        "learned F0.5",
-        "learned - paper (95 %)",
-        "verdict",
-        "from",
-    ]
-    return lines + table(headers, rows) + [""]
-
-
-def tuners(results: Path) -> list[str]:
-    lines = ["## Gradient descent against black-box tuners", ""]
-    found = records(results / "tuners")
-    if not found:
-        return lines + [f"*{NOT_RUN}* (experiments/tuners.py).", ""]
-    lines.append(
-        "Cross-validated F0.5 on the training frames (what each method optimises) and test "
-        "F0.5 of its best point, at the gradient learn's wall-clock budget (1x) and more. "
-        "These files record no intervals: the test figures are values, not gains."
-    )
-    lines.append("")
-    rows = []
-    for name, record in found.items():
-        g = record.get("gradient", {})
-        rows.append([name, "paper", "-", record.get("paper", {}).get("test", "-"), "-"])
-        rows.append(
-            [
-                name,
-                "gradient (learn)",
-                g.get("kept_cv", "-"),
-                g.get("test", "-"),
-                f"{record.get('budget_seconds', {}).get('1x', 0):.0f} s",
-            ]
-        )
-        for tuner, row in record.get("summary", {}).items():
-            reach = row.get("gradient_reaches_at")
-            rows.append(
-                [
-                    name,
-                    tuner,
-                    row.get("cv", "-"),
-                    row.get("test", "-"),
-                    "-" if reach is None else f"gradient reaches its CV at {reach:.0f} s",
-                ]
-            )
-        lines.append(f"![tuners {name}]({LINK}/tuners/{name}.png)")
-    lines.append("")
-    return lines + table(["scene", "method", "CV F0.5", "test F0.5", "time"], rows) + [""]
-
-
-def sensitivity(results: Path) -> list[str]:
-    lines = ["## How much hand tuning does the method need? (sensitivity)", ""]
-    found = records(results / "sensitivity")
-    lines.append(
-        "Each of the 19 parameters moved alone around the paper's values and around the "
-        "learned ones (sigmas, shelf prior, trust x0.25 .. x4; p_uni 0.02 .. 0.98), F0.5 per "
-        "value on the test frames. A parameter is on a plateau where every value's paired "
-        "interval of (value - centre) includes 0; otherwise its largest real effect is given."
-    )
-    lines.append("")
-    if not found:
-        return lines + [f"*{NOT_RUN}* (experiments/sensitivity.py).", ""]
-    for name, record in found.items():
-        lines.append(f"**{name}**")
-        lines.append("")
-        for centre, result in record["centres"].items():
-            for test, sweep in result["tests"].items():
-                lines.append(
-                    f"- around {centre}, {test} (F0.5 {sweep['f05']:.3f}): "
-                    + headline(sweep["parameters"])
-                )
-        lines += ["", f"![sensitivity {name}]({LINK}/sensitivity/{name}.png)", ""]
-    return lines
-
-
-def headline(parameters: dict) -> str:
-    """Which parameters matter (largest real effect first) and how many sit on a plateau.
-
-    >>> headline({"a": {"plateau": True, "largest_effect": 0.0, "range": 0.01},
-    ...           "b": {"plateau": False, "largest_effect": -0.2, "range": 0.3}})
-    'matter: b -0.200 (F0.5 range 0.300); 1 of 2 on a plateau'
-    """
-    real = sorted(
-        (p for p in parameters.items() if not p[1]["plateau"]),
-        key=lambda p: -abs(p[1]["largest_effect"]),
-    )
-    shown = ", ".join(
-        f"{n} {r['largest_effect']:+.3f} (F0.5 range {r['range']:.3f})" for n, r in real[:4]
-    )
-    flat = sum(r["plateau"] for r in parameters.values())
-    return f"matter: {shown or 'none'}; {flat} of {len(parameters)} on a plateau"
-
-
-def label_budget(results: Path) -> list[str]:
-    lines = ["## Label budget: from how many labelled frames does learning pay?", ""]
-    found = records(results / "label_budget")
-    lines.append(
-        "Paper and learned parameters fitted on k labelled training frames (several seeded "
-        "draws of the subset), scored on the test frames; the mean difference's interval is "
-        "over test frames (each resample shared by every draw). Learning cross-validates "
-        "leave-one-frame-out, so with 1 frame `learn` refuses and the paper's values are all "
-        "a user gets."
-    )
-    lines.append("")
-    if not found:
-        return lines + [f"*{NOT_RUN}* (experiments/label_budget.py).", ""]
-    for name, record in found.items():
-        rows = []
-        for k, budget in record["budgets"].items():
-            s = budget["summary"]
-            learned = "learn refuses" if s["learned"] is None else s["learned"]
-            rows.append(
-                [
-                    k,
-                    s["draws"],
-                    s["paper"],
-                    learned,
-                    gain(s["difference"]),
-                    verdict(s["difference"]),
-                ]
-            )
-        lines += [f"**{name}**", ""]
-        lines += table(
-            ["frames", "draws", "paper F0.5", "learned F0.5", "learned - paper (95 %)", "verdict"],
-            rows,
-        )
-        lines += ["", f"![label budget {name}]({LINK}/label_budget/{name}.png)", ""]
-    return lines
-
-
-def transfer(results: Path) -> list[str]:
-    lines = ["## Transfer", ""]
-    record = read(results / "transfer" / "transfer.json")
-    if record is None:
-        return lines + [f"*{NOT_RUN}* (experiments/transfer.py).", ""]
-    rows = [
-        [
-            c["cell"],
-            "yes" if c["held_out"] else "no",
-            c["paper"],
-            c["single-scene"],
-            c["multi-scene + augmentation"],
-        ]
-        for c in record["cells"]
-    ]
-    means = record["mean_held_out"]
-    lines.append(
-        "Parameters learned on one scene or on many, used on another scene's tables (point "
-        "values; this file records no intervals, so no gain is claimed from it). Mean over "
-        f"held-out cells: paper {means['paper']:.3f}, single-scene {means['single-scene']:.3f}, "
-        f"multi-scene {means['multi-scene + augmentation']:.3f}: a shared set does not beat the "
-        "paper's on every held-out scene, so learning per scene is the way."
-    )
-    lines.append("")
-    headers = ["cell", "held out", "paper", "single-scene", "multi-scene + augmentation"]
-    return lines + table(headers, rows) + ["", f"![transfer]({LINK}/transfer/transfer.png)", ""]
-
-
-def faithfulness(results: Path) -> list[str]:
-    lines = ["## Faithfulness to the paper", ""]
-    rows = []
-    for name in FIGURE_SETS:
-        record = read(results / name / "fig4.json")
-        for test, result in (record or {}).get("results", {}).items():
-            s = result["all"]
-            rows.append([test, s["precision"], s["recall"], s["f05"], s["pairs"]])
-    if not rows:
-        return lines + [f"*{NOT_RUN}* (experiments/fig4_objects.py).", ""]
-    lines.append(
-        "The paper's configuration (all six features, its hand-tuned values), fitted on the "
-        "training frames. The paper quotes P 0.91, R 0.73, F0.5 0.864 for its APC run; on this "
-        "binB split the authors' own code scores 0.530 (0.649 with colour and edge only), "
-        "measured in an earlier session (the notebook: `git show 11aeece:experiments/README.md`)."
-    )
-    lines.append("")
-    lines += table(["test set", "P", "R", "F0.5", "pairs"], rows) + [""]
-    links = []
-    for name in FIGURE_SETS:
-        tables = sorted((results / name).glob("fig*.md")) if (results / name).is_dir() else []
-        links += [f"[{name}/{p.stem}]({LINK}/{name}/{p.name})" for p in tables]
-    return lines + ["Every figure's table: " + ", ".join(links) + ".", ""]
-
-
-def speed(results: Path) -> list[str]:
-    lines = ["## Speed", ""]
-    profile = read(results / "benchmark" / "profile.json")
-    end = read(results / "benchmark" / "end_to_end.json")
-    if profile is None and end is None:
-        return lines + [f"*{NOT_RUN}* (experiments/profile_segmentation.py).", ""]
-    if profile is not None:
-        wall = profile["wall_ms_per_frame"].get("after, wall", {})
-        load = ", ".join(f"{v:.1f}" for v in profile["load_average"])
-        lines.append(
-            f"binB, ms per frame (wall, median of {profile['repeats']} rounds, "
-            f"{profile['cpu_count']} cores, load average {load}): segmentation of all targets "
-            f"{wall.get('segment', 0):.1f}, features {wall.get('features', 0):.1f}, end to end "
-            f"{wall.get('all', 0):.1f} ([table]({LINK}/benchmark/profile.md))."
-        )
-    if end is not None:
-        run = end["runs"].get("after", {}).get("500", {})
-        lines.append(
-            f"`jaxseg segment` over 500 frames: {run.get('frames_per_second', 0):.1f} frames/s "
-            f"wall, peak {run.get('peak_rss_mib', 0):.0f} MiB "
-            f"([table]({LINK}/benchmark/end_to_end.md)); docs/performance.md has the rest."
-        )
-    return lines + [""]
 
 
 def build_page(results: Path = RESULTS) -> str:
@@ -376,6 +54,7 @@ def build_page(results: Path = RESULTS) -> str:
         "",
     ]
     for section in (
+        in_short,
         paper_vs_learned,
         tuners,
         sensitivity,

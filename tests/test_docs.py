@@ -3,6 +3,7 @@ every relative link points to a file (and heading) that exists."""
 
 import importlib.util
 import re
+import sys
 from pathlib import Path
 
 import pytest
@@ -21,6 +22,7 @@ LINK = re.compile(r"!?\[[^\]]*\]\(([^)\s]+)\)")
 
 
 def load_pages_script():
+    sys.path.insert(0, str(ROOT / "experiments"))  # its sections module lies beside it
     path = ROOT / "experiments" / "results_page.py"
     spec = importlib.util.spec_from_file_location("results_page", path)
     module = importlib.util.module_from_spec(spec)

@@ -134,7 +134,7 @@ def test_results_page_shows_missing_inputs_as_not_yet_run(tmp_path):
     page = results_page.build_page(tmp_path)
     for section in ("Paper vs learned", "black-box tuners", "sensitivity", "Label budget"):
         assert section in page
-    assert page.count(results_page.NOT_RUN) == 7  # one per section, none of them failing
+    assert page.count(results_page.NOT_RUN) == 8  # one per section, none of them failing
     block = results_page.readme_block(tmp_path)
     assert results_page.NOT_RUN in block and "docs/results.md" in block
 
