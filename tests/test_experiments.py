@@ -213,7 +213,8 @@ def test_sensitivity_sweeps_each_parameter_around_its_centre(tmp_path, synthetic
     assert all(0 <= f <= 1 for f in sigma["f05"]) and max(sigma["f05"]) > min(sigma["f05"])
     real = [research_data.excludes_zero(d["ci95"]) for d in sigma["difference"]]
     assert sigma["plateau"] == (not any(real))
-    assert len(sweeps["p_uni_edge"]["values"]) == 7  # the grid holds the centre, 0.4
+    assert len(sweeps["p_uni_edge"]["values"]) == 8  # the grid and its centre, 0.4
+    assert 0.4 in sweeps["p_uni_edge"]["values"]
     assert cv2.imread(str(tmp_path / "tiny.png")).shape[2] == 3
 
 
