@@ -4,7 +4,7 @@ learns (its default config) on the training frames.
 
     python experiments/sensitivity.py --train apc2016-mit-binB:0-7 --test apc2016-mit-binB:8-14
     python experiments/sensitivity.py --name synthetic --train bench:lab-train:25 \\
-        --test bench:lab-test:12 --test bench:venue-test:12
+        --test bench:lab-test:10 --test bench:venue-test:10
 
 Each parameter is swept alone over a grid in its natural units (sigmas, the shelf prior and the
 trust exponents x0.25, x0.5, x2, x4 of the centre; p_uni over 0.02 .. 0.98), the others held at
