@@ -183,7 +183,7 @@ def main(argv=None) -> None:
     if max(budgets) > len(train.prepared.frames):
         raise jaxseg.JaxsegError(f"a budget of {max(budgets)} frames > the training frames")
     results = {}
-    for k in budgets:
+    for k in run_order(budgets):
         chosen = draws(len(train.prepared.frames), k, args.draws, args.seed)
         rows = harness.for_each(
             chosen, f"{k} frames", args, lambda d: run_draw(train, test, d, args)
@@ -194,8 +194,21 @@ def main(argv=None) -> None:
             row.pop("learned_pairs", None)
         results[str(k)] = {"summary": summary, "draws": rows}
         print(f"{k} frames: {summary}", flush=True)
-    fig = plot(results, args.name)
-    harness.write_outputs(args, fig, report(results), {"scene": args.name, "budgets": results})
+        shown = {str(b): results[str(b)] for b in budgets if str(b) in results}
+        numbers = {"scene": args.name, "complete": len(shown) == len(budgets), "budgets": shown}
+        harness.write_outputs(args, plot(shown, args.name), report(shown), numbers)
+
+
+def run_order(budgets: list[int]) -> list[int]:
+    """The budgets in the order they are run (and written as they finish): those too small to
+    learn, then the largest, then the rest from the smallest.
+
+    >>> run_order([1, 2, 4, 8])
+    [1, 8, 2, 4]
+    """
+    small = [k for k in budgets if k < MIN_LEARN_FRAMES]
+    rest = [k for k in budgets if k >= MIN_LEARN_FRAMES]
+    return small + rest[-1:] + rest[:-1]
 
 
 if __name__ == "__main__":

@@ -63,13 +63,9 @@ def sweep(model: jaxseg.Model, tests, args, names=tuple(SLOTS)) -> dict:
     return out
 
 
-def learned_minus_paper(results: dict) -> dict:
-    """Per test set: the learned centre's F0.5 minus the paper's, with its paired interval
-    (and the pairs taken out of ``results``)."""
-    pairs = {
-        name: {label: t.pop("_pairs") for label, t in c["tests"].items()}
-        for name, c in results.items()
-    }
+def learned_minus_paper(pairs: dict) -> dict:
+    """Per test set: the learned centre's F0.5 minus the paper's, with its paired interval.
+    ``pairs``: centre name -> test set -> the centre's scored pairs."""
     if "learned" not in pairs:
         return {}
     return {
@@ -208,22 +204,24 @@ def main(argv=None) -> None:
         raise jaxseg.JaxsegError(f"--parameters: no parameter {unknown[0]!r}; see jaxseg.params")
     train = data.load(args.train, args)
     tests = [data.load(spec, args) for spec in args.test]
-    models = {"paper": harness.fit(train)}
-    learn_seconds = None
+    results, pairs, learned = {}, {}, {"seconds": None}
+
+    def centre(name: str, model: jaxseg.Model) -> None:
+        tests_swept = sweep(model, tests, args, names)
+        pairs[name] = {label: t.pop("_pairs") for label, t in tests_swept.items()}
+        results[name] = {"params": describe(model.params), "tests": tests_swept}
+        numbers = {"scene": args.name, "learn_seconds": learned["seconds"], "centres": results}
+        numbers["complete"] = name == "learned" or args.no_learned
+        numbers["learned_minus_paper"] = learned_minus_paper(pairs)
+        numbers["grid"] = {"factors": list(FACTORS), "p_uni": list(P_UNI_GRID)}
+        harness.write_outputs(args, plot(results, args.name), report(results), numbers)
+
+    centre("paper", harness.fit(train))  # written at once: a long run leaves this much
     if not args.no_learned:
         start = time.perf_counter()
-        models["learned"] = jaxseg.learn_parameters(train.prepared).model
-        learn_seconds = round(time.perf_counter() - start, 1)
-    results = {
-        name: {"params": describe(model.params), "tests": sweep(model, tests, args, names)}
-        for name, model in models.items()
-    }
-    difference = learned_minus_paper(results)
-    fig = plot(results, args.name)
-    numbers = {"scene": args.name, "learn_seconds": learn_seconds, "centres": results}
-    numbers["learned_minus_paper"] = difference
-    numbers["grid"] = {"factors": list(FACTORS), "p_uni": list(P_UNI_GRID)}
-    harness.write_outputs(args, fig, report(results), numbers)
+        model = jaxseg.learn_parameters(train.prepared).model
+        learned["seconds"] = round(time.perf_counter() - start, 1)
+        centre("learned", model)
 
 
 if __name__ == "__main__":
