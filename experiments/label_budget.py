@@ -105,7 +105,13 @@ def plot(budgets: dict, title: str):
     ks = [int(k) for k in budgets]
     for key, color in (("paper", "tab:blue"), ("learned", "tab:orange")):
         xs = [k for k in ks if budgets[str(k)]["summary"][key] is not None]
-        left.plot(xs, [budgets[str(k)]["summary"][key] for k in xs], "-", color=color, label=key)
+        left.plot(
+            xs,
+            [budgets[str(k)]["summary"][key] for k in xs],
+            "-s",
+            color=color,
+            label=f"{key} (mean)",
+        )
         for k in xs:
             values = [row[key] for row in budgets[str(k)]["draws"]]
             left.plot([k] * len(values), values, "o", ms=3, color=color, alpha=0.5)
