@@ -70,7 +70,12 @@ def build_page(results: Path = RESULTS) -> str:
 def readme_block(results: Path = RESULTS) -> str:
     """README's results block: paper vs learned with intervals, and where the rest is."""
     rows = paper_vs_learned_rows(results)
-    lines = [row[:5] for row in rows if "label_budget" in row[6] or "sensitivity" in row[6]]
+    budget = {row[0] for row in rows if "label_budget" in row[6]}  # the same runs as sensitivity's
+    lines = [
+        row[:5]
+        for row in rows
+        if "label_budget" in row[6] or ("sensitivity" in row[6] and row[0] not in budget)
+    ]
     body = table(["scene", "test", "paper F0.5", "learned F0.5", "learned - paper (95 %)"], lines)
     text = "\n".join(body) if lines else f"*{NOT_RUN}*"
     return f"{text}\n\nAll conclusions, with figures: [docs/results.md](docs/results.md)."

@@ -82,7 +82,7 @@ def paper_vs_learned_rows(results: Path) -> list[list]:
             rows.append(
                 [
                     name,
-                    "test",
+                    "8-14",
                     s["paper"],
                     s["learned"],
                     gain(s["difference"]),

@@ -164,12 +164,13 @@ def test_results_page_renders_every_gain_with_its_interval(tmp_path):
         {"f05_a": 0.5, "f05_b": 0.52, "difference": 0.02, "ci95": [-0.01, 0.05]},
     )
     page = results_page.build_page(tmp_path)
-    assert "| sceneA | test | 0.560 | 0.591 | +0.031 (+0.004 .. +0.058) | learned better |" in page
+    assert "| sceneA | 8-14 | 0.560 | 0.591 | +0.031 (+0.004 .. +0.058) | learned better |" in page
     assert "-0.020 (-0.050 .. -0.001) | paper better" in page
     assert "+0.020 (-0.010 .. +0.050) | no clear difference" in page
     assert "matter: p_uni_edge -0.120 (F0.5 range 0.200); 1 of 2 on a plateau" in page
     assert "| 1 | 3 | 0.500 | learn refuses |" in page
-    assert "+0.031 (+0.004 .. +0.058)" in results_page.readme_block(tmp_path)
+    block = results_page.readme_block(tmp_path)
+    assert "+0.031 (+0.004 .. +0.058)" in block and "-0.020" not in block  # sceneA once
     assert results_page.NOT_RUN in page  # tuners, transfer, figures and speed: absent here
 
 
