@@ -7,12 +7,13 @@ learns (its default config) on the training frames.
         --test bench:lab-test:10 --test bench:venue-test:10
 
 Each parameter is swept alone over a grid in its natural units (sigmas, the shelf prior and the
-trust exponents x0.25, x0.5, x2, x4 of the centre; p_uni over 0.02 .. 0.98), the others held at
-the centre. Per value: F0.5 on each test set and the paired 95 % bootstrap interval (over test
-frames) of value's F0.5 minus centre's. A parameter sits on a plateau where every difference's
-interval includes 0. Features are computed once; only the tables, posteriors and segments are
-made anew. Writes results/sensitivity/<name>.json, .md and .png (small multiples). This is
-analysis, not tuning: nothing is chosen on the test frames.
+trust exponents x0.25, x0.5, x2, x4 of the centre; p_uni over 0.02 .. 0.98; ``--grid coarse``:
+x0.25, x4 and p_uni 0.02, 0.3, 0.7, 0.98), the others held at the centre. Per value: F0.5 on
+each test set and the paired 95 % bootstrap interval (over test frames) of value's F0.5 minus
+centre's. A parameter sits on a plateau where every difference's interval includes 0. Features
+are computed once; only the tables, posteriors and segments are made anew. Writes
+results/sensitivity/<name>.json, .md and .png (small multiples), after the paper's centre and
+again after the learned one. This is analysis, not tuning: nothing is chosen on the test frames.
 """
 
 from __future__ import annotations
@@ -27,11 +28,14 @@ import jaxseg
 from jaxseg.params import SLOTS, describe
 from jaxseg.stats import bootstrap_difference
 
-FACTORS = (0.25, 0.5, 2.0, 4.0)  # multiples of the centre, for the positive parameters
-P_UNI_GRID = (0.02, 0.1, 0.3, 0.5, 0.7, 0.9, 0.98)  # uniform-mixture weights tried
+# Per grid: multiples of the centre for the positive parameters, and the p_uni values tried.
+GRIDS = {
+    "fine": ((0.25, 0.5, 2.0, 4.0), (0.02, 0.1, 0.3, 0.5, 0.7, 0.9, 0.98)),
+    "coarse": ((0.25, 4.0), (0.02, 0.3, 0.7, 0.98)),
+}
 
 
-def grid(name: str, centre: float) -> list[float]:
+def grid(name: str, centre: float, which: str = "fine") -> list[float]:
     """The values of parameter ``name`` tried around ``centre`` (the centre among them).
 
     >>> grid("sigma_hue", 3.0)
@@ -39,10 +43,11 @@ def grid(name: str, centre: float) -> list[float]:
     >>> len(grid("p_uni_color", 0.2))
     8
     """
+    factors, p_uni = GRIDS[which]
     if name.startswith("p_uni_"):
-        values = set(P_UNI_GRID) | {centre}
+        values = set(p_uni) | {centre}
     else:
-        values = {centre * factor for factor in FACTORS} | {centre}
+        values = {centre * factor for factor in factors} | {centre}
     return sorted(round(v, 6) for v in values)
 
 
@@ -56,7 +61,7 @@ def sweep(model: jaxseg.Model, tests, args, names=tuple(SLOTS)) -> dict:
         rows = {}
         with harness.progress(len(names), f"sweep {split.label}", args.quiet, "parameter") as bar:
             for name in names:
-                rows[name] = sweep_one(model, split, base, name, centre[name])
+                rows[name] = sweep_one(model, split, base, name, centre[name], args.grid)
                 bar.update()
         out[split.label] = {"f05": round(base.summary.f05, 6), "parameters": rows}
         out[split.label]["_pairs"] = base.pairs  # for learned_minus_paper; not written
@@ -74,10 +79,10 @@ def learned_minus_paper(pairs: dict) -> dict:
     }
 
 
-def sweep_one(model, split, base, name: str, centre: float) -> dict:
+def sweep_one(model, split, base, name: str, centre: float, which: str = "fine") -> dict:
     """One parameter's sweep on one test set."""
     values, f05s, differences = [], [], []
-    for value in grid(name, centre):
+    for value in grid(name, centre, which):
         if value == round(centre, 6):
             pairs = base.pairs
         else:
@@ -189,6 +194,9 @@ def ci_text(ci) -> str:
 
 def main(argv=None) -> None:
     parser = harness.parser(__doc__, "sensitivity")
+    parser.add_argument(
+        "--grid", choices=list(GRIDS), default="fine", help="values per parameter (default fine)"
+    )
     parser.add_argument("--no-learned", action="store_true", help="only around the paper's values")
     parser.add_argument("--parameters", help="comma-separated names (default: all 19)")
     args = parser.parse_args(argv)
@@ -213,7 +221,8 @@ def main(argv=None) -> None:
         numbers = {"scene": args.name, "learn_seconds": learned["seconds"], "centres": results}
         numbers["complete"] = name == "learned" or args.no_learned
         numbers["learned_minus_paper"] = learned_minus_paper(pairs)
-        numbers["grid"] = {"factors": list(FACTORS), "p_uni": list(P_UNI_GRID)}
+        factors, p_uni = GRIDS[args.grid]
+        numbers["grid"] = {"name": args.grid, "factors": list(factors), "p_uni": list(p_uni)}
         harness.write_outputs(args, plot(results, args.name), report(results), numbers)
 
     centre("paper", harness.fit(train))  # written at once: a long run leaves this much
