@@ -23,6 +23,7 @@ import time
 import harness
 import matplotlib.pyplot as plt
 import research_data as data
+from matplotlib.ticker import FuncFormatter, NullFormatter
 
 import jaxseg
 from jaxseg.params import SLOTS, describe
@@ -144,6 +145,8 @@ def plot(results: dict, title: str):
                 ax.axvline(row["centre"], color=color, lw=0.5, ls=":")
         if not name.startswith("p_uni_"):
             ax.set_xscale("log")
+            ax.xaxis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:g}"))
+            ax.xaxis.set_minor_formatter(NullFormatter())
         ax.set_title(name, fontsize=8)
         ax.tick_params(labelsize=7)
         ax.grid(alpha=0.3)
