@@ -211,8 +211,28 @@ def sensitivity(results: Path) -> list[str]:
     return lines
 
 
+def flat_nearby(row: dict) -> bool | None:
+    """Whether the grid's next values either side of the centre differ from it by no more than
+    chance (both intervals include 0); None where the sweep lacks its differences.
+
+    >>> near = [{"ci95": [-0.1, 0.1]}, {"ci95": [0, 0]}, {"ci95": [0.01, 0.2]}]
+    >>> flat_nearby({"centre": 1.0, "values": [0.5, 1.0, 2.0], "difference": near})
+    False
+    """
+    if "values" not in row or row["centre"] not in row["values"]:
+        return None
+    at = row["values"].index(row["centre"])
+    near = row["difference"][max(at - 1, 0) : at + 2]
+    return not any(_off_zero(d.get("ci95")) for d in near)
+
+
+def _off_zero(ci) -> bool:
+    return ci is not None and (ci[0] > 0 or ci[1] < 0)
+
+
 def headline(parameters: dict) -> str:
-    """Which parameters matter (largest real effect first) and how many sit on a plateau.
+    """Which parameters matter (largest real effect first), how many sit on a plateau over the
+    whole grid, and how many are flat at the next grid values either side of the centre.
 
     >>> headline({"a": {"plateau": True, "largest_effect": 0.0, "range": 0.01},
     ...           "b": {"plateau": False, "largest_effect": -0.2, "range": 0.3}})
@@ -226,7 +246,14 @@ def headline(parameters: dict) -> str:
         f"{n} {r['largest_effect']:+.3f} (F0.5 range {r['range']:.3f})" for n, r in real[:4]
     )
     flat = sum(r["plateau"] for r in parameters.values())
-    return f"matter: {shown or 'none'}; {flat} of {len(parameters)} on a plateau"
+    text = f"matter: {shown or 'none'}; {flat} of {len(parameters)} on a plateau"
+    nearby = [flat_nearby(r) for r in parameters.values()]
+    if None not in nearby:
+        moving = [n for n, near in zip(parameters, nearby) if not near]
+        text += f", {nearby.count(True)} flat at the next grid values either side" + (
+            f" (not: {', '.join(moving)})" if moving else ""
+        )
+    return text
 
 
 def label_budget(results: Path) -> list[str]:
@@ -359,7 +386,8 @@ def in_short(results: Path) -> list[str]:
     if rows:
         verdicts = [row[5] for row in rows]
         lines.append(
-            f"- Learned vs paper on {len(rows)} test sets: learned better (interval above 0) on "
+            f"- Learned vs paper on {len(rows)} test set{'s' if len(rows) != 1 else ''}: "
+            "learned better (interval above 0) on "
             f"{verdicts.count('learned better')}, paper better on "
             f"{verdicts.count('paper better')}, no clear difference on "
             f"{verdicts.count('no clear difference')}."
