@@ -199,7 +199,7 @@ def sensitivity(results: Path) -> list[str]:
     if not found:
         return lines + [f"*{NOT_RUN}* (experiments/sensitivity.py).", ""]
     for name, record in found.items():
-        lines.append(f"**{name}**")
+        lines.append(f"**{name}**{grid_text(record.get('grid'))}")
         lines.append("")
         for centre, result in record["centres"].items():
             for test, sweep in result["tests"].items():
@@ -209,6 +209,19 @@ def sensitivity(results: Path) -> list[str]:
                 )
         lines += ["", f"![sensitivity {name}]({LINK}/sensitivity/{name}.png)", ""]
     return lines
+
+
+def grid_text(grid: dict | None) -> str:
+    """The grid a sensitivity run used, for its heading.
+
+    >>> grid_text({"name": "coarse", "factors": [0.25, 4.0], "p_uni": [0.02, 0.98]})
+    ' (coarse grid: x0.25, x4 the centre; p_uni 0.02, 0.98)'
+    """
+    if not grid:
+        return ""
+    factors = ", ".join(f"x{f:g}" for f in grid["factors"])
+    p_uni = ", ".join(f"{p:g}" for p in grid["p_uni"])
+    return f" ({grid.get('name', 'fine')} grid: {factors} the centre; p_uni {p_uni})"
 
 
 def flat_nearby(row: dict) -> bool | None:
