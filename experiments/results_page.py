@@ -19,17 +19,15 @@ import argparse
 import sys
 from pathlib import Path
 
+from results_context import faithfulness, speed, transfer
 from results_sections import (
     NOT_RUN,
-    faithfulness,
     in_short,
     label_budget,
     paper_vs_learned,
     paper_vs_learned_rows,
     sensitivity,
-    speed,
     table,
-    transfer,
     tuners,
 )
 
