@@ -334,6 +334,19 @@ def in_short(results: Path) -> list[str]:
             f"- Sensitivity: {flat} of {total} (parameter, centre, test set) sweeps sit on a "
             f"plateau; the largest real effects on F0.5: {shown or 'none'}."
         )
+    pays = []
+    for name, record in records(results / "label_budget").items():
+        wins = [
+            int(k)
+            for k, b in record["budgets"].items()
+            if verdict(b["summary"]["difference"]) == "learned better"
+        ]
+        pays.append(f"{name} from {min(wins)}" if wins else f"{name}: not at the budgets run")
+    if pays:
+        lines.append(
+            "- Label budget, fewest labelled frames at which learned beats paper (interval above "
+            f"0): {'; '.join(pays)} (1 frame: learn refuses, paper only)."
+        )
     if len(lines) == 2:
         lines.append(f"*{NOT_RUN}*.")
     return lines + [""]
