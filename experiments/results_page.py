@@ -22,6 +22,7 @@ from pathlib import Path
 from results_context import faithfulness, speed, transfer
 from results_sections import (
     NOT_RUN,
+    distinct_rows,
     in_short,
     label_budget,
     paper_vs_learned,
@@ -68,12 +69,7 @@ def build_page(results: Path = RESULTS) -> str:
 def readme_block(results: Path = RESULTS) -> str:
     """README's results block: paper vs learned with intervals, and where the rest is."""
     rows = paper_vs_learned_rows(results)
-    budget = {row[0] for row in rows if "label_budget" in row[6]}  # the same runs as sensitivity's
-    lines = [
-        row[:5]
-        for row in rows
-        if "label_budget" in row[6] or ("sensitivity" in row[6] and row[0] not in budget)
-    ]
+    lines = [row[:5] for row in distinct_rows(rows) if "compare" not in row[6]]
     body = table(["scene", "test", "paper F0.5", "learned F0.5", "learned - paper (95 %)"], lines)
     text = "\n".join(body) if lines else f"*{NOT_RUN}*"
     return f"{text}\n\nAll conclusions, with figures: [docs/results.md](docs/results.md)."

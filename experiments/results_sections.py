@@ -120,6 +120,13 @@ def paper_vs_learned_rows(results: Path) -> list[list]:
     return rows
 
 
+def distinct_rows(rows: list[list]) -> list[list]:
+    """Each scene once: a sensitivity run's centres repeat the label budget's 8-frame run of the
+    same scene (the same fit and learn on frames 0-7), so those rows are left out."""
+    budget = {row[0] for row in rows if "label_budget" in row[6]}
+    return [row for row in rows if not ("sensitivity" in row[6] and row[0] in budget)]
+
+
 def paper_vs_learned(results: Path) -> list[str]:
     rows = paper_vs_learned_rows(results)
     lines = ["## Paper vs learned", ""]
@@ -308,7 +315,7 @@ def label_budget(results: Path) -> list[str]:
 def in_short(results: Path) -> list[str]:
     """The headline: where learning wins or loses by its interval, and the parameters that
     matter most (by their largest real effect over every sensitivity run)."""
-    rows = paper_vs_learned_rows(results)
+    rows = distinct_rows(paper_vs_learned_rows(results))
     lines = ["## In short", ""]
     if rows:
         verdicts = [row[5] for row in rows]
