@@ -163,7 +163,19 @@ def test_results_page_renders_every_gain_with_its_interval(tmp_path):
         tmp_path / "compare" / "ab.json",
         {"f05_a": 0.5, "f05_b": 0.52, "difference": 0.02, "ci95": [-0.01, 0.05]},
     )
+    tuner_row = {"cv": 0.7, "test": 0.61, "gradient_reaches_at": 12.0, "reaches_gradient_at": None}
+    write_json(
+        tmp_path / "tuners" / "sceneA.json",
+        {
+            "paper": {"cv": 0.6, "test": 0.56},
+            "gradient": {"kept_cv": 0.72, "test": 0.59},
+            "budget_seconds": {"1x": 30.0, "5x": 150.0},
+            "summary": {"optuna 1x": tuner_row},
+        },
+    )
     page = results_page.build_page(tmp_path)
+    assert "| sceneA | gradient (learn) | 0.720 | 0.590 | 30 s |" in page
+    assert "| sceneA | optuna 1x | 0.700 | 0.610 | gradient reaches its CV at 12 s |" in page
     assert "| sceneA | 8-14 | 0.560 | 0.591 | +0.031 (+0.004 .. +0.058) | learned better |" in page
     assert "-0.020 (-0.050 .. -0.001) | paper better" in page
     assert "+0.020 (-0.010 .. +0.050) | no clear difference" in page
