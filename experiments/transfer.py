@@ -9,7 +9,8 @@ variants (learning rate, trust, frozen parameters, kinds of augmentation); every
 variant is scored on four held-out scenes, each cross-validated on its own frames: binB 0-7,
 pencilcup 0-7 and synthetic scenes 50 and 51. The variant and step of each set are chosen by
 the mean over the held-out scenes it may see: without pencilcup (for the pencilcup cell),
-without binB (for binB's), and with both (the shipped set, ``--params learned``). No test frame
+without binB (for binB's), and with both (transfer-all.json: once shipped as ``--params
+learned``, withdrawn after it lost on a real held-out scene). No test frame
 is seen by learning or choosing.
 
 Every cell fits the histograms on the test scene's own training frames (real scenes 0-7, the
@@ -35,7 +36,7 @@ import jaxseg
 from jaxseg.learn import LearnConfig
 from jaxseg.learn.augment import GEOMETRIC, KINDS, PHOTOMETRIC, Augmentation
 from jaxseg.learn.scenes import Scene, learn_scenes
-from jaxseg.parameter_sets.sets import parameter_set, save_parameter_set, shipped_path
+from jaxseg.parameter_sets.sets import parameter_set, save_parameter_set
 from jaxseg.synthetic import generate_split
 from jaxseg.synthetic.scenes import generate_scene
 
@@ -200,8 +201,6 @@ def main() -> None:
         params = from_lists(choice["params"])
         save_parameter_set(parameter_set(params, info), MODELS / f"transfer-{purpose}.json")
         learned[purpose] = (params, info)
-    shipped = jaxseg.load_model(MODELS / "transfer-all.json")  # selected on both real scenes
-    save_parameter_set(shipped, shipped_path("learned"))
     single = {name: jaxseg.load_model(MODELS / file).params for name, file in SINGLE.items()}
     paper = jaxseg.paper_params()
     cells = [  # (test on, held out, histograms, test, single, multi)

@@ -68,15 +68,22 @@ def test_fit_with_params_takes_the_files_parameters_and_the_datas_histograms(
     assert main(["-q", "fit", str(data), "--params", str(tmp_path / "no.json"), "-o", "x"]) == 2
 
 
-def test_the_shipped_set_loads_and_names_the_scenes_it_was_learned_on():
-    from jaxseg.parameter_sets.sets import shipped_path
+def test_the_withdrawn_shipped_set_is_refused_in_one_line_that_says_to_learn_per_scene(
+    tmp_path, synthetic_frames, capsys
+):
+    from jaxseg.errors import ModelFileError
+    from jaxseg.io import write_generic_dataset
+    from jaxseg.parameter_sets import NAMES
 
-    params, info = load_parameter_set("learned")
-    learned_on = info["params_learned_on"]
-    assert len(learned_on["scenes"]) >= 2 and learned_on["selected_on"]
-    model = load_model(shipped_path("learned"))
-    assert model.objects == ("shelf",) and "transfer.py" in model.info["command"]
-    assert describe(model.params) == describe(params)
+    with pytest.raises(ModelFileError, match="withdrawn.*jaxseg learn"):
+        load_parameter_set("learned")
+    assert "learned" not in NAMES
+    data = write_generic_dataset(synthetic_frames[:2], tmp_path / "two")
+    out = tmp_path / "fitted.json"
+    assert main(["-q", "fit", str(data), "--params", "learned", "-o", str(out)]) == 2
+    error = capsys.readouterr().err.strip().splitlines()
+    assert len(error) == 1 and "withdrawn" in error[0] and "jaxseg learn" in error[0]
+    assert not out.exists()
 
 
 def options(model, config):

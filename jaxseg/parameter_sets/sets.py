@@ -12,7 +12,7 @@ from ..model import Model
 from ..model_file import load_model, save_model
 from ..params import Params, paper_params
 from ..tables import MAX_BINS
-from . import NAMES, PAPER, SHIPPED
+from . import NAMES, PAPER, SHIPPED, WITHDRAWN
 
 
 def shipped_path(name: str) -> Path:
@@ -23,9 +23,12 @@ def shipped_path(name: str) -> Path:
 def load_parameter_set(spec: str) -> tuple[Params, dict]:
     """The parameters of ``spec`` ("paper", a shipped set's name, or a model file's path) and
     what they record of where they come from (``{"params": spec, ...}``, the file's learning
-    info where it has one); a file that is not a model is a ``ModelFileError`` naming it."""
+    info where it has one); a withdrawn set's name (``WITHDRAWN``), or a file that is not a
+    model, is a ``ModelFileError`` in one line."""
     if spec == PAPER:
         return paper_params(), {"params": PAPER}
+    if spec in WITHDRAWN and not Path(spec).exists():
+        raise ModelFileError(WITHDRAWN[spec])
     path = shipped_path(spec) if spec in SHIPPED else Path(spec)
     if spec not in SHIPPED and not path.exists():
         raise ModelFileError(
