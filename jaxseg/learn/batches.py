@@ -61,13 +61,16 @@ def make_batches(
     batch_size: int = BATCH_SIZE,
     leave_one_out: bool = True,
     scored: Scored | None = None,
+    slots: int | None = None,
 ) -> list[LearnBatch]:
     """Leave-one-frame-out training batches grouped by canvas; every batch has as many candidate
     slots as the most crowded training frame (so one compile serves all), and short batches are
     filled with copies that count no pairs; a batch holds at most as many frames as there are.
     With ``leave_one_out=False`` every frame is scored with ``model``'s own tables (for frames
     the model was not fitted on). ``scored`` gives the frames to score instead of ``prepared``'s
-    (altered copies, ``augment``): each with the tables of the training frames but its source."""
+    (altered copies, ``augment``): each with the tables of the training frames but its source.
+    ``slots`` fixes the candidate slots (at least the most crowded frame's), so that batches of
+    different frame subsets share one compiled shape."""
     scored = scored or Scored(prepared, list(range(len(prepared.frames))))
     frames = scored.prepared
     batch_size = min(batch_size, len(frames.frames))  # no padding beyond the frames there are
@@ -78,7 +81,7 @@ def make_batches(
         total = np.asarray(model.counts)
         per_frame = [np.zeros_like(total)] * len(prepared.frames)
     held = [per_frame[source] for source in scored.sources]
-    slots = 1 + max(len(frame.candidates) for frame in frames.frames)
+    slots = max(slots or 0, 1 + max(len(frame.candidates) for frame in frames.frames))
     rows = [model.rows(frame.candidates) for frame in frames.frames]
     return [
         _batch(frames, batch, slots, held, total)

@@ -14,7 +14,10 @@ from ..constants import TEMPERATURE
 from ..errors import JaxsegError
 
 STEPS = 150
-LEARNING_RATE = 0.05
+LEARNING_RATE = 0.2
+SELECTIONS = ("cv", "early-stop")  # how learn_parameters chooses how far to move (docs/learning.md)
+FOLDS = 2
+CHECKPOINTS = (5, 10, 20, 30)
 MAX_COUNT_SETTING = 10**9  # the most steps, frames per batch, ... a run is given
 
 
@@ -32,8 +35,13 @@ class LearnConfig:
         "sigma_hue", "p_uni_edge", "posterior_sigma", "trust_color", ...).
       l2: weight of the squared distance of the unconstrained parameters from their starting
         values, added to the loss (a prior centred on them).
-      eval_every: validate every this many steps (and before the first).
-      patience: stop after this many validations without improvement.
+      eval_every: validate every this many steps (and before the first; "early-stop").
+      patience: stop after this many validations without improvement ("early-stop").
+      select: "cv" (``crossval``: the steps, or the start kept, chosen by ``folds``-fold
+        cross-validation of the training frames over ``checkpoints``) or "early-stop" (the
+        best step of one descent, validated every ``eval_every`` steps).
+      folds: the folds of the training frames that "cv" learns and scores on.
+      checkpoints: the step counts "cv" compares (those up to ``steps``).
 
     >>> LearnConfig(learning_rate=-1.0)
     Traceback (most recent call last):
@@ -50,11 +58,19 @@ class LearnConfig:
     l2: float = 0.0
     eval_every: int = 10
     patience: int = 5
+    select: str = "cv"
+    folds: int = FOLDS
+    checkpoints: Sequence[int] = CHECKPOINTS
 
     def __post_init__(self):
         object.__setattr__(self, "frozen", tuple(self.frozen))
+        object.__setattr__(self, "checkpoints", tuple(self.checkpoints))
         self._check_frozen()
         self._check_numbers()
+        if self.select not in SELECTIONS:
+            raise JaxsegError(f"select must be one of {', '.join(SELECTIONS)}, got {self.select!r}")
+        if not self.checkpoints:
+            raise JaxsegError("checkpoints must name at least one step count")
 
     def _check_numbers(self) -> None:
         from ..checks import is_finite_number, is_number  # here: JAX only once it is needed
@@ -65,6 +81,8 @@ class LearnConfig:
             "batch_size": self.batch_size,
             "eval_every": self.eval_every,
             "patience": self.patience,
+            "folds": self.folds,
+            **{f"checkpoint {stop}": stop for stop in self.checkpoints},
         }
         for name, value in (positive | counts | {"l2": self.l2}).items():
             if not is_number(value):

@@ -141,8 +141,11 @@ def learn_parameters(
     ``config`` says.
 
     Starts from ``init``'s parameters and features when given (else the paper's values and
-    ``features``). Every ``config.eval_every`` steps (and before the first) the hard pipeline's
-    F0.5 is measured on ``val`` (frames apart from the training frames, by name), or, without
+    ``features``). By default (no ``val``, ``config.select == "cv"``) how far to move from the
+    start, or whether to keep it exactly, is chosen by cross-validation of the training frames
+    (``crossval``; its choice and gain interval in the model's info). Otherwise every
+    ``config.eval_every`` steps (and before the first) the hard pipeline's F0.5 is measured on
+    ``val`` (frames apart from the training frames, by name), or, without
     ``val``, cross-validated on the training frames (each frame segmented by the model of the
     others; ``check_frames``); the best parameters are kept and training stops after
     ``config.patience`` measurements without improvement, or when the loss is no longer finite
@@ -166,6 +169,8 @@ def learn_parameters(
         params=init.params if init is not None else None,
         info={"learned": True, **(info or {})},
     )
+    if val is None and config.select == "cv":
+        return learned_by_cross_validation(train, model, config, progress)
     batches = make_batches(train, model, batch_size=config.batch_size)
     batches = [gradient.step_data(batch) for batch in batches]
     loss_and_grad = loss_function(model, config.temperature)
@@ -191,6 +196,19 @@ def learn_parameters(
     )
     validation = "validation frames" if val is not None else "training frames, cross-validated"
     return descent.learned(model, validation)
+
+
+def learned_by_cross_validation(train, model, config, progress) -> Learned:
+    """``learn_parameters`` with ``config.select == "cv"`` (``crossval``)."""
+    from .crossval import learn_by_cross_validation
+
+    learned, path, choice = learn_by_cross_validation(train, model, config, progress)
+    where = f"training frames, {config.folds}-fold cross-validated"
+    stopped = path.stopped or (
+        "the start kept: cross-validation found no gain" if choice.kept_start
+        else f"after {counted(choice.steps, 'step')}, as cross-validation chose"
+    )
+    return Learned(learned, path.history, choice.steps, path.seconds_per_step, where, stopped)
 
 
 class Descent(NamedTuple):
