@@ -196,7 +196,9 @@ def test_learning_improves_the_soft_score_and_the_model_is_usable(
     tmp_path, small, synthetic_prepared
 ):
     train, _, _ = small
-    learned = learn_parameters(train, LearnConfig(steps=8, learning_rate=0.1, batch_size=2))
+    learned = learn_parameters(
+        train, LearnConfig(steps=8, learning_rate=0.1, batch_size=2, select="early-stop")
+    )
     assert isinstance(learned, Learned) and len(learned.history) == 9
     scores = [step.train_f05 for step in learned.history[1:]]
     assert scores[-1] > scores[0]
@@ -217,7 +219,9 @@ def test_frozen_parameters_keep_their_values(small):
     assert all(frozen_mask(LearnConfig())[name] for name in trust) and len(trust) == 6
     frozen = ["sigma_hue", "posterior_sigma", "p_uni_edge"]
     heard = []
-    config = LearnConfig(steps=6, learning_rate=0.1, batch_size=2, eval_every=2, frozen=frozen)
+    config = LearnConfig(
+        steps=6, learning_rate=0.1, batch_size=2, eval_every=2, frozen=frozen, select="early-stop"
+    )
     learned = learn_parameters(
         train, config, on_validation=lambda step, best: heard.append((step, best))
     )
@@ -280,7 +284,9 @@ def test_the_pull_is_the_gradient_of_l2_times_the_squared_distance(small):
 
 def test_training_stops_when_the_loss_is_no_longer_finite(small):
     train, _, _ = small
-    config = LearnConfig(steps=6, learning_rate=1e6, batch_size=2, eval_every=10)
+    config = LearnConfig(
+        steps=6, learning_rate=1e6, batch_size=2, eval_every=10, select="early-stop"
+    )
     learned = learn_parameters(train, config)
     assert learned.stopped.endswith(
         "the loss is not finite (the learning rate may be too large, or the temperature too small)"
@@ -303,7 +309,9 @@ def interrupt_at(step: int):
 
 def test_ctrl_c_ends_training_with_the_best_parameters_only_when_asked(small):
     train, _, _ = small
-    config = LearnConfig(steps=10, learning_rate=0.1, batch_size=2, eval_every=2)
+    config = LearnConfig(
+        steps=10, learning_rate=0.1, batch_size=2, eval_every=2, select="early-stop"
+    )
     learned = learn_parameters(train, config, progress=interrupt_at(3), keep_on_interrupt=True)
     assert learned.interrupted and "at step 3: interrupted (Ctrl-C)" in learned.stopped
     assert [step.step for step in learned.history] == [0, 1, 2, 3]

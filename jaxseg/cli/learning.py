@@ -72,6 +72,7 @@ def learn_config(args):
         learn_trust=args.trust,
         frozen=parse_names(args.freeze),
         l2=args.l2,
+        select=args.select,
     )
 
 
@@ -86,6 +87,7 @@ def settings_info(args) -> dict:
         "steps": args.steps,
         "batch_size": args.batch_size,
         "temperature": args.temperature,
+        "select": args.select,
     }
 
 
@@ -125,14 +127,45 @@ def finish(learned, init, output: Path, curve: Path, title: str) -> None:
     save_model(model, output)
     write_png(curve, learning_curve_png(learned, title=title))
     print_parameters(model.params, init.params if init else paper_params(), ("start", "learned"))
-    print(
-        f"kept step {learned.best_step} (best F0.5 on {learned.validation}: "
-        f"{model.info['kept_f05']:.3f}); "
-        f"stopped {learned.stopped}; {learned.seconds_per_step:.2f} s per step -> {output}, "
-        f"learning curve {curve}"
-    )
+    if "cv_gain" in model.info:
+        print(selection_summary(model.info))
+        print(
+            f"{learned.stopped}; {learned.seconds_per_step:.2f} s per step -> {output}, "
+            f"learning curve {curve}"
+        )
+    else:
+        print(
+            f"kept step {learned.best_step} (best F0.5 on {learned.validation}: "
+            f"{model.info['kept_f05']:.3f}); "
+            f"stopped {learned.stopped}; {learned.seconds_per_step:.2f} s per step -> {output}, "
+            f"learning curve {curve}"
+        )
     if learned.interrupted:
         raise KeyboardInterrupt  # saved; the exit status still says it was stopped
+
+
+def selection_summary(info: dict) -> str:
+    """One line: what cross-validation chose, its gain over the start with the interval, and
+    whether the start was kept (``crossval.Choice.to_info``)."""
+    low_high = info["cv_ci95"]
+    interval = "no interval" if low_high is None else f"{low_high[0]:+.3f} .. {low_high[1]:+.3f}"
+    gain = f"CV gain {info['cv_gain']:+.3f} F0.5 over the start (95 % interval {interval})"
+    if info["kept_start"]:
+        return (
+            f"{info['selection']}: start kept, the best candidate ({info['best_candidate']}) "
+            f"does not clearly help: {gain}"
+        )
+    return f"{info['selection']}: chose {info['chosen']}, {gain}"
+
+
+def progress_total(args) -> int:
+    """The steps the progress bar counts: the descent's, or cross-validation's folds and the
+    final descent's (at most)."""
+    from ..learn.config import CHECKPOINTS, FOLDS
+
+    if args.select != "cv" or args.val_frames is not None:
+        return args.steps
+    return (FOLDS + 1) * min(args.steps, max(CHECKPOINTS))
 
 
 def command_learn_one(args) -> None:
@@ -153,7 +186,7 @@ def command_learn_one(args) -> None:
     train = load_indices(dataset, train_indices, args.quiet)
     val = None if val_indices is None else load_indices(dataset, val_indices, args.quiet)
     where = "training frames, cross-validated" if args.val_frames is None else "validation frames"
-    with progress_bar(args.steps, "learning", args.quiet, unit="step") as step:
+    with progress_bar(progress_total(args), "learning", args.quiet, unit="step") as step:
         learned = learn_parameters(
             train,
             config,

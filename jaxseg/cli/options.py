@@ -116,7 +116,18 @@ def add_scene_arguments(learning) -> None:
 
 def add_learning_arguments(learning) -> None:
     add_data_arguments(learning, "training frames, e.g. 0-7 (default: all)", many=True)
+    from ..learn.config import CHECKPOINTS, FOLDS, LEARNING_RATE, SELECTIONS, STEPS
+
     learning.add_argument("--val-frames", help="validation frames for early stopping, e.g. 6-7")
+    learning.add_argument(
+        "--select",
+        choices=SELECTIONS,
+        default=SELECTIONS[0],
+        help="how far to move from the start: cv (the default: the steps, or the start kept, "
+        f"chosen by {FOLDS}-fold cross-validation of the training frames over "
+        f"{','.join(map(str, CHECKPOINTS))} steps) or early-stop (the best step of one descent, "
+        "validated every 10 steps; with --val-frames always)",
+    )
     add_scene_arguments(learning)
     learning.add_argument(
         "--init",
@@ -127,7 +138,7 @@ def add_learning_arguments(learning) -> None:
     learning.add_argument(
         "--steps",
         type=whole_number(1, MAX_STEPS),
-        default=150,
+        default=STEPS,
         help="at most this many steps (default %(default)s)",
     )
     learning.add_argument(
@@ -137,7 +148,10 @@ def add_learning_arguments(learning) -> None:
         help="frames per step (default %(default)s)",
     )
     learning.add_argument(
-        "--learning-rate", type=float, default=0.05, help="Adam's step size (default %(default)s)"
+        "--learning-rate",
+        type=float,
+        default=LEARNING_RATE,
+        help="Adam's step size (default %(default)s)",
     )
     learning.add_argument(
         "--temperature",

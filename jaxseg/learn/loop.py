@@ -204,10 +204,13 @@ def learned_by_cross_validation(train, model, config, progress) -> Learned:
 
     learned, path, choice = learn_by_cross_validation(train, model, config, progress)
     where = f"training frames, {config.folds}-fold cross-validated"
-    stopped = path.stopped or (
-        "the start kept: cross-validation found no gain" if choice.kept_start
-        else f"after {counted(choice.steps, 'step')}, as cross-validation chose"
-    )
+    if choice.kept_start:
+        outcome = "the start kept: cross-validation found no clear gain"
+    elif choice.steps == 0:
+        outcome = f"{choice.name} (no steps), as cross-validation chose"
+    else:
+        outcome = f"after {counted(choice.steps, 'step')}, as cross-validation chose"
+    stopped = path.stopped or outcome
     return Learned(learned, path.history, choice.steps, path.seconds_per_step, where, stopped)
 
 
