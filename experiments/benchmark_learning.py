@@ -1,20 +1,32 @@
-"""Cost of one training step of ``jaxseg learn`` (forward + backward of the soft F0.5).
+"""Wall time of the default ``jaxseg learn`` (cross-validation included), and the cost of one
+training step (forward + backward of the soft F0.5).
 
-    python experiments/benchmark_learning.py [DATA] [--frames 0-7] [--batch 8] [--repeats 9]
+    python experiments/benchmark_learning.py [DATA] [--frames 0-7] [--runs 2] [--steps-only]
+        [--batch 8] [--repeats 9] [--no-plain] [--no-cli]
 
-A batch of ``--batch`` frames padded to one canvas (apc2016-mit-binB: 640 x 480, 4 objects +
-shelf). Prints, per frame, the step as ``jaxseg learn`` runs it (``jaxseg.learn.gradient``: the
-hand-written backward pass), the forward pass alone, and plain autodiff of the loss's definition
-(``jax.value_and_grad(jaxseg.learn.soft.soft_loss)``; ``--no-plain`` skips its slow compile); the
-median and the fastest of ``--repeats`` runs, after one warm-up run.
+First (unless ``--steps-only``) the default learn: ``python -m jaxseg learn DATA --frames F``
+timed as a user runs it, ``--runs`` times (the first run fills the compilation cache where it
+was empty; the later ones are the figure to quote), and in this process
+``jaxseg.learn_parameters(prepared, LearnConfig())`` with its parts: reading and features,
+cross-validation (folds learned and scored), the final descent. Then, per frame of a batch of
+``--batch`` frames padded to one canvas, the step as ``jaxseg learn`` runs it
+(``jaxseg.learn.gradient.loss_and_grad``), the forward pass alone, and plain autodiff of the
+loss's definition (``--no-plain`` skips its slow compile): the median and the fastest of
+``--repeats`` runs after one warm-up. The load average is printed beside the figures: on a
+loaded machine they are upper bounds.
 """
 
 from __future__ import annotations
 
 import argparse
 import functools
+import os
 import statistics
+import subprocess
+import sys
+import tempfile
 import time
+from pathlib import Path
 
 import harness
 import jax
@@ -27,6 +39,11 @@ from jaxseg.constants import MAX_REPEATS
 from jaxseg.learn import gradient, soft
 
 
+def load() -> str:
+    """The 1, 5 and 15 minute load averages, as ``uptime`` gives them."""
+    return "load average " + ", ".join(f"{value:.2f}" for value in os.getloadavg())
+
+
 def seconds(function, repeats: int) -> tuple[float, float]:
     """(median, fastest) wall time of ``function()`` over ``repeats`` runs."""
     times = []
@@ -37,15 +54,42 @@ def seconds(function, repeats: int) -> tuple[float, float]:
     return statistics.median(times), min(times)
 
 
-def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("data", nargs="?", default="apc2016-mit-binB")
-    parser.add_argument("--frames", default="0-7")
-    parser.add_argument("--batch", type=whole_number(1), default=8)
-    parser.add_argument("--repeats", type=whole_number(1, MAX_REPEATS), default=9)
-    parser.add_argument("--no-plain", action="store_true")
-    args = parser.parse_args()
+def time_cli(data: str, frames: str, runs: int) -> None:
+    """``python -m jaxseg learn DATA --frames F -o MODEL`` timed ``runs`` times (wall)."""
+    with tempfile.TemporaryDirectory() as folder:
+        for run in range(1, runs + 1):
+            model = Path(folder) / f"learned-{run}.json"
+            command = [sys.executable, "-m", "jaxseg", "-q", "learn", data, "--frames", frames]
+            start = time.perf_counter()
+            done = subprocess.run([*command, "-o", str(model)], capture_output=True, text=True)
+            wall = time.perf_counter() - start
+            if done.returncode != 0:
+                raise SystemExit(f"jaxseg learn failed: {done.stderr.strip()}")
+            summary = done.stdout.strip().splitlines()[-2]
+            print(f"jaxseg learn, run {run}: {wall:.1f} s wall ({load()}); {summary}", flush=True)
 
+
+def time_learn(data: str, frames: str) -> None:
+    """``learn_parameters`` with the defaults in this process, by part."""
+    start = time.perf_counter()
+    dataset = jaxseg.open_dataset(data)
+    prepared = jaxseg.prepare([dataset[i] for i in jaxseg.select_frames(dataset, frames)])
+    read = time.perf_counter() - start
+    for run in (1, 2):
+        start = time.perf_counter()
+        learned = learn.learn_parameters(prepared, learn.LearnConfig())
+        total, info = time.perf_counter() - start, learned.model.info
+        print(
+            f"learn_parameters, run {run} in one process: {total:.1f} s (reading and features "
+            f"{read:.1f} s before it; cross-validation {info['cv_seconds']:.1f} s, final descent "
+            f"{info['final_seconds']:.1f} s, {learned.seconds_per_step:.3f} s per final step); "
+            f"chose {info['chosen']!r}, CV gain {info['cv_gain']:+.3f} {info['cv_ci95']} "
+            f"({load()})",
+            flush=True,
+        )
+
+
+def time_steps(args) -> None:
     dataset = jaxseg.open_dataset(args.data)
     indices = jaxseg.select_frames(dataset, args.frames)
     prepared = jaxseg.prepare([dataset[i] for i in indices])
@@ -60,7 +104,7 @@ def main() -> None:
     print(
         f"{args.data}: batch of {frames} frames on a {height}x{width} padded canvas "
         f"({height - 2 * jaxseg.blur.RADIUS}x{width - 2 * jaxseg.blur.RADIUS} inside the blur's "
-        f"margin), {batch.canvas.candidates.shape[1]} candidate slots; ms per frame"
+        f"margin), {batch.canvas.candidates.shape[1]} candidate slots; ms per frame ({load()})"
     )
 
     def report(name, function):
@@ -75,7 +119,7 @@ def main() -> None:
 
     data = gradient.step_data(batch)
     report(
-        "step, hand-written backward (learn)",
+        "step, learn's loss_and_grad",
         lambda: gradient.loss_and_grad(model.params, data, **options),
     )
     device_batch = jax.tree.map(jnp.asarray, batch)
@@ -85,6 +129,24 @@ def main() -> None:
     if not args.no_plain:
         plain = jax.jit(jax.value_and_grad(loss))
         report("step, plain autodiff of soft_loss", lambda: plain(model.params, device_batch))
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("data", nargs="?", default="apc2016-mit-binB")
+    parser.add_argument("--frames", default="0-7")
+    parser.add_argument("--runs", type=whole_number(1, MAX_REPEATS), default=2)
+    parser.add_argument("--steps-only", action="store_true", help="only the per-step costs")
+    parser.add_argument("--no-cli", action="store_true", help="skip timing the command")
+    parser.add_argument("--batch", type=whole_number(1), default=8)
+    parser.add_argument("--repeats", type=whole_number(1, MAX_REPEATS), default=9)
+    parser.add_argument("--no-plain", action="store_true")
+    args = parser.parse_args()
+    if not args.steps_only:
+        if not args.no_cli:
+            time_cli(args.data, args.frames, args.runs)
+        time_learn(args.data, args.frames)
+    time_steps(args)
 
 
 if __name__ == "__main__":

@@ -235,14 +235,19 @@ def learn_by_cross_validation(
     """``model`` (fitted on all of ``train``, its parameters the start) with the parameters
     cross-validation chooses (``choose``), learned on all the frames; the final descent's path
     and the choice, also recorded in the model's info (``Choice.to_info``)."""
+    started = time.perf_counter()
     stops = stops_of(config)
     scores = cross_validate(
         train, model, config, folds=config.folds, stops=stops, progress=progress
     )
     choice = choose(scores, model.params, scene_shelf_prior(train))
-    slots_ = 1 + max(len(frame.candidates) for frame in train.frames)
-    loss = batch_loss(train, model, config, slots_)
-    path = descent_path(choice.start, loss, config, [choice.steps], progress)
+    chosen = time.perf_counter()
+    path = Path({0: choice.start}, [Step(0, float("nan"), None)], 0.0, "")
+    if choice.steps > 0:
+        slots_ = 1 + max(len(frame.candidates) for frame in train.frames)
+        loss = batch_loss(train, model, config, slots_)
+        path = descent_path(choice.start, loss, config, [choice.steps], progress)
     learned = model.with_params(path.params[choice.steps])
-    info = {**model.info, **choice.to_info(config.folds), "kept_step": choice.steps}
+    seconds = {"cv_seconds": chosen - started, "final_seconds": time.perf_counter() - chosen}
+    info = {**model.info, **choice.to_info(config.folds), "kept_step": choice.steps, **seconds}
     return dataclasses.replace(learned, info=info), path, choice
