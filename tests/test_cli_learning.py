@@ -96,3 +96,30 @@ def test_learn_refuses_frames_that_cannot_validate(tmp_path, capsys, synthetic_f
         error = capsys.readouterr().err
         assert error.startswith("jaxseg: error:") and message in error and error.count("\n") == 1
     assert not model.exists() and not model.with_suffix(".curve.png").exists()
+
+
+def test_default_learn_says_what_cross_validation_chose_with_its_interval(
+    tmp_path, capsys, synthetic_frames
+):
+    from jaxseg import load_model, paper_params
+    from jaxseg.io import write_generic_dataset
+    from jaxseg.params import describe
+
+    frames = [synthetic_frames[index] for index in (*TRAIN, *VALIDATION)]
+    data = write_generic_dataset(frames, tmp_path / "four")
+    model = tmp_path / "learned.json"
+    arguments = ["-q", "learn", str(data), "--steps", "2", "--batch-size", "2", "-o", str(model)]
+    assert main(arguments) == 0
+    printed = capsys.readouterr().out.splitlines()
+    info = load_model(model).info
+    assert info["selection"] == "cross-validation, 2 folds of the training frames"
+    assert set(info["cv_candidates"]) == {"2 steps", "scene shelf prior"}
+    low, high = info["cv_ci95"]
+    assert low <= info["cv_gain"] <= high and info["select"] == "cv"
+    summary = next(line for line in printed if line.startswith("cross-validation, 2 folds"))
+    assert f"CV gain {info['cv_gain']:+.3f} F0.5" in summary and "95 % interval" in summary
+    if info["kept_start"]:
+        assert "start kept" in summary and info["kept_step"] == 0
+        assert describe(load_model(model).params) == describe(paper_params())
+    else:
+        assert f"chose {info['chosen']}" in summary and low > 0
