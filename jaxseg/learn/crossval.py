@@ -18,6 +18,7 @@ import time
 from collections.abc import Callable, Sequence
 from typing import NamedTuple
 
+import jax
 import numpy as np
 import optax
 
@@ -124,14 +125,19 @@ def descent_path(
     params, state = start, adam.init(slots(start))
     kept, history, stopped = {0: start}, [Step(0, float("nan"), None)], ""
     started = time.perf_counter()
+
+    @jax.jit
+    def update(params, state, grads):  # one dispatch for Adam's dozens of small operations
+        grads = with_pull(grads, params, start, config.l2)
+        updates, state = adam.update(slots(grads), state)
+        return optax.apply_updates(params, from_slots(updates)), state
+
     for step in range(1, max(stops, default=0) + 1):
         loss, grads = step_loss(params, step)
         if not np.isfinite(float(loss)):
             stopped = f"at step {step}: the loss is not finite"
             break
-        grads = with_pull(grads, params, start, config.l2)
-        updates, state = adam.update(slots(grads), state)
-        params = optax.apply_updates(params, from_slots(updates))
+        params, state = update(params, state, grads)
         history.append(Step(step, 1.0 - float(loss), None))
         if step in stops:
             kept[step] = params
@@ -143,9 +149,23 @@ def descent_path(
     return Path(kept, history, seconds, stopped)
 
 
-def batch_loss(prepared: Prepared, model: Model, config: LearnConfig, slots_: int) -> Callable:
-    """``(params, step) -> (loss, gradient)`` over ``prepared``'s leave-one-frame-out batches."""
-    batches = make_batches(prepared, model, batch_size=config.batch_size, slots=slots_)
+def batch_size(frames: int, config: LearnConfig) -> int:
+    """Frames per step, the same for every fold's descent and the final one (one compiled
+    shape): ``config.batch_size``, at most as many as a fold learns on.
+
+    >>> batch_size(8, LearnConfig()), batch_size(9, LearnConfig(folds=3))
+    (4, 6)
+    """
+    folds = fold_indices(frames, config.folds)
+    return max(1, min(config.batch_size, frames - max(len(fold) for fold in folds)))
+
+
+def batch_loss(
+    prepared: Prepared, model: Model, config: LearnConfig, slots_: int, size: int
+) -> Callable:
+    """``(params, step) -> (loss, gradient)`` over ``prepared``'s leave-one-frame-out batches
+    of ``size`` frames."""
+    batches = make_batches(prepared, model, batch_size=size, slots=slots_)
     data = [gradient.step_data(batch) for batch in batches]
     loss_and_grad = loss_function(model, config.temperature)
     return lambda params, step: loss_and_grad(params, data[(step - 1) % len(data)])
@@ -182,6 +202,7 @@ def cross_validate(
     fitted on all of ``train``, its parameters the start."""
     start = model.params
     slots_ = 1 + max(len(frame.candidates) for frame in train.frames)
+    size = batch_size(len(train.frames), config)
     scores: dict[str, list[PairScore]] = {}
     for held_out in fold_indices(len(train.frames), folds):
         rest = [i for i in range(len(train.frames)) if i not in held_out]
@@ -189,7 +210,7 @@ def cross_validate(
         fold = fold_model(model, fitted)
         candidates = {}
         if len(rest) >= 2:
-            loss = batch_loss(fitted, fold, config, slots_)
+            loss = batch_loss(fitted, fold, config, slots_, size)
             path = descent_path(start, loss, config, stops, progress)
             candidates = {f"{step} steps": path.params[step] for step in stops}
         prior = scene_shelf_prior(fitted)
@@ -245,7 +266,8 @@ def learn_by_cross_validation(
     path = Path({0: choice.start}, [Step(0, float("nan"), None)], 0.0, "")
     if choice.steps > 0:
         slots_ = 1 + max(len(frame.candidates) for frame in train.frames)
-        loss = batch_loss(train, model, config, slots_)
+        size = batch_size(len(train.frames), config)
+        loss = batch_loss(train, model, config, slots_, size)
         path = descent_path(choice.start, loss, config, [choice.steps], progress)
     learned = model.with_params(path.params[choice.steps])
     seconds = {"cv_seconds": chosen - started, "final_seconds": time.perf_counter() - chosen}
