@@ -76,11 +76,13 @@ def time_learn(data: str, frames: str) -> None:
     prepared = jaxseg.prepare([dataset[i] for i in jaxseg.select_frames(dataset, frames)])
     read = time.perf_counter() - start
     for run in (1, 2):
-        start = time.perf_counter()
+        start, cpu = time.perf_counter(), time.process_time()
         learned = learn.learn_parameters(prepared, learn.LearnConfig())
         total, info = time.perf_counter() - start, learned.model.info
+        cpu = time.process_time() - cpu
         print(
-            f"learn_parameters, run {run} in one process: {total:.1f} s (reading and features "
+            f"learn_parameters, run {run} in one process: {total:.1f} s wall, {cpu:.1f} s CPU "
+            f"(all threads; reading and features "
             f"{read:.1f} s before it; cross-validation {info['cv_seconds']:.1f} s, final descent "
             f"{info['final_seconds']:.1f} s, {learned.seconds_per_step:.3f} s per final step); "
             f"chose {info['chosen']!r}, CV gain {info['cv_gain']:+.3f} {info['cv_ci95']} "
