@@ -6,7 +6,8 @@ difference over the test frames.
 
 Real scenes are apc2016-mit-binB and apc2016-mit-pencilcup; ``synthetic-N`` is
 ``jaxseg.generate_scene(15, seed=N)``. Nothing is chosen on the test frames: the learn sees
-frames 0-7 only. Writes experiments/results/never_lose.json and prints a table.
+frames 0-7 only. Writes experiments/results/never_lose.json after each scene (the scenes of
+earlier runs kept, those run again replaced) and prints a line per scene.
 """
 
 from __future__ import annotations
@@ -31,7 +32,7 @@ def scene_frames(name: str):
     if name in REAL:
         dataset = jaxseg.open_dataset(REAL[name])
         return [dataset[i] for i in jaxseg.select_frames(dataset, "0-14")]
-    return jaxseg.generate_scene(15, seed=int(name.split("-")[1]))
+    return list(jaxseg.generate_scene(15, seed=int(name.split("-")[1])))
 
 
 def run_scene(name: str, config: LearnConfig) -> dict:
@@ -65,10 +66,11 @@ def main() -> None:
     parser.add_argument("--scenes", default="binB,pencilcup,synthetic-60,synthetic-61")
     args = parser.parse_args()
     config = LearnConfig()
-    rows = []
+    kept = json.loads(RESULT.read_text())["scenes"] if RESULT.exists() else []
+    rows = {row["scene"]: row for row in kept}  # earlier scenes kept, those run now replaced
     for name in args.scenes.split(","):
         row = run_scene(name, config)
-        rows.append(row)
+        rows[name] = row
         low, high = row["ci95"]
         print(
             f"{name:<14} paper {row['paper_f05']:.3f} learned {row['learned_f05']:.3f} "
@@ -77,8 +79,9 @@ def main() -> None:
             f"learn {row['learn_seconds']:.1f} s",
             flush=True,
         )
-    RESULT.parent.mkdir(parents=True, exist_ok=True)
-    RESULT.write_text(json.dumps({"config": repr(config), "scenes": rows}, indent=1) + "\n")
+        RESULT.parent.mkdir(parents=True, exist_ok=True)
+        table = {"config": repr(config), "scenes": list(rows.values())}
+        RESULT.write_text(json.dumps(table, indent=1) + "\n")
 
 
 if __name__ == "__main__":

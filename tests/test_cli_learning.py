@@ -98,6 +98,7 @@ def test_learn_refuses_frames_that_cannot_validate(tmp_path, capsys, synthetic_f
     assert not model.exists() and not model.with_suffix(".curve.png").exists()
 
 
+@pytest.mark.slow
 def test_default_learn_says_what_cross_validation_chose_with_its_interval(
     tmp_path, capsys, synthetic_frames
 ):

@@ -109,6 +109,7 @@ def uninformative(prepared):
     return prepared._replace(frames=frames)
 
 
+@pytest.mark.slow
 def test_a_tiny_scene_learns_no_steps_and_labels_that_say_nothing_keep_the_start_exactly(
     synthetic_prepared,
 ):
