@@ -2,13 +2,14 @@
 training step (forward + backward of the soft F0.5).
 
     python experiments/benchmark_learning.py [DATA] [--frames 0-7] [--runs 2] [--steps-only]
-        [--batch 8] [--repeats 9] [--no-plain] [--no-cli]
+        [--batch 8] [--repeats 9] [--no-plain] [--no-cli] [--no-steps] [--baseline]
 
 First (unless ``--steps-only``) the default learn: ``python -m jaxseg learn DATA --frames F``
 timed as a user runs it, ``--runs`` times (the first run fills the compilation cache where it
 was empty; the later ones are the figure to quote), and in this process
 ``jaxseg.learn_parameters(prepared, LearnConfig())`` with its parts: reading and features,
-cross-validation (folds learned and scored), the final descent. Then, per frame of a batch of
+cross-validation (folds learned and scored), the final descent, with the CPU seconds of all
+threads (``--baseline``: the same for the learn before cross-validation). Then, per frame of a batch of
 ``--batch`` frames padded to one canvas, the step as ``jaxseg learn`` runs it
 (``jaxseg.learn.gradient.loss_and_grad``), the forward pass alone, and plain autodiff of the
 loss's definition (``--no-plain`` skips its slow compile): the median and the fastest of
@@ -69,12 +70,31 @@ def time_cli(data: str, frames: str, runs: int) -> None:
             print(f"jaxseg learn, run {run}: {wall:.1f} s wall ({load()}); {summary}", flush=True)
 
 
-def time_learn(data: str, frames: str) -> None:
-    """``learn_parameters`` with the defaults in this process, by part."""
+def time_baseline(prepared) -> None:
+    """The learn before cross-validation (``select="early-stop"``, Adam's rate 0.05), twice:
+    its CPU seconds beside the default's put the default's wall time on an idle machine in
+    proportion to the baseline's measured there."""
+    config = learn.LearnConfig(select="early-stop", learning_rate=0.05)
+    for run in (1, 2):
+        start, cpu = time.perf_counter(), time.process_time()
+        learned = learn.learn_parameters(prepared, config)
+        total, cpu = time.perf_counter() - start, time.process_time() - cpu
+        print(
+            f"baseline (early-stop, rate 0.05), run {run} in one process: {total:.1f} s wall, "
+            f"{cpu:.1f} s CPU, {len(learned.history) - 1} steps, kept step {learned.best_step} "
+            f"({load()})",
+            flush=True,
+        )
+
+
+def time_learn(data: str, frames: str, baseline: bool) -> None:
+    """``learn_parameters`` with the defaults in this process, by part (and the baseline's)."""
     start = time.perf_counter()
     dataset = jaxseg.open_dataset(data)
     prepared = jaxseg.prepare([dataset[i] for i in jaxseg.select_frames(dataset, frames)])
     read = time.perf_counter() - start
+    if baseline:
+        time_baseline(prepared)
     for run in (1, 2):
         start, cpu = time.perf_counter(), time.process_time()
         learned = learn.learn_parameters(prepared, learn.LearnConfig())
@@ -140,6 +160,10 @@ def main() -> None:
     parser.add_argument("--runs", type=whole_number(1, MAX_REPEATS), default=2)
     parser.add_argument("--steps-only", action="store_true", help="only the per-step costs")
     parser.add_argument("--no-cli", action="store_true", help="skip timing the command")
+    parser.add_argument("--no-steps", action="store_true", help="skip the per-step costs")
+    parser.add_argument(
+        "--baseline", action="store_true", help="also time the learn before cross-validation"
+    )
     parser.add_argument("--batch", type=whole_number(1), default=8)
     parser.add_argument("--repeats", type=whole_number(1, MAX_REPEATS), default=9)
     parser.add_argument("--no-plain", action="store_true")
@@ -147,8 +171,9 @@ def main() -> None:
     if not args.steps_only:
         if not args.no_cli:
             time_cli(args.data, args.frames, args.runs)
-        time_learn(args.data, args.frames)
-    time_steps(args)
+        time_learn(args.data, args.frames, args.baseline)
+    if not args.no_steps:
+        time_steps(args)
 
 
 if __name__ == "__main__":
