@@ -9,8 +9,8 @@ timed as a user runs it, ``--runs`` times (the first run fills the compilation c
 was empty; the later ones are the figure to quote), and in this process
 ``jaxseg.learn_parameters(prepared, LearnConfig())`` with its parts: reading and features,
 cross-validation (folds learned and scored), the final descent, with the CPU seconds of all
-threads (``--baseline``: the same for the learn before cross-validation). Then, per frame of a batch of
-``--batch`` frames padded to one canvas, the step as ``jaxseg learn`` runs it
+threads (``--baseline``: the same for the learn before cross-validation). Then, per frame
+of a batch of ``--batch`` frames padded to one canvas, the step as ``jaxseg learn`` runs it
 (``jaxseg.learn.gradient.loss_and_grad``), the forward pass alone, and plain autodiff of the
 loss's definition (``--no-plain`` skips its slow compile): the median and the fastest of
 ``--repeats`` runs after one warm-up. The load average is printed beside the figures: on a
