@@ -30,7 +30,9 @@ def nudged(params, scale: float, seed: int):
 
 def restart(model, train, test, args, *, learning_rate: float, bar) -> dict:
     """One ``jaxseg learn`` run from ``model``'s parameters: its CV and test scores."""
-    config = learn.LearnConfig(steps=args.steps, learning_rate=learning_rate, learn_trust=True)
+    config = learn.LearnConfig(
+        steps=args.steps, learning_rate=learning_rate, learn_trust=True, select="early-stop"
+    )
     learned = learn.learn_parameters(train.prepared, config, init=model, progress=bar.update)
     kept = next(step for step in learned.history if step.step == learned.best_step)
     evaluation = harness.evaluate(learned.model, test, args, description="test")
