@@ -3,6 +3,7 @@ parameters, per scene: learn on frames 0-7, test on 8-14, the paired bootstrap i
 difference over the test frames.
 
     python experiments/never_lose.py [--scenes binB,pencilcup,synthetic-60,synthetic-61]
+        [--learning-rate X] [--checkpoints 5,10,20,30] [--out JSON]
 
 Real scenes are apc2016-mit-binB and apc2016-mit-pencilcup; ``synthetic-N`` is
 ``jaxseg.generate_scene(15, seed=N)``. Nothing is chosen on the test frames: the learn sees
@@ -64,9 +65,17 @@ def run_scene(name: str, config: LearnConfig) -> dict:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--scenes", default="binB,pencilcup,synthetic-60,synthetic-61")
+    parser.add_argument("--learning-rate", type=float, help="Adam's rate (default: learn's)")
+    parser.add_argument("--checkpoints", help="comma-separated step counts (default: learn's)")
+    parser.add_argument("--out", type=Path, default=RESULT, help=f"results (default {RESULT})")
     args = parser.parse_args()
-    config = LearnConfig()
-    kept = json.loads(RESULT.read_text())["scenes"] if RESULT.exists() else []
+    changes = {}
+    if args.learning_rate is not None:
+        changes["learning_rate"] = args.learning_rate
+    if args.checkpoints is not None:
+        changes["checkpoints"] = tuple(int(step) for step in args.checkpoints.split(","))
+    config = LearnConfig(**changes)
+    kept = json.loads(args.out.read_text())["scenes"] if args.out.exists() else []
     rows = {row["scene"]: row for row in kept}  # earlier scenes kept, those run now replaced
     for name in args.scenes.split(","):
         row = run_scene(name, config)
@@ -79,9 +88,9 @@ def main() -> None:
             f"learn {row['learn_seconds']:.1f} s",
             flush=True,
         )
-        RESULT.parent.mkdir(parents=True, exist_ok=True)
+        args.out.parent.mkdir(parents=True, exist_ok=True)
         table = {"config": repr(config), "scenes": list(rows.values())}
-        RESULT.write_text(json.dumps(table, indent=1) + "\n")
+        args.out.write_text(json.dumps(table, indent=1) + "\n")
 
 
 if __name__ == "__main__":
