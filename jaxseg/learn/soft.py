@@ -1,6 +1,10 @@
 """The soft pipeline that ``jaxseg learn`` differentiates: tables -> posteriors -> smoothing -> a
 softmax labelling over the candidates, and the soft F0.5 of the pairs' mean precision and mean
-recall (``soft_loss``; docs/learning.md). ``gradient.loss_and_grad`` computes the same faster.
+recall (``soft_loss``; docs/learning.md). Its gradient is JAX's autodiff of it
+(``loss_and_grad``), the lookup's and the blur's transposes given to JAX in ``vjp``.
+
+The image-sized stages are jit-compiled one by one, each one call for all frames, every frame
+and every candidate slot a separate (h, w) plane: docs/performance.md says why.
 """
 
 from __future__ import annotations
@@ -11,10 +15,10 @@ from typing import NamedTuple
 import jax
 import jax.numpy as jnp
 
-from ..blur import blur_valid, gaussian_kernel
 from ..params import Params, constrain
-from ..posterior import Canvas, plane_sum, posteriors_from_tables
+from ..posterior import Canvas, batch_joint_tables, plane_sum
 from ..tables import likelihood_tables
+from . import vjp
 
 
 class LearnBatch(NamedTuple):
@@ -35,6 +39,48 @@ class LearnBatch(NamedTuple):
     true_counts: jax.Array
 
 
+class FrameData(NamedTuple):
+    """One frame of a ``LearnBatch``, each slot's target a plane of its own. ``inside`` is the
+    canvas's bin mask, ``bin_mask`` the crop's."""
+
+    appearance: jax.Array  # (Ph, Pw) int32
+    geometry: jax.Array  # (Ph, Pw) int32
+    inside: jax.Array  # (Ph, Pw) bool
+    valid: jax.Array  # (O,) bool
+    targets: tuple[jax.Array, ...]  # O x (h, w)
+    bin_mask: jax.Array  # (h, w)
+
+
+class StepData(NamedTuple):
+    """A ``LearnBatch`` as the soft loss runs on it: the small arrays of the table stage and the
+    loss, and the frames (``step_data`` makes it, once per batch)."""
+
+    counts: jax.Array
+    candidates: jax.Array
+    valid: jax.Array
+    true_counts: jax.Array
+    frames: tuple[FrameData, ...]
+
+
+def step_data(batch: LearnBatch) -> StepData:
+    """Split a batch into the arrays ``soft_loss`` runs on (on the device; traceable)."""
+    canvas = batch.canvas
+    targets = jnp.asarray(batch.targets)
+    frames = tuple(
+        FrameData(
+            jnp.asarray(canvas.appearance[b]),
+            jnp.asarray(canvas.geometry[b]),
+            jnp.asarray(canvas.bin_mask[b]),
+            jnp.asarray(canvas.candidate_valid[b]),
+            tuple(targets[b, s] for s in range(targets.shape[1])),
+            jnp.asarray(batch.bin_mask[b]),
+        )
+        for b in range(targets.shape[0])
+    )
+    small = (batch.counts, canvas.candidates, canvas.candidate_valid, batch.true_counts)
+    return StepData(*map(jnp.asarray, small), frames)
+
+
 def candidate_tables(
     params: Params, counts: jax.Array, candidates: jax.Array, shelf_row: int
 ) -> jax.Array:
@@ -45,47 +91,121 @@ def candidate_tables(
     return jax.vmap(lambda t, rows: t[rows])(tables, candidates)
 
 
-def batch_posteriors(
-    params: Params, batch: LearnBatch, *, shelf_row: int, feature_weights: jax.Array
-) -> jax.Array:
-    """Posteriors (B, O, Ph, Pw), each frame with its leave-one-frame-out tables."""
-    tables = candidate_tables(params, batch.counts, batch.canvas.candidates, shelf_row)
-    return posteriors_from_tables(params, tables, feature_weights, batch.canvas)
+@functools.partial(jax.jit, static_argnames="shelf_row")
+def _joint_tables(params, data: StepData, feature_weights, *, shelf_row: int):
+    """Per frame, the two joint tables (O, n) of its candidates; and the posterior sigma."""
+    tables = candidate_tables(params, data.counts, data.candidates, shelf_row)
+    appearance, geometry = batch_joint_tables(params, tables, feature_weights, data.valid)
+    by_frame = tuple((a.T, g.T) for a, g in zip(appearance, geometry))
+    return by_frame, constrain(params).posterior_sigma
 
 
-def segments_from_smoothed(smoothed_objects: jax.Array, batch: LearnBatch, temperature: float):
-    """Soft labelling (B, O, h, w) from the objects' smoothed posteriors (B, O - 1, h, w)."""
-    shelf = 1.0 - plane_sum([smoothed_objects[:, s] for s in range(smoothed_objects.shape[1])])
-    smoothed = jnp.concatenate([shelf[:, None], smoothed_objects], axis=1)
-    valid = batch.canvas.candidate_valid
-    return masked_softmax(smoothed / temperature, valid) * batch.bin_mask[:, None]
+def _stage(*, shift_add: bool = False):
+    """Make a stage written for one frame, ``fun(*frame_args, **shared)``, into one jit-compiled
+    call over all frames: each positional argument is a tuple with an entry per frame, keywords
+    are shared by the frames; returns a tuple with an entry per frame. A stage of its own stops
+    XLA from fusing it into, and computing it again in, every consumer."""
+
+    def decorate(fun):
+        @functools.wraps(fun)  # the compiled module is named after the stage
+        def over_frames(*per_frame, **shared):
+            return tuple(fun(*args, **shared) for args in zip(*per_frame, strict=True))
+
+        return (vjp.shift_add_jit if shift_add else jax.jit)(over_frames)
+
+    return decorate
 
 
-def soft_loss(params, batch, *, shelf_row, feature_weights, temperature) -> jax.Array:
-    """1 - soft F0.5 of the batch: the whole soft pipeline as one function of the parameters."""
-    posterior = batch_posteriors(
-        params, batch, shelf_row=shelf_row, feature_weights=feature_weights
-    )
-    taps = gaussian_kernel(constrain(params).posterior_sigma)
-    segments = segments_from_smoothed(blur_valid(posterior[:, 1:], taps), batch, temperature)
-    return 1.0 - soft_f05(*soft_precision_recall(segments, batch))
+@_stage(shift_add=True)
+def _inverse_total(factors):
+    by_appearance, by_geometry = factors
+    return 1.0 / plane_sum([a * g for a, g in zip(by_appearance, by_geometry)])
 
 
-def masked_softmax(logits: jax.Array, valid: jax.Array) -> jax.Array:
-    """Softmax over the candidate axis of (B, O, h, w), invalid slots (B, O) excluded; written
-    plane by plane (XLA:CPU reduces over a leading axis several times slower)."""
-    planes = [logits[:, slot] for slot in range(logits.shape[1])]
-    largest = functools.reduce(jnp.maximum, planes)
-    exps = [
-        jnp.where(valid[:, slot, None, None], jnp.exp(plane - largest), 0.0)
-        for slot, plane in enumerate(planes)
+@_stage(shift_add=True)
+def _object_posteriors(factors, inverse_total, frame: FrameData):
+    """Bayes' rule: each object slot's posterior on the padded canvas (the shelf's is not
+    smoothed: it is 1 minus the objects' after smoothing)."""
+    pairs = zip(factors[0][1:], factors[1][1:])
+    return tuple(jnp.where(frame.inside, a * g * inverse_total, 0.0) for a, g in pairs)
+
+
+def _logits(smoothed_objects, temperature):
+    """The labelling's logits by slot: the shelf's smoothed posterior is 1 - the objects'."""
+    shelf = 1.0 - plane_sum(smoothed_objects)
+    return [plane / temperature for plane in (shelf, *smoothed_objects)]
+
+
+@_stage()
+def _softmax_normaliser(smoothed_objects, frame: FrameData, *, temperature):
+    """The softmax's shift (the largest logit; no gradient: the softmax does not depend on it)
+    and 1 / its sum of exponentials."""
+    logits = _logits(smoothed_objects, temperature)
+    largest = jax.lax.stop_gradient(functools.reduce(jnp.maximum, logits))
+    exps = [jnp.where(frame.valid[s], jnp.exp(z - largest), 0.0) for s, z in enumerate(logits)]
+    return largest, 1.0 / plane_sum(exps)
+
+
+@_stage()
+def _labelling_sums(smoothed_objects, normaliser, frame: FrameData, *, temperature):
+    """The soft segments by slot (a softmax over the valid slots inside the bin), and per slot
+    (O,) their overlap with the truth and their size."""
+    largest, inverse_total = normaliser
+    scale = inverse_total * frame.bin_mask
+    logits = _logits(smoothed_objects, temperature)
+    segments = [
+        jnp.where(frame.valid[s], jnp.exp(z - largest), 0.0) * scale for s, z in enumerate(logits)
     ]
-    inverse_total = 1.0 / plane_sum(exps)
-    return jnp.stack([e * inverse_total for e in exps], axis=1)
+    overlap = jnp.stack([jnp.sum(seg * t) for seg, t in zip(segments, frame.targets)])
+    return overlap, jnp.stack([jnp.sum(seg) for seg in segments])
+
+
+@jax.jit
+def _loss_from_sums(overlaps, sizes, true_counts):
+    precision, recall = precision_recall_from_sums(
+        jnp.stack(overlaps), jnp.stack(sizes), true_counts
+    )
+    return 1.0 - soft_f05(precision, recall)
+
+
+def soft_loss(params, batch, *, shelf_row, feature_weights, temperature, linear=None) -> jax.Array:
+    """1 - soft F0.5 of a batch (a ``LearnBatch`` or its ``step_data``): the whole soft pipeline
+    as one function of the parameters. ``linear`` = (lookup, blur) replaces the two linear maps
+    (default ``vjp.lookup, vjp.blur``; ``vjp.gather_planes, vjp.blur_planes`` leave their
+    transposes to JAX)."""
+    lookup, blur = linear or (vjp.lookup, vjp.blur)
+    data = batch if isinstance(batch, StepData) else step_data(batch)
+    small = data._replace(frames=())  # the table stage needs none of the images
+    tables, sigma = _joint_tables(params, small, feature_weights, shelf_row=shelf_row)
+    frames = data.frames
+    codes = tuple((frame.appearance, frame.geometry) for frame in frames)
+    factors = lookup(tables, codes)
+    objects = _object_posteriors(factors, _inverse_total(factors), frames)
+    smoothed = blur(objects, sigma)
+    normaliser = _softmax_normaliser(smoothed, frames, temperature=temperature)
+    sums = _labelling_sums(smoothed, normaliser, frames, temperature=temperature)
+    overlaps, sizes = zip(*sums, strict=True)
+    return _loss_from_sums(overlaps, sizes, data.true_counts)
+
+
+def loss_and_grad(
+    params: Params, batch, *, shelf_row: int, feature_weights, temperature: float
+) -> tuple[jax.Array, Params]:
+    """``jax.value_and_grad(soft_loss)``: (loss, gradient as ``Params``) of a batch (its
+    ``step_data``, made once, or the ``LearnBatch``). Not itself jit-compiled (its stages are:
+    so they stay apart); it may be."""
+    return jax.value_and_grad(soft_loss)(
+        params,
+        batch,
+        shelf_row=shelf_row,
+        feature_weights=feature_weights,
+        temperature=temperature,
+    )
 
 
 def pair_sums(segments: jax.Array, targets: jax.Array) -> tuple[jax.Array, jax.Array]:
-    """Per (frame, slot): the soft overlap with the truth and the soft size, each (B, O)."""
+    """Per (frame, slot) of segments (B, O, h, w): the soft overlap with the truth and the soft
+    size, each (B, O)."""
     return jnp.sum(segments * targets, axis=(2, 3)), jnp.sum(segments, axis=(2, 3))
 
 
@@ -105,7 +225,8 @@ def precision_recall_from_sums(
 
 
 def soft_precision_recall(segments: jax.Array, batch: LearnBatch) -> tuple[jax.Array, jax.Array]:
-    """Mean soft precision and recall over the batch's (frame, target) pairs."""
+    """Mean soft precision and recall over the batch's (frame, target) pairs, from soft
+    segments (B, O, h, w)."""
     return precision_recall_from_sums(*pair_sums(segments, batch.targets), batch.true_counts)
 
 
