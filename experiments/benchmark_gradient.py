@@ -2,20 +2,21 @@
 the custom transposes, against the hand-written backward pass it replaced.
 
     python experiments/benchmark_gradient.py [DATA] [--frames 0-7] [--batch 8] [--repeats 9]
-        [--hand-written COMMIT] [--no-plain]
+        [--hand-written COMMIT] [--no-plain] [--one-jit]
 
 One batch of ``--batch`` real frames on one canvas (apc2016-mit-binB: 640 x 480, 4 objects +
 shelf), the model's own parameters. Variants, each compiled first, then timed in turns (one step
 of each per round, so that a loaded machine slows them alike); prints each one's median and
-fastest ms per frame and the ratios to the hand-written pass:
+fastest ms per frame and the ratio of the medians to the hand-written pass's:
 
 - hand-written: ``jaxseg/learn/gradient.py`` as it was at ``--hand-written`` (default 11aeece,
   its last commit), loaded from git;
 - autodiff + custom_vjp: ``jaxseg.learn.soft.loss_and_grad`` as ``jaxseg learn`` runs it
   (``jax.value_and_grad(soft_loss)``, its stages jit-compiled one by one);
-- the same under one ``jax.jit``;
-- plain autodiff: ``jax.jit(jax.value_and_grad(soft_loss))`` with the lookup and the blur left
-  to JAX's own transposes (``--no-plain`` skips its slow compile).
+- plain autodiff: the same stages with the lookup and the blur's two passes left to JAX's own
+  transposes (``--no-plain`` skips it);
+- with ``--one-jit`` (minutes of compiling): autodiff + custom_vjp, and plain autodiff, each
+  under one ``jax.jit``.
 """
 
 from __future__ import annotations
@@ -37,6 +38,7 @@ import numpy as np
 
 import jaxseg
 from jaxseg import learn
+from jaxseg.blur import RADIUS, correlate, gaussian_kernel
 from jaxseg.console import whole_number
 from jaxseg.constants import MAX_REPEATS
 from jaxseg.learn import soft, vjp
@@ -64,6 +66,21 @@ def hand_written(commit: str):
     return module
 
 
+def plain_linear_maps():
+    """The lookup and the blur as jit-compiled stages of plain JAX (the blur's passes apart, as
+    ``vjp.blur``'s), for JAX to transpose."""
+
+    def one_pass(axis):
+        def passes(planes, sigma):
+            taps = gaussian_kernel(sigma, RADIUS)
+            return tuple(tuple(correlate(x, taps, axis) for x in p) for p in planes)
+
+        return vjp.shift_add_jit(passes)
+
+    horizontal, vertical = one_pass(-1), one_pass(-2)
+    return vjp.shift_add_jit(vjp.gather_planes), lambda x, s: vertical(horizontal(x, s), s)
+
+
 def largest_difference(a, b) -> float:
     """The largest entry of |a - b| over two (loss, gradient) results."""
     pairs = zip(jax.tree.leaves(a), jax.tree.leaves(b), strict=True)
@@ -78,6 +95,7 @@ def main() -> None:
     parser.add_argument("--repeats", type=whole_number(1, MAX_REPEATS), default=9)
     parser.add_argument("--hand-written", default=HAND_WRITTEN_COMMIT, metavar="COMMIT")
     parser.add_argument("--no-plain", action="store_true")
+    parser.add_argument("--one-jit", action="store_true")
     args = parser.parse_args()
 
     dataset = jaxseg.open_dataset(args.data)
@@ -106,9 +124,12 @@ def main() -> None:
         ),
         "autodiff + custom_vjp (learn)": lambda: soft.loss_and_grad(params, data, **options),
     }
-    one_jit = jax.jit(functools.partial(soft.loss_and_grad, **options))
-    variants["autodiff + custom_vjp, one jit"] = lambda: one_jit(params, data)
     if not args.no_plain:
+        plain_staged = functools.partial(soft.soft_loss, linear=plain_linear_maps(), **options)
+        variants["plain autodiff"] = lambda: jax.value_and_grad(plain_staged)(params, data)
+    if args.one_jit:
+        one_jit = jax.jit(functools.partial(soft.loss_and_grad, **options))
+        variants["autodiff + custom_vjp, one jit"] = lambda: one_jit(params, data)
         plain_loss = functools.partial(
             soft.soft_loss, linear=(vjp.gather_planes, vjp.blur_planes), **options
         )
