@@ -157,25 +157,3 @@ def test_blur_transpose_and_sigma_cotangent_are_jaxs(sigma, x64):
     for a, b in zip(jax.tree.leaves(got), jax.tree.leaves(want), strict=True):
         np.testing.assert_allclose(a, b, rtol=1e-10, atol=1e-12)
     assert abs(float(got[1])) > 1e-6
-
-
-def test_autodiff_equals_the_hand_written_pass_on_a_real_batch(bin_b):
-    """While the hand-written backward pass still exists: the same loss and gradient on two
-    real binB frames (float32; to 1e-4 of the largest entry)."""
-    import jaxseg
-    from jaxseg.learn import _hand_written
-
-    prepared = jaxseg.prepare([bin_b[0], bin_b[1]])
-    model = fit_model(prepared.frames, prepared.features)
-    batch = make_batches(prepared, model, batch_size=2)[0]
-    options = dict(shelf_row=model.shelf_row, feature_weights=jnp.asarray(model.feature_weights))
-    options["temperature"] = 0.05
-    loss, gradient = loss_and_grad(model.params, step_data(batch), **options)
-    hand_loss, hand = _hand_written.loss_and_grad(
-        model.params, _hand_written.step_data(batch), **options
-    )
-    assert float(loss) == pytest.approx(float(hand_loss), rel=1e-5)
-    scale = max(float(np.abs(leaf).max()) for leaf in jax.tree.leaves(hand))
-    assert scale > 0
-    for got, expected in zip(gradient, hand):
-        np.testing.assert_allclose(got, expected, atol=1e-4 * scale)

@@ -1,4 +1,5 @@
-"""Learning: the soft F0.5 mirrors the protocol, gradients are right, training helps."""
+"""Learning: the soft F0.5 mirrors the protocol, training helps (the gradient:
+tests/test_gradient.py)."""
 
 import jax
 import jax.numpy as jnp
@@ -18,9 +19,8 @@ from jaxseg.learn import (
     make_batches,
     with_pull,
 )
-from jaxseg.learn.gradient import loss_and_grad, step_data
 from jaxseg.learn.loop import from_slots, optimiser, slots
-from jaxseg.learn.soft import soft_f05, soft_loss, soft_precision_recall
+from jaxseg.learn.soft import soft_f05, soft_precision_recall
 from jaxseg.model import fit_model
 
 from .conftest import TRAIN
@@ -106,90 +106,6 @@ def test_batches_without_leave_one_out_use_the_models_tables(small):
     for index in range(2):
         np.testing.assert_allclose(batch.counts[index], model.counts)
     np.testing.assert_array_equal(batch.targets, loo.targets)
-
-
-def _float64(tree):
-    def convert(x):
-        floating = jnp.issubdtype(jnp.asarray(x).dtype, jnp.floating)
-        return jnp.asarray(x, jnp.float64) if floating else x
-
-    return jax.tree.map(convert, tree)
-
-
-OPTIONS = dict(feature_weights=np.ones(6), temperature=0.05)  # all six features, as trained
-
-
-def _start(model):
-    """The model's parameters with a narrower blur than the paper's, as the gradient tests use."""
-    return model.params._replace(log_posterior_sigma=jnp.log(jnp.float32(3.3)))
-
-
-@pytest.fixture(scope="module")
-def autodiff64(small):
-    """Plain autodiff of the definition (``soft_loss``) in float64, as NumPy: the reference for
-    the hand-written gradient in both precisions."""
-    _, model, (batch,) = small
-    jax.config.update("jax_enable_x64", True)
-    try:
-        params, batch64 = _float64(_start(model)), _float64(batch)
-
-        def loss(p, b):
-            return soft_loss(p, b, shelf_row=model.shelf_row, **OPTIONS)
-
-        value, gradient = jax.jit(jax.value_and_grad(loss))(params, batch64)
-        return float(value), jax.tree.map(np.asarray, gradient)
-    finally:
-        jax.config.update("jax_enable_x64", False)
-
-
-def _dot(gradient, direction):
-    pairs = zip(jax.tree.leaves(gradient), jax.tree.leaves(direction))
-    return sum(jnp.vdot(g, d) for g, d in pairs)
-
-
-def test_hand_written_gradient_equals_autodiff_and_finite_differences_in_float64(small, autodiff64):
-    """Every entry to 1e-9 of autodiff's; three random directions to 1e-5 of central finite
-    differences of the loss (the hand-written one, equal to the definition's at the start)."""
-    _, model, (batch,) = small
-    want_loss, want = autodiff64
-    jax.config.update("jax_enable_x64", True)
-    try:
-        params, data = _float64(_start(model)), step_data(_float64(batch))
-
-        def hand(p):
-            return loss_and_grad(p, data, shelf_row=model.shelf_row, **OPTIONS)
-
-        loss, gradient = hand(params)
-        assert float(loss) == pytest.approx(want_loss, rel=1e-12)
-        for got, expected in zip(gradient, want):
-            np.testing.assert_allclose(got, expected, rtol=1e-9, atol=1e-13)
-        rng = np.random.default_rng(1)
-        for _ in range(3):
-            direction = jax.tree.map(lambda x: jnp.asarray(rng.normal(size=x.shape)), params)
-            step = 1e-5
-            plus = jax.tree.map(lambda p, d: p + step * d, params, direction)
-            minus = jax.tree.map(lambda p, d: p - step * d, params, direction)
-            finite = (hand(plus)[0] - hand(minus)[0]) / (2 * step)
-            assert float(_dot(gradient, direction)) == pytest.approx(
-                float(finite), rel=1e-5, abs=1e-9
-            )
-        assert abs(float(gradient.log_posterior_sigma)) > 1e-6  # the blur's sigma gets a gradient
-    finally:
-        jax.config.update("jax_enable_x64", False)
-
-
-def test_hand_written_gradient_equals_autodiff_in_float32(small, autodiff64):
-    """float32, as training runs it, against float64 autodiff: to 1e-4 of the largest entry."""
-    _, model, (batch,) = small
-    want_loss, want = autodiff64
-    loss, gradient = loss_and_grad(
-        _start(model), step_data(batch), shelf_row=model.shelf_row, **OPTIONS
-    )
-    assert gradient.log_trust.dtype == jnp.float32
-    assert float(loss) == pytest.approx(want_loss, abs=1e-6)
-    scale = max(float(np.abs(leaf).max()) for leaf in jax.tree.leaves(want))
-    for got, expected in zip(gradient, want):
-        np.testing.assert_allclose(got, expected, atol=1e-4 * scale)
 
 
 def test_learning_improves_the_soft_score_and_the_model_is_usable(

@@ -1,6 +1,7 @@
 """Learning the parameters by gradient descent on a soft F0.5.
 
-``soft`` (the differentiable pipeline), ``gradient`` (its gradient by hand), ``batches``,
+``soft`` (the differentiable pipeline and its autodiff gradient), ``vjp`` (the custom
+transposes of its lookup and blur), ``gradient`` (an alias of the gradient), ``batches``,
 ``loop`` (``learn_parameters``), ``scenes`` (``learn_scenes``: several scenes, held-out
 validation), ``augment`` and ``report``. The settings (``config``) import no JAX; the
 rest is imported when first used, so reading the defaults starts nothing.
