@@ -116,46 +116,44 @@ def _stage(*, shift_add: bool = False):
     return decorate
 
 
-@_stage(shift_add=True)
-def _inverse_total(factors):
-    by_appearance, by_geometry = factors
-    return 1.0 / plane_sum([a * g for a, g in zip(by_appearance, by_geometry)])
+# Each stage's results are used by the next stage alone, so that JAX's backward pass adds no
+# cotangents between stages, and a stage's reduction over the slots (a normaliser) is an output
+# of one compiled stage, and its cotangent an input of another: inside one, XLA:CPU would
+# compute it again for every slot.
 
 
 @_stage(shift_add=True)
-def _object_posteriors(factors, inverse_total, frame: FrameData):
+def _joint_and_normaliser(factors):
+    """Each object slot's joint factor, and 1 / the sum of every slot's (Bayes' denominator)."""
+    joint = [a * g for a, g in zip(*factors)]
+    return joint[1:], 1.0 / plane_sum(joint)
+
+
+@_stage(shift_add=True)
+def _object_posteriors(joint, inverse_total, frame: FrameData):
     """Bayes' rule: each object slot's posterior on the padded canvas (the shelf's is not
     smoothed: it is 1 minus the objects' after smoothing)."""
-    pairs = zip(factors[0][1:], factors[1][1:])
-    return tuple(jnp.where(frame.inside, a * g * inverse_total, 0.0) for a, g in pairs)
-
-
-def _logits(smoothed_objects, temperature):
-    """The labelling's logits by slot: the shelf's smoothed posterior is 1 - the objects'."""
-    shelf = 1.0 - plane_sum(smoothed_objects)
-    return [plane / temperature for plane in (shelf, *smoothed_objects)]
+    return tuple(jnp.where(frame.inside, p * inverse_total, 0.0) for p in joint)
 
 
 @_stage()
-def _softmax_normaliser(smoothed_objects, frame: FrameData, *, temperature):
-    """The softmax's shift (the largest logit; no gradient: the softmax does not depend on it)
-    and 1 / its sum of exponentials."""
-    logits = _logits(smoothed_objects, temperature)
+def _softmax_parts(smoothed_objects, frame: FrameData, *, temperature):
+    """The labelling softmax's exponentials by slot (0 for invalid slots; shifted by the
+    largest logit, which needs no gradient: the softmax does not depend on it) and 1 / their
+    sum. The logits: smoothed posteriors / temperature, the shelf's 1 - the objects'."""
+    shelf = 1.0 - plane_sum(smoothed_objects)
+    logits = [plane / temperature for plane in (shelf, *smoothed_objects)]
     largest = jax.lax.stop_gradient(functools.reduce(jnp.maximum, logits))
     exps = [jnp.where(frame.valid[s], jnp.exp(z - largest), 0.0) for s, z in enumerate(logits)]
-    return largest, 1.0 / plane_sum(exps)
+    return tuple(exps), 1.0 / plane_sum(exps)
 
 
 @_stage()
-def _labelling_sums(smoothed_objects, normaliser, frame: FrameData, *, temperature):
-    """The soft segments by slot (a softmax over the valid slots inside the bin), and per slot
-    (O,) their overlap with the truth and their size."""
-    largest, inverse_total = normaliser
-    scale = inverse_total * frame.bin_mask
-    logits = _logits(smoothed_objects, temperature)
-    segments = [
-        jnp.where(frame.valid[s], jnp.exp(z - largest), 0.0) * scale for s, z in enumerate(logits)
-    ]
+def _labelling_sums(exps, inverse_sum, frame: FrameData):
+    """The soft segments by slot (inside the bin), and per slot (O,) their overlap with the
+    truth and their size."""
+    scale = inverse_sum * frame.bin_mask
+    segments = [e * scale for e in exps]
     overlap = jnp.stack([jnp.sum(seg * t) for seg, t in zip(segments, frame.targets)])
     return overlap, jnp.stack([jnp.sum(seg) for seg in segments])
 
@@ -179,11 +177,10 @@ def soft_loss(params, batch, *, shelf_row, feature_weights, temperature, linear=
     tables, sigma = _joint_tables(params, small, feature_weights, shelf_row=shelf_row)
     frames = data.frames
     codes = tuple((frame.appearance, frame.geometry) for frame in frames)
-    factors = lookup(tables, codes)
-    objects = _object_posteriors(factors, _inverse_total(factors), frames)
-    smoothed = blur(objects, sigma)
-    normaliser = _softmax_normaliser(smoothed, frames, temperature=temperature)
-    sums = _labelling_sums(smoothed, normaliser, frames, temperature=temperature)
+    joint, inverse_total = zip(*_joint_and_normaliser(lookup(tables, codes)), strict=True)
+    smoothed = blur(_object_posteriors(joint, inverse_total, frames), sigma)
+    exps, inverse_sum = zip(*_softmax_parts(smoothed, frames, temperature=temperature), strict=True)
+    sums = _labelling_sums(exps, inverse_sum, frames)
     overlaps, sizes = zip(*sums, strict=True)
     return _loss_from_sums(overlaps, sizes, data.true_counts)
 
