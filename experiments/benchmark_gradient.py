@@ -78,7 +78,7 @@ def plain_linear_maps():
         return vjp.shift_add_jit(passes)
 
     horizontal, vertical = one_pass(-1), one_pass(-2)
-    return vjp.shift_add_jit(vjp.gather_planes), lambda x, s: vertical(horizontal(x, s), s)
+    return vjp.shift_add_jit(vjp.joint_planes), lambda x, s: vertical(horizontal(x, s), s)
 
 
 def largest_difference(a, b) -> float:
@@ -131,7 +131,7 @@ def main() -> None:
         one_jit = jax.jit(functools.partial(soft.loss_and_grad, **options))
         variants["autodiff + custom_vjp, one jit"] = lambda: one_jit(params, data)
         plain_loss = functools.partial(
-            soft.soft_loss, linear=(vjp.gather_planes, vjp.blur_planes), **options
+            soft.soft_loss, linear=(vjp.joint_planes, vjp.blur_planes), **options
         )
         plain = jax.jit(jax.value_and_grad(plain_loss))
         variants["plain autodiff, one jit"] = lambda: plain(params, data)

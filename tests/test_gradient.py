@@ -11,13 +11,13 @@ import pytest
 from jaxseg.learn import make_batches
 from jaxseg.learn.gradient import loss_and_grad, step_data
 from jaxseg.learn.soft import soft_loss
-from jaxseg.learn.vjp import blur, blur_planes, gather_planes, lookup
+from jaxseg.learn.vjp import blur, blur_planes, joint_planes, lookup
 from jaxseg.model import fit_model
 
 from .conftest import TRAIN
 
 OPTIONS = dict(feature_weights=np.ones(6), temperature=0.05)  # all six features, as trained
-PLAIN = (gather_planes, blur_planes)  # the two linear maps with JAX's own transposes
+PLAIN = (joint_planes, blur_planes)  # the two linear maps with JAX's own transposes
 
 
 @pytest.fixture(scope="module")
@@ -127,11 +127,11 @@ def test_lookup_transpose_is_jaxs_scatter_add(x64):
     )
     looked_up = lookup(tables, codes)
     assert all(
-        jax.tree.leaves(jax.tree.map(np.array_equal, looked_up, gather_planes(tables, codes)))
+        jax.tree.leaves(jax.tree.map(np.array_equal, looked_up, joint_planes(tables, codes)))
     )
     cotangents = jax.tree.map(lambda x: jnp.asarray(rng.normal(size=x.shape)), looked_up)
     got = _vjps(lambda t: lookup(t, codes), (tables,), cotangents)
-    want = _vjps(lambda t: gather_planes(t, codes), (tables,), cotangents)
+    want = _vjps(lambda t: joint_planes(t, codes), (tables,), cotangents)
     for a, b in zip(jax.tree.leaves(got), jax.tree.leaves(want), strict=True):
         np.testing.assert_allclose(a, b, rtol=1e-12, atol=1e-12)
     assert float(jnp.abs(got[0][0][0]).max()) > 0

@@ -123,9 +123,8 @@ def _stage(*, shift_add: bool = False):
 
 
 @_stage(shift_add=True)
-def _joint_and_normaliser(factors):
-    """Each object slot's joint factor, and 1 / the sum of every slot's (Bayes' denominator)."""
-    joint = [a * g for a, g in zip(*factors)]
+def _joint_and_normaliser(joint):
+    """The object slots' joint factors, and 1 / the sum of every slot's (Bayes' denominator)."""
     return joint[1:], 1.0 / plane_sum(joint)
 
 
@@ -169,7 +168,7 @@ def _loss_from_sums(overlaps, sizes, true_counts):
 def soft_loss(params, batch, *, shelf_row, feature_weights, temperature, linear=None) -> jax.Array:
     """1 - soft F0.5 of a batch (a ``LearnBatch`` or its ``step_data``): the whole soft pipeline
     as one function of the parameters. ``linear`` = (lookup, blur) replaces the two linear maps
-    (default ``vjp.lookup, vjp.blur``; ``vjp.gather_planes, vjp.blur_planes`` leave their
+    (default ``vjp.lookup, vjp.blur``; ``vjp.joint_planes, vjp.blur_planes`` leave their
     transposes to JAX)."""
     lookup, blur = linear or (vjp.lookup, vjp.blur)
     data = batch if isinstance(batch, StepData) else step_data(batch)

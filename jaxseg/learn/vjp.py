@@ -51,50 +51,68 @@ def shift_add_jit(fun, **jit_options):
     return call
 
 
-# The table lookup. tables: per frame a tuple of tables (O, n); codes: per frame a tuple of
-# (h, w) int32 code images, one per table. Result: per frame, per table, the O planes
-# table[slot][codes].
+# The table lookup. tables: per frame its two joint tables (O, n_a) and (O, n_g); codes: per
+# frame its two (h, w) int32 code images. Result: per frame the O planes
+# appearance[slot][appearance codes] * geometry[slot][geometry codes], the joint factors.
 
 
-def gather_planes(tables, codes):
-    """Per frame and table, each slot's table entries at each pixel (plain JAX)."""
+def joint_planes(tables, codes):
+    """Per frame, each slot's joint factor at each pixel: the product of its entries in the
+    two tables (plain JAX)."""
     return tuple(
-        tuple(tuple(row[c] for row in table) for table, c in zip(frame_tables, frame_codes))
+        _factors(frame_tables, frame_codes)[0]
         for frame_tables, frame_codes in zip(tables, codes, strict=True)
     )
 
 
+def _factors(frame_tables, frame_codes):
+    """One frame's joint factors, and each table's entries by slot."""
+    (appearance, geometry), (appearance_codes, geometry_codes) = frame_tables, frame_codes
+    by_appearance = [row[appearance_codes] for row in appearance]
+    by_geometry = [row[geometry_codes] for row in geometry]
+    return tuple(a * g for a, g in zip(by_appearance, by_geometry)), by_appearance, by_geometry
+
+
 @jax.custom_vjp
 def lookup(tables, codes):
-    """``gather_planes``, transposed by segment sums."""
-    return _gather(tables, codes)
+    """``joint_planes``, transposed by segment sums: the cotangent of a table's entry is the
+    sum, over the pixels with its code, of the factor's cotangent times the other table's
+    entry."""
+    return _joint_planes(tables, codes)
 
 
-_gather = shift_add_jit(gather_planes)
-
-
-def _lookup_forward(tables, codes):
-    return _gather(tables, codes), (tables, codes)
+_joint_planes = shift_add_jit(joint_planes)
 
 
 @shift_add_jit
-def _segment_sums(tables, codes, cotangents):
-    """Per frame and table, (O, n): each entry's sum of the cotangents at its code's pixels."""
+def _lookup_forward_stage(tables, codes):
+    return tuple(_factors(t, c) for t, c in zip(tables, codes, strict=True))
 
-    def sums(table, c, planes):
-        flat = c.ravel()
-        size = table.shape[-1]
-        return jnp.stack([jax.ops.segment_sum(p.ravel(), flat, size) for p in planes])
+
+def _lookup_forward(tables, codes):
+    per_frame = _lookup_forward_stage(tables, codes)
+    return tuple(f[0] for f in per_frame), (tables, codes, tuple(f[1:] for f in per_frame))
+
+
+@shift_add_jit
+def _segment_sums(tables, codes, entries, cotangents):
+    """Per frame and table, (O, n): each entry's sum of cotangent x other entry at its code's
+    pixels."""
+
+    def sums(table, c, cts, others):
+        flat, size = c.ravel(), table.shape[-1]
+        pairs = zip(cts, others, strict=True)
+        return jnp.stack([jax.ops.segment_sum((d * o).ravel(), flat, size) for d, o in pairs])
 
     return tuple(
-        tuple(sums(t, c, p) for t, c, p in zip(frame_tables, frame_codes, frame_cts))
-        for frame_tables, frame_codes, frame_cts in zip(tables, codes, cotangents)
+        (sums(t[0], c[0], ct, e[1]), sums(t[1], c[1], ct, e[0]))
+        for t, c, e, ct in zip(tables, codes, entries, cotangents, strict=True)
     )
 
 
 def _lookup_backward(residuals, cotangents):
-    tables, codes = residuals
-    return _segment_sums(tables, codes, cotangents), None  # codes are integers
+    tables, codes, entries = residuals
+    return _segment_sums(tables, codes, entries, cotangents), None  # codes are integers
 
 
 lookup.defvjp(_lookup_forward, _lookup_backward)
