@@ -1,10 +1,12 @@
 """The soft pipeline's two image-sized linear maps with their transposes given to JAX
-(``jax.custom_vjp``), where XLA:CPU's own are slow: the table lookup, whose transpose is a segment
-sum (a scatter-add), and the Gaussian blur, whose transpose is the same blur with the flipped
-kernel over the zero-padded cotangent, sigma's cotangent coming through the kernel's derivative.
+(``jax.custom_vjp``), where XLA:CPU's own are slow: the table lookup (each pixel's joint factor,
+the product of its entries in a frame's two joint tables), whose transpose is a segment sum (a
+scatter-add) per table of the cotangent times the other table's entry; and the Gaussian blur,
+whose transpose is the same blur with the flipped kernel over the zero-padded cotangent, sigma's
+cotangent coming through the kernel's derivative.
 
 Both work on tuples over frames of tuples over candidate slots of (h, w) planes, one jit-compiled
-call for all frames (docs/performance.md says why); ``gather_planes`` and ``blur_planes`` are the
+call for all frames (docs/performance.md says why); ``joint_planes`` and ``blur_planes`` are the
 same maps written plainly, for JAX's own autodiff (the tests compare the two).
 """
 
