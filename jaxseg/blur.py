@@ -56,7 +56,7 @@ def blur_valid(padded: jax.Array, taps: jax.Array) -> jax.Array:
 @functools.partial(jax.jit, static_argnames="radius")
 def gaussian_blur(padded: jax.Array, sigma: jax.Array, radius: int = RADIUS) -> jax.Array:
     """``blur_valid`` with a Gaussian of standard deviation ``sigma`` (traced: one compile serves
-    every sigma). The learning's gradient of it is written by hand in ``jaxseg.learn.gradient``."""
+    every sigma). The learning differentiates it through ``jaxseg.learn.vjp.blur``."""
     sigma = jnp.asarray(sigma, jnp.result_type(padded.dtype, jnp.float32))
     return blur_valid(padded, gaussian_kernel(sigma, radius))
 
