@@ -61,6 +61,25 @@ def gaussian_blur(padded: jax.Array, sigma: jax.Array, radius: int = RADIUS) -> 
     return blur_valid(padded, gaussian_kernel(sigma, radius))
 
 
+FAST_RADIUS = 11  # the fast path's truncated kernel (docs/performance.md: its tolerance)
+
+
+@functools.partial(jax.jit, static_argnames="radius")
+def truncated_blur(padded: jax.Array, sigma: jax.Array, radius: int = FAST_RADIUS) -> jax.Array:
+    """``gaussian_blur`` with the kernel cut to ``radius`` (< RADIUS) and renormalised; the
+    input keeps its RADIUS margin, of which the inner ``radius`` pixels are read. Fewer taps,
+    so slightly different numbers: the fast dense path's blur.
+
+    >>> padded = jnp.ones((1, 40, 50))
+    >>> bool(jnp.allclose(truncated_blur(padded, 4.0, radius=8), 1.0))
+    True
+    """
+    sigma = jnp.asarray(sigma, jnp.result_type(padded.dtype, jnp.float32))
+    inner = RADIUS - radius
+    cropped = padded[..., inner : padded.shape[-2] - inner, inner : padded.shape[-1] - inner]
+    return blur_valid(cropped, gaussian_kernel(sigma, radius))
+
+
 def reflect_pad(
     image: np.ndarray, radius: int, canvas: tuple[int, int] | None = None
 ) -> np.ndarray:

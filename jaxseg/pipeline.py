@@ -23,7 +23,13 @@ from .features import FeatureImages, check_features
 from .frame import SHELF, Frame
 from .model import Model
 from .params import constrain
-from .posterior import HEIGHT2D_OFFSET, HEIGHT3D_CODES, Canvas, smoothed_posteriors
+from .posterior import (
+    HEIGHT2D_OFFSET,
+    HEIGHT3D_CODES,
+    Canvas,
+    fast_smoothed_posteriors,
+    smoothed_posteriors,
+)
 from .segment import GRAPH_CUTS, SegmentConfig, segment_frame
 
 CANVAS_STEP = 160  # learning's batches: few shapes, each a costly compile
@@ -256,7 +262,8 @@ class Segmenter:
             yield from self._unpack(features, *pending)
 
     def _dispatch(self, canvas: Canvas):
-        return smoothed_posteriors(
+        dense = fast_smoothed_posteriors if self.config.dense == "fast" else smoothed_posteriors
+        return dense(
             self.model.params, self.counts, self.model.shelf_row, self.weights, canvas
         )
 

@@ -14,7 +14,7 @@ from typing import NamedTuple
 import jax
 import jax.numpy as jnp
 
-from .blur import gaussian_blur
+from .blur import FAST_RADIUS, gaussian_blur, truncated_blur
 from .features import N_BINS
 from .params import Params, constrain
 from .tables import likelihood_tables
@@ -96,6 +96,24 @@ def frame_posterior(
     return jnp.stack([shelf, *objects])
 
 
+def frame_posterior_rows(
+    tables: tuple[jax.Array, jax.Array],
+    appearance: jax.Array,
+    geometry: jax.Array,
+    bin_mask: jax.Array,
+) -> jax.Array:
+    """``frame_posterior`` with one row gather per joint table (every slot's value of a code
+    at once, 4x faster on XLA:CPU here): the same products, sums and quotients, so the same
+    numbers."""
+    appearance_table, geometry_table = tables
+    products = appearance_table[appearance] * geometry_table[geometry]  # (Ph, Pw, O)
+    planes = list(jnp.moveaxis(products, -1, 0))
+    inverse_total = 1.0 / plane_sum(planes)
+    shelf = jnp.where(bin_mask, planes[0] * inverse_total, 1.0)
+    objects = [jnp.where(bin_mask, plane * inverse_total, 0.0) for plane in planes[1:]]
+    return jnp.stack([shelf, *objects])
+
+
 def plane_sum(planes) -> jax.Array:
     """The sum of a sequence of equally shaped arrays (e.g. ``list(x)`` over a candidate axis),
     as elementwise additions."""
@@ -160,3 +178,36 @@ def smoothed_posteriors(
     """Posteriors (B, O, Ph, Pw) and their Gaussian smoothing (B, O, Ph - 2r, Pw - 2r)."""
     posterior = canvas_posteriors(params, counts, shelf_row, feature_weights, canvas)
     return posterior, smooth(posterior, constrain(params).posterior_sigma)
+
+
+def fast_posteriors(
+    params: Params, counts: jax.Array, shelf_row: int, feature_weights: jax.Array, canvas: Canvas
+) -> jax.Array:
+    """``canvas_posteriors`` by row gathers (``frame_posterior_rows``): the same numbers."""
+    is_shelf = jnp.arange(counts.shape[0]) == shelf_row
+    tables = likelihood_tables(params, counts, is_shelf)[canvas.candidates]
+    joint = batch_joint_tables(params, tables, feature_weights, canvas.candidate_valid)
+    pixels = (canvas.appearance, canvas.geometry, canvas.bin_mask)
+    return jax.lax.map(lambda frame: frame_posterior_rows(*frame), (joint, *pixels))
+
+
+def fast_smooth(posterior: jax.Array, sigma: jax.Array, radius: int = FAST_RADIUS) -> jax.Array:
+    """``smooth`` with the truncated kernel of ``truncated_blur``."""
+    objects = truncated_blur(posterior[:, 1:], sigma, radius)
+    shelf = 1.0 - plane_sum([objects[:, slot] for slot in range(objects.shape[1])])
+    return jnp.concatenate([shelf[:, None], objects], axis=1)
+
+
+@functools.partial(jax.jit, static_argnames="radius")
+def fast_smoothed_posteriors(
+    params: Params,
+    counts: jax.Array,
+    shelf_row: int,
+    feature_weights: jax.Array,
+    canvas: Canvas,
+    radius: int = FAST_RADIUS,
+) -> tuple[jax.Array, jax.Array]:
+    """The fast dense path: ``smoothed_posteriors``' posteriors (the same numbers) and their
+    smoothing by the truncated kernel (within the tolerance of docs/performance.md)."""
+    posterior = fast_posteriors(params, counts, shelf_row, feature_weights, canvas)
+    return posterior, fast_smooth(posterior, constrain(params).posterior_sigma, radius)

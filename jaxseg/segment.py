@@ -21,6 +21,7 @@ from .sizes import SizeStats
 SHRINK_STEP = 0.05
 MAX_SHRINK_STEPS = math.ceil(1.0 / SHRINK_STEP) + 1
 GREEDY_FACTOR = 0.2
+DENSE_PATHS = ("fast", "exact")  # docs/performance.md: the fast path's tolerance
 
 
 class SegmentConfig(NamedTuple):
@@ -35,8 +36,11 @@ class SegmentConfig(NamedTuple):
     convex: bool = True
     shrink: bool = True
     greedy: bool = True
+    dense: str = "fast"  # the dense stage: "fast" (a stated tolerance) or "exact"
 
     def check(self) -> SegmentConfig:
+        if self.dense not in DENSE_PATHS:
+            raise JaxsegError(f"unknown dense path {self.dense!r}; choose from {DENSE_PATHS}")
         if self.labelling not in LABELLINGS:
             raise JaxsegError(f"unknown labelling {self.labelling!r}; choose from {LABELLINGS}")
         if self.selection not in SELECTIONS:

@@ -65,6 +65,12 @@ def add_variant_arguments(parser) -> None:
     group.add_argument("--no-shrink", action="store_true", help="skip shrinking oversized segments")
     group.add_argument("--no-greedy", action="store_true", help="skip greedy relabelling")
     group.add_argument(
+        "--exact",
+        action="store_true",
+        help="the exact dense stage (the reference; the default fast one's smoothing is within "
+        "a stated tolerance of it, docs/performance.md)",
+    )
+    group.add_argument(
         "--features", help=f"use only these of the model's features ({','.join(FEATURES)})"
     )
     group.add_argument(

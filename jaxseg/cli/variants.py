@@ -76,6 +76,7 @@ def segment_config(args):
         convex=not args.no_convex,
         shrink=not args.no_shrink,
         greedy=not args.no_greedy,
+        dense="exact" if getattr(args, "exact", False) else "fast",
     ).check()
 
 
