@@ -61,23 +61,34 @@ def gaussian_blur(padded: jax.Array, sigma: jax.Array, radius: int = RADIUS) -> 
     return blur_valid(padded, gaussian_kernel(sigma, radius))
 
 
-FAST_RADIUS = 11  # the fast path's truncated kernel (docs/performance.md: its tolerance)
+def correlate_folded(x: jax.Array, taps: jax.Array, axis: int) -> jax.Array:
+    """``correlate`` with symmetric ``taps`` (2r + 1,): each pair of mirrored samples is added
+    before its one multiplication (r + 1 products instead of 2r + 1; the sums' rounding
+    differs from ``correlate``'s by a few units in the last place)."""
+    radius = taps.shape[0] // 2
+    size = x.shape[axis] - 2 * radius
+
+    def shifted(k):
+        return jax.lax.slice_in_dim(x, k, k + size, axis=axis)
+
+    total = taps[radius] * shifted(radius)
+    for k in range(radius):
+        total = total + taps[k] * (shifted(k) + shifted(2 * radius - k))
+    return total
 
 
 @functools.partial(jax.jit, static_argnames="radius")
-def truncated_blur(padded: jax.Array, sigma: jax.Array, radius: int = FAST_RADIUS) -> jax.Array:
-    """``gaussian_blur`` with the kernel cut to ``radius`` (< RADIUS) and renormalised; the
-    input keeps its RADIUS margin, of which the inner ``radius`` pixels are read. Fewer taps,
-    so slightly different numbers: the fast dense path's blur.
+def folded_blur(padded: jax.Array, sigma: jax.Array, radius: int = RADIUS) -> jax.Array:
+    """``gaussian_blur`` by ``correlate_folded``: the fast dense path's blur, equal to it
+    within float rounding (about 3e-7 on values in [0, 1]).
 
     >>> padded = jnp.ones((1, 40, 50))
-    >>> bool(jnp.allclose(truncated_blur(padded, 4.0, radius=8), 1.0))
+    >>> bool(jnp.allclose(folded_blur(padded, 4.0), 1.0))
     True
     """
     sigma = jnp.asarray(sigma, jnp.result_type(padded.dtype, jnp.float32))
-    inner = RADIUS - radius
-    cropped = padded[..., inner : padded.shape[-2] - inner, inner : padded.shape[-1] - inner]
-    return blur_valid(cropped, gaussian_kernel(sigma, radius))
+    taps = gaussian_kernel(sigma, radius)
+    return correlate_folded(correlate_folded(padded, taps, -1), taps, -2)
 
 
 def reflect_pad(

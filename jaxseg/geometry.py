@@ -154,8 +154,48 @@ def distance_to_shelf(box: BinBox, points: np.ndarray) -> np.ndarray:
     return np.sqrt(functools.reduce(np.minimum, _face_squared_distances(box, points)))
 
 
+def opening_window(
+    box: BinBox,
+    intrinsics: np.ndarray,
+    bin_from_camera: np.ndarray,
+    shape: tuple[int, int],
+    margin: int = 2,
+) -> tuple[int, int, int, int]:
+    """(top, left, bottom, right) of the pixels whose rays may pass through the bin's opening:
+    the bounding box of its four projected corners grown by ``margin`` pixels, clipped to the
+    frame; the whole frame when a corner is not in front of the camera.
+
+    >>> box = BinBox(depth=0.4, right=-0.1, left=0.1, floor=-0.1, ceiling=0.1)
+    >>> pose = np.array([[0, 0, 1, -1.0], [-1, 0, 0, 0], [0, -1, 0, 0], [0, 0, 0, 1]])
+    >>> K = np.array([[100.0, 0, 50], [0, 100.0, 40], [0, 0, 1]])
+    >>> opening_window(box, K, pose, (80, 100))
+    (28, 38, 53, 63)
+    """
+    height, width = shape
+    corners = np.array(
+        [(0.0, y, z) for y in (box.right, box.left) for z in (box.floor, box.ceiling)]
+    )
+    rotation, origin = bin_from_camera[:3, :3], bin_from_camera[:3, 3]
+    camera = (corners - origin) @ rotation  # the inverse rigid transform, rows as points
+    if not np.all(camera[:, 2] > 1e-9):
+        return 0, 0, height, width
+    u = intrinsics[0, 0] * camera[:, 0] / camera[:, 2] + intrinsics[0, 2]
+    v = intrinsics[1, 1] * camera[:, 1] / camera[:, 2] + intrinsics[1, 2]
+    if not (np.all(np.isfinite(u)) and np.all(np.isfinite(v))):
+        return 0, 0, height, width
+    top = int(np.clip(np.floor(v.min()) - margin, 0, height))
+    left = int(np.clip(np.floor(u.min()) - margin, 0, width))
+    bottom = int(np.clip(np.ceil(v.max()) + margin + 1, top, height))
+    right = int(np.clip(np.ceil(u.max()) + margin + 1, left, width))
+    return top, left, bottom, right
+
+
 def front_plane_hits(
-    box: BinBox, intrinsics: np.ndarray, bin_from_camera: np.ndarray, shape: tuple[int, int]
+    box: BinBox,
+    intrinsics: np.ndarray,
+    bin_from_camera: np.ndarray,
+    shape: tuple[int, int],
+    window: tuple[int, int, int, int] | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Where each pixel's ray meets the bin's front plane x = 0.
 
@@ -163,9 +203,13 @@ def front_plane_hits(
     opening rectangle in front of the camera (this is the bin mask); ``height`` (H, W) is the
     height of the crossing above the bin floor in metres (NaN where the ray never meets the plane).
     A rotated ray's components are sums of a row and a column term, so no (H, W, 3) array is
-    built (a fifth of the time of ``pixel_rays(...) @ rotation.T``).
+    built (a fifth of the time of ``pixel_rays(...) @ rotation.T``). With ``window`` (top,
+    left, bottom, right) both cover that part of the frame only (the same numbers there).
     """
     across, down = ray_steps(intrinsics, shape)
+    if window is not None:
+        top, left, bottom, right = window
+        across, down = across[left:right], down[top:bottom]
     rotation, origin = bin_from_camera[:3, :3], bin_from_camera[:3, 3]
 
     def ray(axis: int) -> np.ndarray:  # component ``axis`` of the rotated rays, (H, W)

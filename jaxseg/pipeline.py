@@ -263,9 +263,7 @@ class Segmenter:
 
     def _dispatch(self, canvas: Canvas):
         dense = fast_smoothed_posteriors if self.config.dense == "fast" else smoothed_posteriors
-        return dense(
-            self.model.params, self.counts, self.model.shelf_row, self.weights, canvas
-        )
+        return dense(self.model.params, self.counts, self.model.shelf_row, self.weights, canvas)
 
     @staticmethod
     def _unpack(features, chunk, outputs):

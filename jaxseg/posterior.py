@@ -14,7 +14,7 @@ from typing import NamedTuple
 import jax
 import jax.numpy as jnp
 
-from .blur import FAST_RADIUS, gaussian_blur, truncated_blur
+from .blur import folded_blur, gaussian_blur
 from .features import N_BINS
 from .params import Params, constrain
 from .tables import likelihood_tables
@@ -191,23 +191,19 @@ def fast_posteriors(
     return jax.lax.map(lambda frame: frame_posterior_rows(*frame), (joint, *pixels))
 
 
-def fast_smooth(posterior: jax.Array, sigma: jax.Array, radius: int = FAST_RADIUS) -> jax.Array:
-    """``smooth`` with the truncated kernel of ``truncated_blur``."""
-    objects = truncated_blur(posterior[:, 1:], sigma, radius)
+def fast_smooth(posterior: jax.Array, sigma: jax.Array) -> jax.Array:
+    """``smooth`` by ``folded_blur`` (equal within float rounding)."""
+    objects = folded_blur(posterior[:, 1:], sigma)
     shelf = 1.0 - plane_sum([objects[:, slot] for slot in range(objects.shape[1])])
     return jnp.concatenate([shelf[:, None], objects], axis=1)
 
 
-@functools.partial(jax.jit, static_argnames="radius")
+@jax.jit
 def fast_smoothed_posteriors(
-    params: Params,
-    counts: jax.Array,
-    shelf_row: int,
-    feature_weights: jax.Array,
-    canvas: Canvas,
-    radius: int = FAST_RADIUS,
+    params: Params, counts: jax.Array, shelf_row: int, feature_weights: jax.Array, canvas: Canvas
 ) -> tuple[jax.Array, jax.Array]:
-    """The fast dense path: ``smoothed_posteriors``' posteriors (the same numbers) and their
-    smoothing by the truncated kernel (within the tolerance of docs/performance.md)."""
+    """The fast dense path: ``smoothed_posteriors``' posteriors (the same numbers, by row
+    gathers) and their smoothing by ``folded_blur`` (equal within float rounding; the masks
+    within the tolerance of docs/performance.md)."""
     posterior = fast_posteriors(params, counts, shelf_row, feature_weights, canvas)
-    return posterior, fast_smooth(posterior, constrain(params).posterior_sigma, radius)
+    return posterior, fast_smooth(posterior, constrain(params).posterior_sigma)

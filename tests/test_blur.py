@@ -7,7 +7,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from jaxseg.blur import RADIUS, gaussian_blur, reflect_pad
+from jaxseg.blur import RADIUS, folded_blur, gaussian_blur, reflect_pad
 
 
 @pytest.mark.parametrize(
@@ -29,3 +29,15 @@ def test_reflect_pad_grows_to_a_canvas_as_opencv_reflects():
     assert padded.shape == (9, 11)
     expected = cv2.copyMakeBorder(image, 2, 4, 2, 5, cv2.BORDER_REFLECT_101)
     np.testing.assert_array_equal(padded, expected)
+
+
+@pytest.mark.parametrize("shape, sigma", [((41, 57), 4.0), ((9, 120), 2.5)])
+def test_folded_blur_equals_the_exact_blur_within_rounding(shape, sigma):
+    """The fast path's blur sums mirrored samples first: the exact blur's numbers within 1e-6
+    on values in [0, 1] (rounding), not bit for bit."""
+    rng = np.random.default_rng(1)
+    padded = reflect_pad(rng.random((2, *shape)).astype(np.float32), RADIUS)
+    exact = np.asarray(gaussian_blur(padded, jnp.float32(sigma)))
+    folded = np.asarray(folded_blur(padded, jnp.float32(sigma)))
+    np.testing.assert_allclose(folded, exact, rtol=0, atol=1e-6)
+    assert folded.shape == exact.shape == shape[:0] + (2, *shape)

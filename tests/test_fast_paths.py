@@ -4,6 +4,8 @@ canvases, the overlay's drawing on bounding boxes, the depth tables and the RGB 
 
 from __future__ import annotations
 
+import hashlib
+
 import cv2
 import numpy as np
 import pytest
@@ -21,6 +23,7 @@ from jaxseg.runs.segmenting import chunk_bounds
 from jaxseg.segment import label_pixels
 
 from . import reference
+from .conftest import BIN_B, PENCILCUP, shared_path
 
 
 def test_features_equal_the_whole_frame_transcription(bin_b):
@@ -259,3 +262,97 @@ def test_rgb_decoding_equals_bgr_swapped(tmp_path, bin_b):
     for path in paths:
         bgr = read_image(path, cv2.IMREAD_COLOR)
         np.testing.assert_array_equal(read_rgb(path), cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB))
+
+
+# ---------------------------------------------------------------- the fast dense path
+
+TOLERANCE_IOU, TOLERANCE_F05 = 0.995, 0.002  # docs/performance.md#the-fast-dense-path
+EXACT_MASKS_748D0AA = {  # sha256 of every frame's masks (fit on 0-7, all 15 frames segmented)
+    BIN_B: "76260e0edf6d68d8d9ee4eb7f376bdbe87c63326f4380d91f98999a7ca6a55d8",
+    PENCILCUP: "bbff15b77837b1c294ec104ede8794c6ebddc33479d2db9b17754799e25ea60e",
+}
+
+
+def masks_digest(results) -> str:
+    """One sha256 over every frame's full-frame masks, objects in name order (as computed at
+    commit 748d0aa for ``EXACT_MASKS_748D0AA``)."""
+    digest = hashlib.sha256()
+    for result in results:
+        masks = result.full_masks()
+        for name in sorted(masks):
+            digest.update(name.encode())
+            digest.update(np.packbits(masks[name]).tobytes())
+    return digest.hexdigest()
+
+
+def both_paths(model, prepared):
+    candidates = [frame.candidates for frame in prepared.frames]
+    return {
+        path: jaxseg.Segmenter(model, jaxseg.SegmentConfig(dense=path)).segment(
+            prepared.features, candidates
+        )
+        for path in ("fast", "exact")
+    }
+
+
+def f05(frames, results, indices) -> float:
+    pairs = [
+        jaxseg.score_pair(frames[i].name, name, results[i].full_masks()[name], truth)
+        for i in indices
+        for name, truth in frames[i].masks.items()
+        if name != "shelf" and truth.any()
+    ]
+    return jaxseg.summarize(pairs).f05
+
+
+def assert_within_tolerance(prepared, results, test_sets) -> None:
+    """Per (frame, object) IoU of the fast masks against the exact ones >= TOLERANCE_IOU, and
+    F0.5 within TOLERANCE_F05 on each set of frames."""
+    for exact, fast in zip(results["exact"], results["fast"], strict=True):
+        for name in exact.segments:
+            a, b = exact.segments[name], fast.segments[name]
+            union = np.count_nonzero(a | b)
+            iou = 1.0 if union == 0 else np.count_nonzero(a & b) / union
+            assert iou >= TOLERANCE_IOU, (name, iou)
+    for indices in test_sets:
+        scores = [f05(prepared.frames, results[path], indices) for path in ("fast", "exact")]
+        assert abs(scores[0] - scores[1]) <= TOLERANCE_F05, scores
+
+
+def real_scene_check(prepared, name) -> None:
+    model = jaxseg.fit_model(prepared.frames[:8], prepared.features[:8])
+    results = both_paths(model, prepared)
+    assert masks_digest(results["exact"]) == EXACT_MASKS_748D0AA[name]
+    assert_within_tolerance(prepared, results, [range(8, 15), range(15)])
+
+
+def test_fast_dense_path_on_bin_b_within_tolerance_and_exact_path_unchanged(bin_b_prepared):
+    real_scene_check(bin_b_prepared, BIN_B)
+
+
+@pytest.mark.real_data
+def test_fast_dense_path_on_pencilcup_within_tolerance_and_exact_path_unchanged():
+    dataset = jaxseg.open_dataset(shared_path(PENCILCUP))
+    prepared = jaxseg.prepare([dataset[index] for index in range(len(dataset))])
+    real_scene_check(prepared, PENCILCUP)
+
+
+def test_fast_dense_path_on_synthetic_frames_within_tolerance(synthetic_prepared, synthetic_model):
+    results = both_paths(synthetic_model, synthetic_prepared)
+    assert_within_tolerance(synthetic_prepared, results, [range(6, 12)])
+    fast = [r.segments for r in results["fast"]]
+    assert fast != [] and all(r.keys() == e.segments.keys() for r, e in zip(fast, results["exact"]))
+
+
+def test_the_dense_path_is_a_checked_setting_and_exact_selects_it():
+    from jaxseg.cli.parser import build_parser
+    from jaxseg.cli.variants import segment_config
+
+    with pytest.raises(jaxseg.JaxsegError, match="dense path"):
+        jaxseg.SegmentConfig(dense="quick").check()
+    assert jaxseg.SegmentConfig().dense == "fast"
+    parser = build_parser()
+    for command in ("segment", "evaluate"):
+        base = [command, "m", "data"] + (["-o", "out"] if command == "segment" else [])
+        assert segment_config(parser.parse_args(base)).dense == "fast"
+        assert segment_config(parser.parse_args([*base, "--exact"])).dense == "exact"

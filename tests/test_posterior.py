@@ -16,7 +16,7 @@ from jaxseg.features import FEATURES, N_BINS, NO_VALUE
 from jaxseg.model import Model
 from jaxseg.params import SMOOTHED
 from jaxseg.pipeline import build_canvas
-from jaxseg.posterior import smoothed_posteriors
+from jaxseg.posterior import fast_smoothed_posteriors, smoothed_posteriors
 from jaxseg.tables import MAX_BINS
 
 from . import reference
@@ -146,3 +146,20 @@ def compiles(caplog):
         for r in caplog.records
         if "Compiling" in r.getMessage() and "smoothed_posteriors" in r.getMessage()
     ]
+
+
+def test_the_fast_path_has_the_exact_posteriors_and_their_smoothing_within_rounding():
+    """Row gathers give the same numbers as the exact path's scalar gathers (bit for bit); the
+    fast smoothing (mirrored taps summed first) equals the exact one within 1e-6."""
+    rng = np.random.default_rng(5)
+    model = random_model(rng)
+    frames = [random_features(rng, (11, 13)), random_features(rng, (7, 20))]
+    candidates = [("a", "b"), ("c", "a")]
+    canvas = build_canvas(frames, [model.rows(c) for c in candidates], CANVAS)
+    counts = jnp.asarray(model.counts, jnp.float32)
+    weights = jnp.asarray(model.feature_weights)
+    arguments = (model.params, counts, model.shelf_row, weights, canvas)
+    exact, exact_blurred = smoothed_posteriors(*arguments)
+    fast, fast_blurred = fast_smoothed_posteriors(*arguments)
+    np.testing.assert_array_equal(np.asarray(fast), np.asarray(exact))
+    np.testing.assert_allclose(np.asarray(fast_blurred), np.asarray(exact_blurred), atol=1e-6)
