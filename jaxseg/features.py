@@ -20,6 +20,7 @@ from .geometry import (
     backproject_where,
     distance_to_shelf,
     front_plane_hits,
+    opening_window,
     ray_steps,
     transform_points,
 )
@@ -174,19 +175,7 @@ def compute_features(frame: Frame) -> FeatureImages:
     height3D is defined. Only the bin mask and the edges' Canny pass (its hysteresis is not
     local) look at the whole frame; every other step works on the crop's pixels.
     """
-    if frame.has_geometry:
-        inside, front_height = front_plane_hits(
-            frame.bin_box, frame.intrinsics, frame.bin_from_camera, frame.shape
-        )
-    else:
-        inside = front_height = None
-    bin_mask = frame.bin_mask if frame.bin_mask is not None else inside
-    if bin_mask is None:
-        bin_mask = frame.precomputed["bin_mask"]
-    try:
-        crop = bin_mask_crop(bin_mask)
-    except DataError as error:
-        raise DataError(f"frame {frame.name!r}: {error}") from None
+    bin_mask, crop, front_height = _mask_crop_and_front_height(frame)
     top, left, bottom, right = crop
     window = (slice(top, bottom), slice(left, right))
     hsv = cv2.cvtColor(frame.color, cv2.COLOR_RGB2HSV)
@@ -199,7 +188,7 @@ def compute_features(frame: Frame) -> FeatureImages:
     else:
         miss3d = np.full(shape, NO_VALUE, np.int16)
     if frame.has_geometry:
-        geometry = _geometry_codes(frame, crop, front_height[window])
+        geometry = _geometry_codes(frame, crop, front_height)
     else:
         nothing = np.full(shape, np.nan)
         geometry = [
@@ -211,10 +200,41 @@ def compute_features(frame: Frame) -> FeatureImages:
     codes = np.stack([color, _edges_in(hsv[..., 2], crop), miss3d, *geometry])
     return FeatureImages(
         codes=codes,
-        bin_mask=np.ascontiguousarray(bin_mask[window]),
+        bin_mask=np.ascontiguousarray(bin_mask),
         crop=crop,
         frame_shape=frame.shape,
     )
+
+
+def _mask_crop_and_front_height(frame: Frame):
+    """The crop's bin mask, the crop (top, left, bottom, right) and, for a frame with geometry,
+    the crop's front-plane heights (else None). The rays are traced only where the opening can
+    be seen (``geometry.opening_window``) or, for a data set's own bin mask, in its crop: the
+    numbers of ``front_plane_hits`` on the whole frame."""
+    given = frame.bin_mask
+    if given is None and not frame.has_geometry:
+        given = frame.precomputed["bin_mask"]
+    if given is not None and not frame.has_geometry:
+        top, left, bottom, right = _crop_of(frame, given)
+        return np.asarray(given)[top:bottom, left:right], (top, left, bottom, right), None
+    hits = (frame.bin_box, frame.intrinsics, frame.bin_from_camera, frame.shape)
+    if given is None:
+        window = opening_window(*hits)
+        inside, front_height = front_plane_hits(*hits, window)
+        top, left, bottom, right = _crop_of(frame, inside)
+        crop = (top + window[0], left + window[1], bottom + window[0], right + window[1])
+        return inside[top:bottom, left:right], crop, front_height[top:bottom, left:right]
+    crop = _crop_of(frame, given)
+    top, left, bottom, right = crop
+    front_height = front_plane_hits(*hits, crop)[1]
+    return np.asarray(given)[top:bottom, left:right], crop, front_height
+
+
+def _crop_of(frame: Frame, bin_mask: np.ndarray) -> tuple[int, int, int, int]:
+    try:
+        return bin_mask_crop(bin_mask)
+    except DataError as error:
+        raise DataError(f"frame {frame.name!r}: {error}") from None
 
 
 def _geometry_codes(frame: Frame, crop, front_height: np.ndarray) -> list[np.ndarray]:

@@ -22,6 +22,7 @@ from jaxseg.geometry import (
     distance_to_shelf,
     face_distances,
     front_plane_hits,
+    opening_window,
     pixel_rays,
 )
 from jaxseg.shelf import fit_bin_box
@@ -131,6 +132,31 @@ def test_front_plane_hits_give_the_opening_and_the_crossing_height():
     with np.errstate(invalid="ignore"):
         opening = (y >= BOX.right) & (y <= BOX.left) & (z >= BOX.floor) & (z <= BOX.ceiling)
     np.testing.assert_array_equal(inside, opening)
+
+
+def test_the_opening_window_holds_every_pixel_of_the_opening_with_the_same_numbers():
+    """compute_features traces rays only in ``opening_window``: on random views (some with
+    the opening partly out of the frame or behind the camera) it holds every pixel of the
+    whole frame's bin mask, and the hits there are the whole frame's, bit for bit."""
+    rng = np.random.default_rng(7)
+    shape = (120, 160)
+    intrinsics = intrinsics_for(shape)
+    windows = []
+    for _ in range(40):
+        eye = np.array([rng.uniform(-0.9, -0.2), rng.uniform(-0.3, 0.3), rng.uniform(-0.1, 0.4)])
+        target = np.array([rng.uniform(0.0, 0.4), rng.uniform(-0.2, 0.2), rng.uniform(0, 0.24)])
+        pose = look_at(eye, target)
+        inside, height = front_plane_hits(BOX, intrinsics, pose, shape)
+        window = opening_window(BOX, intrinsics, pose, shape)
+        top, left, bottom, right = window
+        outside = inside.copy()
+        outside[top:bottom, left:right] = False
+        assert not outside.any()
+        part_inside, part_height = front_plane_hits(BOX, intrinsics, pose, shape, window)
+        np.testing.assert_array_equal(part_inside, inside[top:bottom, left:right])
+        np.testing.assert_array_equal(part_height, height[top:bottom, left:right])
+        windows.append((bottom - top) * (right - left))
+    assert min(windows) < shape[0] * shape[1] // 2  # the windows do cut work
 
 
 def test_box_fit_recovers_a_box_from_walls_and_scene_points():
