@@ -135,11 +135,13 @@ def canvas_batches(
     *,
     slots: int | None = None,
     step: int = CANVAS_STEP,
+    fill: bool = True,
 ) -> Iterator[CanvasBatch]:
     """Frames grouped by canvas (crops rounded up to multiples of ``step``; and, unless
     ``slots`` fixes it for all, by their number of table ``rows``), in batches of
     ``batch_size``; a short batch is filled with copies of its first frame, so the batch size
-    never changes the compiled shape."""
+    never changes the compiled shape; with ``fill`` False only up to the next power of two
+    (``padded_size``: a few more shapes, no batch computing many copies)."""
     groups = defaultdict(list)
     for index, (f, frame_rows) in enumerate(zip(features, rows, strict=True)):
         shape = canvas_shape(f.bin_mask.shape, step)
@@ -147,11 +149,22 @@ def canvas_batches(
     for (shape, _), members in groups.items():
         for start in range(0, len(members), batch_size):
             chunk = members[start : start + batch_size]
-            padded = chunk + [chunk[0]] * (batch_size - len(chunk))
+            size = batch_size if fill else padded_size(len(chunk), batch_size)
+            padded = chunk + [chunk[0]] * (size - len(chunk))
             canvas = build_canvas(
                 [features[i] for i in padded], [rows[i] for i in padded], shape, slots=slots
             )
             yield CanvasBatch(padded, len(chunk), shape, canvas)
+
+
+def padded_size(count: int, batch_size: int) -> int:
+    """The batch a short chunk of ``count`` frames is computed as: the next power of two, at
+    most ``batch_size``.
+
+    >>> [padded_size(n, 7) for n in (1, 2, 3, 5, 7)]
+    [1, 2, 4, 7, 7]
+    """
+    return min(1 << (count - 1).bit_length(), batch_size)
 
 
 class Segmented(NamedTuple):
@@ -224,7 +237,8 @@ class Segmenter:
 
     def _batches(self, features, candidates) -> Iterator[tuple[list[int], Canvas]]:
         rows = [self.model.rows(names) for names in candidates]
-        for batch in canvas_batches(features, rows, self.batch_size, step=self.canvas_step):
+        batches = canvas_batches(features, rows, self.batch_size, step=self.canvas_step, fill=False)
+        for batch in batches:
             yield batch.indices[: batch.real], batch.canvas
 
     def grid(self, features: FeatureImages, frame: Frame | None):
@@ -280,18 +294,21 @@ class Segmenter:
         self, features: Sequence[FeatureImages], candidates: Sequence[Sequence[str]]
     ) -> None:
         """Compile every canvas shape these frames need and no earlier call compiled: one
-        batch per new (canvas, candidate count), the canvas built only for that batch."""
+        batch per new (canvas, candidate count, batch size), built only for that batch."""
         rows = [self.model.rows(names) for names in candidates]
-        first = {}  # (canvas shape, rows) -> the first frame that needs it
+        members = defaultdict(list)  # (canvas shape, rows) -> the frames that need it
         for index, (f, frame_rows) in enumerate(zip(features, rows, strict=True)):
-            first.setdefault(
-                (canvas_shape(f.bin_mask.shape, self.canvas_step), len(frame_rows)), index
-            )
-        for key, index in first.items():
-            if key not in self._compiled:
-                self._compiled.add(key)
+            shape = canvas_shape(f.bin_mask.shape, self.canvas_step)
+            members[shape, len(frame_rows)].append(index)
+        for key, indices in members.items():
+            sizes = {self.batch_size} if len(indices) >= self.batch_size else set()
+            if len(indices) % self.batch_size:
+                sizes.add(padded_size(len(indices) % self.batch_size, self.batch_size))
+            for size in sizes - {done for known, done in self._compiled if known == key}:
+                self._compiled.add((key, size))
+                index = indices[0]
                 batch = canvas_batches(
-                    [features[index]], [rows[index]], self.batch_size, step=self.canvas_step
+                    [features[index]], [rows[index]], size, step=self.canvas_step
                 )
                 self._dispatch(next(batch).canvas)[1].block_until_ready()
 

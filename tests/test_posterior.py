@@ -124,16 +124,15 @@ def test_no_recompilation_for_a_second_batch_with_other_crop_sizes(caplog, synth
     segmenter = Segmenter(synthetic_model, SegmentConfig(), batch_size=2)
     names = [name for name in synthetic_model.objects if name != "shelf"][:2]
     first = [random_features(rng, (100, 130)), random_features(rng, (120, 90))]
-    second = [  # on the canvases of the first (multiples of SEGMENT_CANVAS_STEP, 64)
+    second = [  # on the canvases of the first (multiples of SEGMENT_CANVAS_STEP, 64), one
+        random_features(rng, (70, 65)),  # frame per canvas, as there: batches of one frame
         random_features(rng, (128, 150)),
-        random_features(rng, (70, 65)),
-        random_features(rng, (100, 190)),
     ]
     segmenter.segment(first, [names] * 2)
     with caplog.at_level(logging.WARNING), jax.log_compiles():
-        results = segmenter.segment(second, [names] * 3)
+        results = segmenter.segment(second, [names] * 2)
     assert compiles(caplog) == []
-    assert [r.segments["shelf"].shape for r in results] == [(128, 150), (70, 65), (100, 190)]
+    assert [r.segments["shelf"].shape for r in results] == [(70, 65), (128, 150)]
     caplog.clear()
     with caplog.at_level(logging.WARNING), jax.log_compiles():  # the check sees compiles at all
         segmenter.segment([random_features(rng, (170, 20))], [names])
@@ -163,3 +162,28 @@ def test_the_fast_path_has_the_exact_posteriors_and_their_smoothing_within_round
     fast, fast_blurred = fast_smoothed_posteriors(*arguments)
     np.testing.assert_array_equal(np.asarray(fast), np.asarray(exact))
     np.testing.assert_allclose(np.asarray(fast_blurred), np.asarray(exact_blurred), atol=1e-6)
+
+
+def test_a_batch_computes_no_copies_beyond_a_power_of_two_and_equals_single_frames(
+    synthetic_prepared, synthetic_model, monkeypatch
+):
+    """A short batch is padded to the next power of two, not to the batch size (a batch of 7
+    once computed three groups of 7 for 7 frames); its masks are those of one frame a call."""
+    features = synthetic_prepared.features[:5]
+    candidates = [frame.candidates for frame in synthetic_prepared.frames[:5]]
+    batched = Segmenter(synthetic_model, batch_size=4)
+    computed = []
+    original = batched._dispatch
+    monkeypatch.setattr(
+        batched,
+        "_dispatch",
+        lambda canvas: computed.append(len(canvas.bin_mask)) or original(canvas),
+    )
+    results = batched.segment(features, candidates)
+    assert len(features) <= sum(computed) < 2 * len(features)
+    assert all(size & (size - 1) == 0 for size in computed)  # powers of two
+    single = Segmenter(synthetic_model).segment(features, candidates)
+    for one, many in zip(single, results, strict=True):
+        assert one.segments.keys() == many.segments.keys()
+        for name in one.segments:
+            np.testing.assert_array_equal(one.segments[name], many.segments[name])
