@@ -176,6 +176,7 @@ def scene_figures(data: str, args, image) -> dict:
     loads = []
     for round_index in range(args.rounds):
         loads.append(os.getloadavg()[0])
+        print(f"{Path(data).name}: round {round_index + 1}, load {loads[-1]:.1f}", file=sys.stderr)
         keys = list(tasks)
         if round_index % 2:  # exact before fast every other round
             keys = [
