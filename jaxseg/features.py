@@ -158,12 +158,32 @@ def bin_mask_crop(bin_mask: np.ndarray) -> tuple[int, int, int, int]:
     if rows.size == 0:
         raise DataError("the bin mask is empty: the bin's opening is not in view")
     low, first = rows[0], columns[0]
+    if _one_region(bin_mask[low : rows[-1] + 1]):
+        return int(low), int(first), int(rows[-1] + 1), int(columns[-1] + 1)
     inner = bin_mask[low : rows[-1] + 1, first : columns[-1] + 1].astype(np.uint8)
     _, _, stats, _ = cv2.connectedComponentsWithStats(inner, 8)
     largest = 1 + int(np.argmax(stats[1:, cv2.CC_STAT_AREA]))
     left, top, width, height = stats[largest, :4]
     top, left = int(top + low), int(left + first)
     return top, left, top + int(height), left + int(width)
+
+
+def _one_region(rows: np.ndarray) -> bool:
+    """Whether a mask's rows (every one holding a pixel) form one 8-connected region because
+    each row is one run and each run touches the next row's (as the projected opening of a
+    bin): then the largest region is the whole mask, with no labelling needed.
+
+    >>> _one_region(np.array([[0, 1, 1, 0], [1, 1, 0, 0]], bool)), _one_region(np.eye(3) < 1)
+    (True, False)
+    """
+    if not rows.any(axis=1).all():
+        return False
+    width = rows.shape[1]
+    start = np.argmax(rows, axis=1)
+    end = width - np.argmax(rows[:, ::-1], axis=1)  # exclusive
+    if not np.array_equal(np.count_nonzero(rows, axis=1), end - start):
+        return False
+    return bool(np.all(start[1:] <= end[:-1]) and np.all(start[:-1] <= end[1:]))
 
 
 def compute_features(frame: Frame) -> FeatureImages:

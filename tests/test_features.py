@@ -251,3 +251,21 @@ def test_bad_frames_are_refused_with_a_reason(change, message):
     } | change
     with pytest.raises(DataError, match=message):
         Frame(**arguments)
+
+
+def test_bin_mask_crop_equals_the_largest_region_by_labelling():
+    """The shortcut for one-region masks (a projected opening) and the labelling of the others
+    give the bounding box of the largest 8-connected region, as cv2 labels it."""
+    rng = np.random.default_rng(11)
+    for trial in range(60):
+        mask = np.zeros((60, 80), np.uint8)
+        points = rng.integers(0, [80, 60], (rng.integers(3, 7), 2)).astype(np.int32)
+        cv2.fillConvexPoly(mask, cv2.convexHull(points), 1)
+        if trial % 2:  # specks and a second shape elsewhere
+            mask[rng.random(mask.shape) < 0.01] = 1
+            mask[rng.integers(0, 50) :][:5, rng.integers(0, 70) :][:, :6] = 1
+        if not mask.any():
+            continue
+        _, _, stats, _ = cv2.connectedComponentsWithStats(mask, 8)
+        left, top, width, height = stats[1 + int(np.argmax(stats[1:, cv2.CC_STAT_AREA])), :4]
+        assert bin_mask_crop(mask.astype(bool)) == (top, left, top + height, left + width)
