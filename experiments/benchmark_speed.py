@@ -188,7 +188,7 @@ def scene_figures(data: str, args, image) -> dict:
             else:
                 samples[key].append(timed(tasks[key], n))
     figures = {key: statistics.median(values) for key, values in samples.items()}
-    model_path = Path(args.out) / f"model-{Path(data).name}.npz"
+    model_path = Path(args.out) / f"model-{Path(data).name}.json"
     jaxseg.save_model(model, model_path)
     for path in PATHS:
         figures[f"first.{path}"] = first_frame(model_path, data, test_indices[0], path)
