@@ -13,7 +13,8 @@ against the exact one, on the test frames and on all frames, and on the syntheti
 test splits. Fast and exact alternate within each round (their order swapped every round), so
 their ratio is fair on a loaded machine; the load averages are recorded per round. Writes
 ``speed.json`` and ``speed.md`` to ``--out``; ``--docs`` puts the table into
-docs/performance.md between its ``speed-table`` markers.
+docs/performance.md between its ``speed-table`` markers; ``--table JSON [--docs]`` makes the
+table again from a result file without measuring.
 """
 
 from __future__ import annotations
@@ -105,7 +106,7 @@ def agreement(model, prepared, test) -> dict:
         for path in PATHS
     }
     return (
-        {"min_iou": min(ious), "pairs": len(ious), "pairs_below_1": sum(i < 1 for i in ious)}
+        {"min_iou": min(ious), "pairs": len(ious), "pairs_below_1": int(sum(i < 1 for i in ious))}
         | {
             "f05_test_difference": scores["f05_test_fast"] - scores["f05_test_exact"],
             "f05_all_difference": scores["f05_all_fast"] - scores["f05_all_exact"],
@@ -253,8 +254,8 @@ def markdown(result: dict) -> str:
         )
     lines += [
         "",
-        "| data | pairs | min IoU fast vs exact | pairs not identical | F0.5 exact | "
-        "F0.5 fast - exact |",
+        "| data (F0.5 on these frames) | pairs (all frames) | min IoU fast vs exact | "
+        "pairs not identical | F0.5 exact | F0.5 fast - exact |",
         "|---|---|---|---|---|---|",
     ]
     tolerance = {
@@ -281,6 +282,11 @@ def markdown(result: dict) -> str:
     return "\n".join(lines) + "\n"
 
 
+def plain(value):
+    """NumPy scalars as Python numbers, for the JSON file."""
+    return value.item()
+
+
 def update_docs(table: str) -> None:
     page = ROOT / "docs" / "performance.md"
     text = page.read_text()
@@ -298,7 +304,14 @@ def main() -> None:
     parser.add_argument("--synthetic", default="25,8,8", help="benchmark frames per split")
     parser.add_argument("--out", default=str(HERE.parent / "results" / "speed"))
     parser.add_argument("--docs", action="store_true", help="update docs/performance.md")
+    parser.add_argument("--table", metavar="JSON", help="only print (and --docs) a result's table")
     args = parser.parse_args()
+    if args.table:
+        table = markdown(json.loads(Path(args.table).read_text()))
+        print(table)
+        if args.docs:
+            update_docs(table)
+        return
     started = time.perf_counter()
     Path(args.out).mkdir(parents=True, exist_ok=True)
     import numpy as np
@@ -314,7 +327,7 @@ def main() -> None:
     }
     result["seconds"] = time.perf_counter() - started
     out = Path(args.out)
-    (out / "speed.json").write_text(json.dumps(result, indent=1) + "\n")
+    (out / "speed.json").write_text(json.dumps(result, indent=1, default=plain) + "\n")
     table = markdown(result)
     (out / "speed.md").write_text(provenance.header(started) + table)
     print(table)
