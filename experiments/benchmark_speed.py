@@ -37,8 +37,10 @@ START, END = "<!-- speed-table start -->", "<!-- speed-table end -->"
 
 FIRST_FRAME = """
 import time; start = time.perf_counter()
-import jaxseg, numpy as np
+import os, jaxseg, numpy as np
+from jaxseg.console import compilation_cache_dir, use_compilation_cache
 from jaxseg.segment import SegmentConfig
+use_compilation_cache(compilation_cache_dir(os.environ))  # as the jaxseg command does
 model = jaxseg.load_model({model!r}); dataset = jaxseg.open_dataset({data!r})
 frame = dataset[{index}]; prepared = jaxseg.prepare([frame])
 result = jaxseg.Segmenter(model, SegmentConfig(dense={dense!r})).segment(
