@@ -22,6 +22,7 @@ from jaxseg.geometry import (
     distance_to_shelf,
     face_distances,
     front_plane_hits,
+    opening_window,
     pixel_rays,
 )
 from jaxseg.shelf import fit_bin_box
@@ -133,6 +134,31 @@ def test_front_plane_hits_give_the_opening_and_the_crossing_height():
     np.testing.assert_array_equal(inside, opening)
 
 
+def test_the_opening_window_holds_every_pixel_of_the_opening_with_the_same_numbers():
+    """compute_features traces rays only in ``opening_window``: on random views (some with
+    the opening partly out of the frame or behind the camera) it holds every pixel of the
+    whole frame's bin mask, and the hits there are the whole frame's, bit for bit."""
+    rng = np.random.default_rng(7)
+    shape = (120, 160)
+    intrinsics = intrinsics_for(shape)
+    windows = []
+    for _ in range(40):
+        eye = np.array([rng.uniform(-0.9, -0.2), rng.uniform(-0.3, 0.3), rng.uniform(-0.1, 0.4)])
+        target = np.array([rng.uniform(0.0, 0.4), rng.uniform(-0.2, 0.2), rng.uniform(0, 0.24)])
+        pose = look_at(eye, target)
+        inside, height = front_plane_hits(BOX, intrinsics, pose, shape)
+        window = opening_window(BOX, intrinsics, pose, shape)
+        top, left, bottom, right = window
+        outside = inside.copy()
+        outside[top:bottom, left:right] = False
+        assert not outside.any()
+        part_inside, part_height = front_plane_hits(BOX, intrinsics, pose, shape, window)
+        np.testing.assert_array_equal(part_inside, inside[top:bottom, left:right])
+        np.testing.assert_array_equal(part_height, height[top:bottom, left:right])
+        windows.append((bottom - top) * (right - left))
+    assert min(windows) < shape[0] * shape[1] // 2  # the windows do cut work
+
+
 def test_box_fit_recovers_a_box_from_walls_and_scene_points():
     rng = np.random.default_rng(2)
     true = BinBox(depth=0.40, right=-0.14, left=0.15, floor=-0.01, ceiling=0.23)
@@ -225,3 +251,21 @@ def test_bad_frames_are_refused_with_a_reason(change, message):
     } | change
     with pytest.raises(DataError, match=message):
         Frame(**arguments)
+
+
+def test_bin_mask_crop_equals_the_largest_region_by_labelling():
+    """The shortcut for one-region masks (a projected opening) and the labelling of the others
+    give the bounding box of the largest 8-connected region, as cv2 labels it."""
+    rng = np.random.default_rng(11)
+    for trial in range(60):
+        mask = np.zeros((60, 80), np.uint8)
+        points = rng.integers(0, [80, 60], (rng.integers(3, 7), 2)).astype(np.int32)
+        cv2.fillConvexPoly(mask, cv2.convexHull(points), 1)
+        if trial % 2:  # specks and a second shape elsewhere
+            mask[rng.random(mask.shape) < 0.01] = 1
+            mask[rng.integers(0, 50) :][:5, rng.integers(0, 70) :][:, :6] = 1
+        if not mask.any():
+            continue
+        _, _, stats, _ = cv2.connectedComponentsWithStats(mask, 8)
+        left, top, width, height = stats[1 + int(np.argmax(stats[1:, cv2.CC_STAT_AREA])), :4]
+        assert bin_mask_crop(mask.astype(bool)) == (top, left, top + height, left + width)
