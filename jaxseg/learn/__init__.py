@@ -2,9 +2,10 @@
 
 ``soft`` (the differentiable pipeline and its autodiff gradient), ``vjp`` (the custom
 transposes of its lookup and blur), ``gradient`` (an alias of the gradient), ``batches``,
-``loop`` (``learn_parameters``), ``scenes`` (``learn_scenes``: several scenes, held-out
-validation), ``augment`` and ``report``. The settings (``config``) import no JAX; the
-rest is imported when first used, so reading the defaults starts nothing.
+``loop`` (the early-stopped descent), ``crossval`` (the cross-validated default), ``learning``
+(``learn_parameters``), ``scenes`` (``learn_scenes``: several scenes, held-out validation),
+``augment`` and ``report``. The settings (``config``) import no JAX; the rest is imported
+when first used, so reading the defaults starts nothing.
 """
 
 import importlib
@@ -25,7 +26,7 @@ _LAZY = {
     "Learned": "loop",
     "Step": "loop",
     "frozen_mask": "loop",
-    "learn_parameters": "loop",
+    "learn_parameters": "learning",
     "with_pull": "loop",
     "learning_curve_png": "report",
     "parameter_table": "report",
