@@ -81,15 +81,23 @@ _HOMES = {  # public name -> the module that defines it, imported on first use (
     "open_cluster": "distributed",
     "segment_on_cluster": "distributed",
     "evaluate_on_cluster": "distributed",
+    "Comparison": "runs",
+    "compare_models": "runs",
+    "bootstrap_difference": "stats",
+    "bootstrap_f05": "stats",
 }
 
 __all__ = [
     "__version__",
     "Augmentation",
     "BinBox",
+    "bootstrap_difference",
+    "bootstrap_f05",
     "build_report",
     "CocoCollector",
     "CocoScores",
+    "compare_models",
+    "Comparison",
     "compute_features",
     "constrain",
     "data_root",

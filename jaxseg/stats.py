@@ -33,12 +33,13 @@ class Interval(NamedTuple):
 
 
 def frame_sums(pairs: Sequence[PairScore]) -> tuple[list[str], np.ndarray]:
-    """The frames in first-seen order, and per frame (sum of precisions, sum of recalls, pairs)."""
+    """The frames in first-seen order, and per frame (sum of precisions, sum of recalls, pairs),
+    summed in target order: the same scoring in another order gives the same sums, bit for bit."""
     frames: dict[str, int] = {}
     for pair in pairs:
         frames.setdefault(pair.frame, len(frames))
     sums = np.zeros((len(frames), 3))
-    for pair in pairs:
+    for pair in sorted(pairs, key=lambda p: (p.frame, p.target)):
         sums[frames[pair.frame]] += (pair.precision, pair.recall, 1.0)
     return list(frames), sums
 
@@ -133,4 +134,4 @@ def f05(pairs: Sequence[PairScore]) -> float:
     """
     if not pairs:
         return 0.0
-    return f_beta(np.mean([p.precision for p in pairs]), np.mean([p.recall for p in pairs]))
+    return float(f_beta(np.mean([p.precision for p in pairs]), np.mean([p.recall for p in pairs])))

@@ -18,6 +18,7 @@ from .cluster import (
     on_cluster,
     with_absolute_paths,
 )
+from .comparing import command_compare, evaluation_interval_line
 from .importing import command_import
 from .learning import command_learn, print_parameters
 from .output import (
@@ -188,6 +189,7 @@ def print_evaluation(evaluation) -> None:
         f"{'ALL (F0.5 of mean P, mean R)':<36} {total.precision:6.3f} {total.recall:6.3f} "
         f"{total.f05:6.3f} {total.n_pairs:5d}"
     )
+    print(evaluation_interval_line(evaluation))
     if evaluation.coco is not None:
         coco = evaluation.coco
         print(
@@ -385,6 +387,7 @@ COMMANDS = {
     "fit": command_fit,
     "segment": command_segment,
     "evaluate": command_evaluate,
+    "compare": command_compare,
     "demo": command_demo,
     "learn": command_learn,
     "convert": command_convert,

@@ -21,6 +21,7 @@ from ..constants import (
     SPLITS,
 )
 from ..version import __version__
+from .comparing import add_compare_arguments
 from .options import (
     add_cluster_arguments,
     add_data_arguments,
@@ -158,6 +159,10 @@ def build_parser() -> argparse.ArgumentParser:
     evaluation.add_argument("--force", action="store_true", help="overwrite the JSON / HTML file")
     add_variant_arguments(evaluation)
     add_cluster_arguments(evaluation, "evaluate")
+
+    add_compare_arguments(
+        verbs.add_parser("compare", parents=[quiet], help="two models on the same frames, B - A")
+    )
 
     demo = verbs.add_parser(
         "demo", parents=[quiet], help="generate synthetic frames, fit, segment, evaluate"

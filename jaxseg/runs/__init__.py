@@ -4,6 +4,11 @@ frame or a chunk of frames into an output folder with its record, resume, evalua
 (docs/python-api.md#workflows-jaxsegruns).
 """
 
+from .comparison import Comparison as Comparison
+from .comparison import check_comparable as check_comparable
+from .comparison import compare_in_chunks as compare_in_chunks
+from .comparison import compare_models as compare_models
+from .comparison import compare_pairs as compare_pairs
 from .data import FrameWarnings as FrameWarnings
 from .data import load_frames as load_frames
 from .data import load_selected as load_selected

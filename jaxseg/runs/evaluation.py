@@ -18,6 +18,7 @@ from ..metrics import PairScore, Summary, score_pair, summarize, summarize_by
 from ..model import Model
 from ..pipeline import Segmented, Segmenter
 from ..segment import SegmentConfig
+from ..stats import Interval, bootstrap_f05
 
 Progress = Callable[[int], None]
 
@@ -55,12 +56,18 @@ class Evaluation(NamedTuple):
     results: list[Segmented]  # empty where a run did not keep them (``jaxseg evaluate``)
     coco: CocoScores | None = None  # COCO mask AP of the segments (jaxseg.coco)
 
+    def f05_interval(self) -> Interval:
+        """The F0.5 over all pairs and its 95 % bootstrap interval over frames (``jaxseg.stats``;
+        no interval where fewer than 2 frames)."""
+        return bootstrap_f05([self.pairs])
+
     def to_json(self) -> dict:
         def table(summaries):
             return {name: summary._asdict() for name, summary in summaries.items()}
 
         return {
             **self.summary._asdict(),
+            "bootstrap_f05": self.f05_interval().to_json(),
             "seconds_per_frame": self.seconds_per_frame,
             "feature_seconds_per_frame": self.feature_seconds_per_frame,
             "objects": table(self.per_object),
