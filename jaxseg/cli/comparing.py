@@ -5,7 +5,6 @@ the top (the parser's rule)."""
 from __future__ import annotations
 
 import argparse
-import sys
 from pathlib import Path
 
 from ..console import whole_number
@@ -140,7 +139,6 @@ def print_comparison(comparison, name_a: str, name_b: str) -> None:
         )
     resampled = "scenes, then frames" if comparison.n_scenes > 1 else "frames"
     print(
-        f"95 % paired bootstrap intervals of B - A ({comparison.resamples} resamples of the "
-        f"{resampled}, seed {comparison.seed}); an interval above 0: B is better beyond chance",
-        file=sys.stdout,
+        f"95 % paired bootstrap intervals of B - A over {resampled} ({comparison.resamples} "
+        f"resamples, seed {comparison.seed}); above 0: B better beyond chance"
     )
