@@ -6,9 +6,11 @@ training frames and cross-validation, at the gradient learn's wall-clock budget 
     python experiments/tuners.py --scenes synthetic --factor 5 --cap 600
 
 Per scene: ``jaxseg.learn_parameters`` with its default ``LearnConfig`` is timed first (its
-budget T); then each tuner runs for ``factor`` x T (at most ``--cap`` seconds), and its anytime
-curve is read at T and at factor x T (neither sampler knows its budget, so the first T seconds
-of the long run are the run at T). The objective is the hard pipeline's F0.5 over the training
+budget T), after an untimed one-step learn that compiles its gradient (and an untimed
+cross-validation that compiles the hard pipeline the tuners use: both start warm); then each
+tuner runs for ``factor`` x T (at most ``--cap`` seconds), and its anytime curve is read at T
+and at factor x T (neither sampler knows its budget, so the first T seconds of the long run
+are the run at T). The objective is the hard pipeline's F0.5 over the training
 frames 0-7, each frame segmented by the model of the other seven (as the learn loop's
 cross-validation); the test F0.5 (frames 8-14) of each best-so-far point is measured after the
 run, off the clock. The search space: the parameters the default learn moves (trust exponents
@@ -121,11 +123,13 @@ def run_gradient(train: Prepared, learn_trust: bool) -> dict:
         points.append((time.perf_counter() - start, step.step, step.val_f05))
 
     config = jaxseg.LearnConfig(learn_trust=learn_trust)
+    cpu = time.process_time()
     learned = jaxseg.learn_parameters(train, config, on_validation=heard)
-    seconds = time.perf_counter() - start
+    seconds, cpu = time.perf_counter() - start, time.process_time() - cpu
     soft = [s.train_f05 for s in learned.history if np.isfinite(s.train_f05)]
     return {
         "seconds": seconds,
+        "cpu_seconds": cpu,
         "validations": [{"t": t, "step": s, "cv": f} for t, s, f in points],
         "best_step": learned.best_step,
         "stopped": learned.stopped,
@@ -141,7 +145,7 @@ def run_tpe(objective: Objective, x0, low, high, budget: float, seed: int) -> li
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     study = optuna.create_study(direction="maximize", sampler=optuna.samplers.TPESampler(seed=seed))
     study.enqueue_trial({f"x{i}": float(v) for i, v in enumerate(x0)})  # the paper's first
-    trials, start = [], time.perf_counter()
+    trials, start, cpu = [], time.perf_counter(), time.process_time()
     while time.perf_counter() - start < budget:
         trial = study.ask()
         x = np.array(
@@ -150,6 +154,7 @@ def run_tpe(objective: Objective, x0, low, high, budget: float, seed: int) -> li
         value = objective(x)
         study.tell(trial, value)
         trials.append({"t": time.perf_counter() - start, "cv": value, "x": x.tolist()})
+    trials[-1]["cpu_seconds"] = time.process_time() - cpu
     return trials
 
 
@@ -161,7 +166,7 @@ def run_cmaes(objective: Objective, x0, low, high, budget: float, seed: int) -> 
     optimizer = CMA(
         mean=(x0 - centre) / half, sigma=0.3, bounds=np.tile([-1.0, 1.0], (len(x0), 1)), seed=seed
     )
-    trials, start = [], time.perf_counter()
+    trials, start, cpu = [], time.perf_counter(), time.process_time()
     value = objective(x0)  # the paper's first, as TPE's
     trials.append({"t": time.perf_counter() - start, "cv": value, "x": list(map(float, x0))})
     while time.perf_counter() - start < budget:
@@ -176,6 +181,7 @@ def run_cmaes(objective: Objective, x0, low, high, budget: float, seed: int) -> 
                 break
         if len(told) == optimizer.population_size:
             optimizer.tell(told)
+    trials[-1]["cpu_seconds"] = time.process_time() - cpu
     return trials
 
 
@@ -213,6 +219,9 @@ def compare_scene(name: str, factor: float, cap: float, learn_trust: bool, seed:
     low, high = x0 - half, x0 + half
     models = held_out_models(train)
     paper_cv = cross_validated_f05(models, train, paper_params())  # compiles: off every clock
+    started = time.perf_counter()  # one untimed step compiles the soft loss's gradient
+    jaxseg.learn_parameters(train, jaxseg.LearnConfig(steps=1, learn_trust=learn_trust))
+    warm_up = time.perf_counter() - started
     gradient = run_gradient(train, learn_trust)
     budget = min(factor * gradient["seconds"], cap)
     note(
@@ -229,7 +238,12 @@ def compare_scene(name: str, factor: float, cap: float, learn_trust: bool, seed:
         steps = best_so_far(trials)
         for step in steps:  # off the clock
             step["test"] = test_f05(train, test, params_of(names, np.array(step["x"])))
-        tuners[tuner] = {"trials": len(trials), "steps": steps, "cv_all": [t["cv"] for t in trials]}
+        tuners[tuner] = {
+            "cpu_seconds": trials[-1]["cpu_seconds"],
+            "trials": len(trials),
+            "steps": steps,
+            "cv_all": [t["cv"] for t in trials],
+        }
         note(f"{name}: {tuner} {len(trials)} trials, best CV {steps[-1]['cv']:.3f}")
     load["after"] = os.getloadavg()
     kept = {"t": gradient["seconds"], "cv": gradient_cv}
@@ -244,6 +258,7 @@ def compare_scene(name: str, factor: float, cap: float, learn_trust: bool, seed:
             "test": test_f05(train, test, gradient["params"]),
             "x": start_vector(names, gradient["params"]).tolist(),
         },
+        "warm_up_seconds": warm_up,
         "budget_seconds": {"1x": gradient["seconds"], f"{factor:g}x": budget, "cap": cap},
         "tuners": tuners,
         "load_average": load,
@@ -258,7 +273,7 @@ def summary(gradient: dict, kept: dict, tuners: dict, factor: float, budget: flo
     curve = [*gradient["validations"], kept]
     rows = {}
     for tuner, result in tuners.items():
-        for label, seconds in (("1x", gradient["seconds"]), (f"{factor:g}x", budget)):
+        for label, seconds in (("1x", min(gradient["seconds"], budget)), (f"{factor:g}x", budget)):
             best = best_by(result["steps"], seconds)
             rows[f"{tuner} {label}"] = {
                 "cv": best["cv"],
