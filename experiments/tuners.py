@@ -101,18 +101,28 @@ def held_out_models(train: Prepared) -> list:
     return leave_one_out_models(train, jaxseg.fit_model(train.frames, train.features))
 
 
-def cross_validated_f05(models, train: Prepared, params) -> float:
-    """The hard pipeline's F0.5 over the training frames, each by the model that did not see it."""
+def cross_validated_pairs(models, train: Prepared, params) -> list:
+    """The hard pipeline's pairs over the training frames, each by the model that did not see it."""
     pairs = []
     for model, frame, features in zip(models, train.frames, train.features):
         segmenter = jaxseg.Segmenter(model.with_params(params))
         pairs += score_results([frame], segmenter.segment([features], [frame.candidates]))
-    return summarize(pairs).f05
+    return pairs
+
+
+def cross_validated_f05(models, train: Prepared, params) -> float:
+    """The F0.5 of ``cross_validated_pairs``: the tuners' objective."""
+    return summarize(cross_validated_pairs(models, train, params)).f05
+
+
+def test_pairs(train: Prepared, test: Prepared, params) -> list:
+    """The test frames' pairs of the model fitted on the training frames with ``params``."""
+    model = jaxseg.fit_model(train.frames, train.features, params=params)
+    return jaxseg.evaluate(model, test).pairs
 
 
 def test_f05(train: Prepared, test: Prepared, params) -> float:
-    model = jaxseg.fit_model(train.frames, train.features, params=params)
-    return jaxseg.evaluate(model, test).summary.f05
+    return summarize(test_pairs(train, test, params)).f05
 
 
 def run_gradient(train: Prepared, learn_trust: bool) -> dict:
@@ -246,7 +256,6 @@ def compare_scene(name: str, factor: float, cap: float, learn_trust: bool, seed:
         }
         note(f"{name}: {tuner} {len(trials)} trials, best CV {steps[-1]['cv']:.3f}")
     load["after"] = os.getloadavg()
-    kept = {"t": gradient["seconds"], "cv": gradient_cv}
     return {
         "scene": name,
         "parameters": names,
@@ -262,22 +271,26 @@ def compare_scene(name: str, factor: float, cap: float, learn_trust: bool, seed:
         "budget_seconds": {"1x": gradient["seconds"], f"{factor:g}x": budget, "cap": cap},
         "tuners": tuners,
         "load_average": load,
-        "summary": summary(gradient, kept, tuners, factor, budget),
     }
 
 
-def summary(gradient: dict, kept: dict, tuners: dict, factor: float, budget: float) -> dict:
-    """Per tuner and budget: its best CV and that point's test F0.5; when the gradient's curve
-    reaches that CV (its validations, then its kept parameters at the end); when the tuner
-    reaches the gradient's kept CV."""
+def summary(record: dict) -> dict:
+    """Per tuner and budget: its best CV, when it got there and that point's test F0.5; when
+    the gradient's curve reaches that CV (its validations, then its kept parameters at the
+    end); when the tuner reaches the gradient's kept CV."""
+    gradient = record["gradient"]
+    kept = {"t": gradient["seconds"], "cv": gradient["kept_cv"]}
     curve = [*gradient["validations"], kept]
+    (label, budget) = list(record["budget_seconds"].items())[1]
     rows = {}
-    for tuner, result in tuners.items():
-        for label, seconds in (("1x", min(gradient["seconds"], budget)), (f"{factor:g}x", budget)):
+    for tuner, result in record["tuners"].items():
+        for name, seconds in (("1x", min(gradient["seconds"], budget)), (label, budget)):
             best = best_by(result["steps"], seconds)
-            rows[f"{tuner} {label}"] = {
+            rows[f"{tuner} {name}"] = {
                 "cv": best["cv"],
                 "test": best["test"],
+                "seconds_to_best": best["t"],
+                "x": best["x"],
                 "gradient_reaches_at": first_reaching(curve, best["cv"]),
                 "reaches_gradient_at": first_reaching(result["steps"], kept["cv"]),
             }
@@ -364,6 +377,7 @@ def main(argv=None) -> None:
     records = []
     for name in args.scenes.split(","):
         record = compare_scene(name, args.factor, args.cap, args.trust, args.seed)
+        record["summary"] = summary(record)
         record["command"] = " ".join(["python experiments/tuners.py", *sys.argv[1:]])
         (args.out / f"{name}.json").write_text(json.dumps(record, indent=1))
         plot(record, args.out / f"{name}.png")
