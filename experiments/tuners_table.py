@@ -17,7 +17,8 @@ import numpy as np
 import provenance
 import tuners
 
-from jaxseg.params import paper_params
+from jaxseg.metrics import summarize
+from jaxseg.params import describe, paper_params
 from jaxseg.stats import bootstrap_difference
 
 
@@ -58,7 +59,13 @@ def scene_rows(record: dict) -> list[str]:
     for label, row in record["summary"].items():
         tuner, factor = label.split()
         spent = budget["1x"] if factor == "1x" else list(budget.values())[1]
+        if factor != "1x":  # the long budget, as run (the cap may have cut it)
+            factor = f"{spent / budget['1x']:.1f}x" + (
+                " (capped)" if spent >= budget["cap"] else ""
+            )
         cv, test = scored(tuners.params_of(names, np.array(row["x"])))
+        again = summarize(test).f05, summarize(cv).f05
+        assert np.allclose(again, (row["test"], row["cv"]), atol=1e-6), (label, again, row)
         rows.append(
             f"| {scene} | {tuner} {factor} | {spent:.0f} (best at {row['seconds_to_best']:.0f}) "
             f"| {row['cv']:.3f} | {row['test']:.3f} | {interval(base[0], cv)} | "
@@ -68,6 +75,25 @@ def scene_rows(record: dict) -> list[str]:
     return rows
 
 
+def moved(record: dict, most: int = 4) -> str:
+    """The parameters in which the best black-box point differs most from the gradient's (in
+    box half-widths), with their natural values: paper -> gradient -> black box."""
+    names, summary = record["parameters"], record["summary"]
+    best = max(summary.values(), key=lambda row: row["cv"])
+    half = np.array([record["box_half_width"][n] for n in names])
+    apart = np.abs(np.array(best["x"]) - np.array(record["gradient"]["x"])) / half
+    values = [
+        describe(tuners.params_of(names, np.array(x)))
+        for x in (tuners.start_vector(names), record["gradient"]["x"], best["x"])
+    ]
+    shown = [
+        f"{names[i]} {values[0][names[i]]:.3g} -> {values[1][names[i]]:.3g} -> "
+        f"{values[2][names[i]]:.3g}"
+        for i in np.argsort(-apart)[:most]
+    ]
+    return "; ".join(shown)
+
+
 def notes(record: dict) -> str:
     g, load = record["gradient"], record["load_average"]
     trials = ", ".join(f"{t} {r['trials']} trials" for t, r in record["tuners"].items())
@@ -75,7 +101,8 @@ def notes(record: dict) -> str:
         f"- {record['scene']}: learn stopped {g['stopped']} ({g['seconds_per_step']:.2f} s a "
         f"step, kept step {g['best_step']}; {g['cpu_seconds']:.0f} CPU s in {g['seconds']:.0f} "
         f"wall s; compiling, untimed: {record['warm_up_seconds']:.0f} s); {trials}; load average "
-        f"{load['before'][0]:.1f} before, {load['after'][0]:.1f} after"
+        f"{load['before'][0]:.1f} before, {load['after'][0]:.1f} after. Farthest from the "
+        f"gradient's, the best black-box point's (paper -> gradient -> black box): {moved(record)}"
     )
 
 
