@@ -63,13 +63,13 @@ def scene_rows(record: dict) -> list[str]:
             factor = f"{spent / budget['1x']:.1f}x" + (
                 " (capped)" if spent >= budget["cap"] else ""
             )
-        cv, test = scored(tuners.params_of(names, np.array(row["x"])))
-        again = summarize(test).f05, summarize(cv).f05
+        cv, tested = scored(tuners.params_of(names, np.array(row["x"])))
+        again = summarize(tested).f05, summarize(cv).f05
         assert np.allclose(again, (row["test"], row["cv"]), atol=1e-6), (label, again, row)
         rows.append(
             f"| {scene} | {tuner} {factor} | {spent:.0f} (best at {row['seconds_to_best']:.0f}) "
             f"| {row['cv']:.3f} | {row['test']:.3f} | {interval(base[0], cv)} | "
-            f"{interval(base[1], test)} | {seconds(row['gradient_reaches_at'])} | "
+            f"{interval(base[1], tested)} | {seconds(row['gradient_reaches_at'])} | "
             f"{seconds(row['reaches_gradient_at'])} |"
         )
     return rows
