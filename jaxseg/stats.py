@@ -106,9 +106,7 @@ def bootstrap_difference(
     """F0.5 of B minus F0.5 of A over the scenes' pairs, and its paired 95 % interval: each
     resample draws the same scenes and frames for A and B. ``scenes``: (A's pairs, B's pairs)
     per scene, each scoring the same frames."""
-    return _bootstrap(
-        [paired_frames(a, b) for a, b in scenes], lambda x, y: y - x, resamples, seed
-    )
+    return _bootstrap([paired_frames(a, b) for a, b in scenes], lambda x, y: y - x, resamples, seed)
 
 
 def _bootstrap(paired: list[tuple[np.ndarray, np.ndarray]], statistic, resamples, seed) -> Interval:
