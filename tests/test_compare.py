@@ -212,3 +212,22 @@ def test_the_paper_against_the_shipped_set_on_bin_b(tmp_path, capsys):
     assert np.isclose(
         sum(o["a"]["n_pairs"] for o in record["objects"].values()), record["a"]["n_pairs"]
     )
+
+
+def test_the_command_takes_several_scenes(
+    tmp_path, capsys, synthetic_frames, synthetic_model, other_model, test_prepared
+):
+    data, a, b = write_data_and_models(tmp_path, synthetic_frames, synthetic_model, other_model)
+    out = tmp_path / "two.json"
+    scenes = [f"{data}:0-1", f"{data}:2-5"]
+    assert main(["-q", "compare", str(a), str(b), *scenes, "--json", str(out)]) == 0
+    record = json.loads(out.read_text())
+    assert record["data"] == [f"{data}:0-1", f"{data}:2-5"]
+    assert record["n_scenes"] == 2 and record["n_frames"] == 6
+    halves = [
+        test_prepared._replace(frames=test_prepared.frames[s], features=test_prepared.features[s])
+        for s in (slice(0, 2), slice(2, 6))
+    ]
+    expected = jaxseg.compare_models(synthetic_model, other_model, halves).to_json()
+    assert record["ci95"] == pytest.approx(expected["ci95"], abs=1e-12)
+    assert "6 frames of 2 scenes" in capsys.readouterr().out

@@ -23,7 +23,9 @@ def add_compare_arguments(parser) -> None:
         help="labelled data sets (a folder, or a name under $JAXSEG_DATA); several are several "
         "scenes, resampled first, then their frames",
     )
-    parser.add_argument("--frames", help="the frames of each DATA without its own, e.g. 8-14")
+    parser.add_argument(
+        "--frames", help="the frames of every DATA (instead of DATA:FRAMES), e.g. 8-14"
+    )
     parser.add_argument("--json", metavar="FILE", help="also write the figures as JSON")
     parser.add_argument("--force", action="store_true", help="overwrite the JSON file")
     parser.add_argument(
