@@ -110,11 +110,15 @@ def main(argv=None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--scenes", default="binB,pencilcup,synthetic")
     parser.add_argument("--out", type=Path, default=tuners.RESULTS)
+    parser.add_argument("--cap", type=float, default=900, help="the runs' --cap (for the header)")
+    parser.add_argument(
+        "--when", default="the three scenes ran at once, beside other work", help="for the note"
+    )
     args = parser.parse_args(argv)
     records = [json.loads((args.out / f"{n}.json").read_text()) for n in args.scenes.split(",")]
     total = sum(r["warm_up_seconds"] + r["budget_seconds"]["1x"] for r in records)
     total += sum(2 * list(r["budget_seconds"].values())[1] for r in records)
-    command = f"python experiments/tuners.py --scenes {args.scenes} --cap 900"
+    command = f"python experiments/tuners.py --scenes {args.scenes} --cap {args.cap:g}"
     lines = [
         f"<!-- {command} ; {total:.0f} s ; commit {provenance.commit()} -->",
         "",
@@ -125,13 +129,8 @@ def main(argv=None) -> None:
     ]
     for record in records:
         lines += scene_rows(record)
-    lines += [
-        "",
-        "Seconds: wall clock on the loaded 2-core machine (the three scenes ran at "
-        "once, beside other work).",
-        "",
-        *map(notes, records),
-    ]
+    lines += ["", f"Seconds: wall clock on the shared 2-core machine ({args.when}).", ""]
+    lines += map(notes, records)
     text = "\n".join(lines) + "\n"
     (args.out / "tuners.md").write_text(text)
     sys.stdout.write(text)
