@@ -71,8 +71,9 @@ def table(headers: list[str], rows: list[list]) -> list[str]:
 
 def paper_vs_learned_rows(results: Path) -> list[list]:
     """Rows (scene, test frames, paper, learned, learned - paper, verdict, source): the label
-    budget's 8-frame run, the sensitivity runs' centres, ``jaxseg compare`` files."""
-    rows = []
+    budget's 8-frame run, the sensitivity runs' centres, ``jaxseg compare`` files; first the
+    default learn's own runs (``never_lose.py``), which supersede the others' rows of a scene."""
+    rows = never_lose_rows(results)
     for name, record in records(results / "label_budget").items():
         budget = record.get("budgets", {}).get("8")
         if budget and budget["summary"]["learned"] is not None:
@@ -120,9 +121,37 @@ def paper_vs_learned_rows(results: Path) -> list[list]:
     return rows
 
 
+REAL_SCENES = {"binB": "apc2016-mit-binB", "pencilcup": "apc2016-mit-pencilcup"}
+
+
+def never_lose_rows(results: Path) -> list[list]:
+    """Rows of ``never_lose.py``'s file: the default (cross-validated) learn on 0-7 per scene."""
+    record = read(results / "never_lose.json") or {}
+    rows = []
+    for scene in record.get("scenes", []):
+        difference = {"value": scene["difference"], "ci95": scene.get("ci95")}
+        source = f"[never_lose]({LINK}/never_lose.json): {scene.get('chosen', '-')}"
+        name = REAL_SCENES.get(scene["scene"], scene["scene"])
+        rows.append(
+            [
+                name,
+                "8-14",
+                scene["paper_f05"],
+                scene["learned_f05"],
+                gain(difference),
+                verdict(difference),
+                source,
+            ]
+        )
+    return rows
+
+
 def distinct_rows(rows: list[list]) -> list[list]:
-    """Each scene once: a sensitivity run's centres repeat the label budget's 8-frame run of the
-    same scene (the same fit and learn on frames 0-7), so those rows are left out."""
+    """Each scene once: the default learn's own runs (never_lose) come first and supersede the
+    others of their scene; a sensitivity run's centres repeat the label budget's 8-frame run of
+    the same scene (the same fit and learn on frames 0-7), so those rows are left out."""
+    latest = {row[0] for row in rows if "never_lose" in row[6]}
+    rows = [row for row in rows if "never_lose" in row[6] or row[0] not in latest]
     budget = {row[0] for row in rows if "label_budget" in row[6]}
     return [row for row in rows if not ("sensitivity" in row[6] and row[0] in budget)]
 

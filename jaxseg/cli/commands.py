@@ -9,6 +9,7 @@ from pathlib import Path
 
 from ..checks import counted, printable
 from ..errors import JaxsegError
+from .comparing import command_compare
 from .importing import command_import
 from .learning import command_learn, print_parameters
 from .output import (
@@ -233,6 +234,7 @@ COMMANDS = {
     "fit": command_fit,
     "segment": command_segment,
     "evaluate": command_evaluate,
+    "compare": command_compare,
     "demo": command_demo,
     "learn": command_learn,
     "convert": command_convert,

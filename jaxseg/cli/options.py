@@ -258,3 +258,44 @@ def add_import_arguments(parser) -> None:
     )
     parser.add_argument("--name", help="the data set's name (default: DEST's)")
     parser.add_argument("--force", action="store_true", help="replace DEST's data set")
+
+
+MAX_RESAMPLES = 100_000  # compare's bootstrap resamples at most
+
+
+def add_compare_arguments(parser) -> None:
+    """``jaxseg compare``'s arguments."""
+    parser.add_argument("model_a", metavar="MODEL_A", help="the model compared against (A)")
+    parser.add_argument("model_b", metavar="MODEL_B", help="the model compared (B): B - A")
+    parser.add_argument(
+        "data",
+        nargs="+",
+        metavar="DATA[:FRAMES]",
+        help="labelled data sets (a folder, or a name under $JAXSEG_DATA); several are several "
+        "scenes, resampled first, then their frames",
+    )
+    parser.add_argument(
+        "--frames", help="the frames of every DATA (instead of DATA:FRAMES), e.g. 8-14"
+    )
+    parser.add_argument("--json", metavar="FILE", help="also write the figures as JSON")
+    parser.add_argument("--force", action="store_true", help="overwrite the JSON file")
+    parser.add_argument(
+        "--resamples",
+        type=whole_number(100, MAX_RESAMPLES),
+        default=2000,
+        metavar="N",
+        help="bootstrap resamples (default %(default)s)",
+    )
+    parser.add_argument(
+        "--seed", type=whole_number(0, 2**32 - 1), default=0, help="the bootstrap's seed"
+    )
+    parser.add_argument(
+        "--shelf-models",
+        metavar="DIR",
+        help="folder of bin models (default: apc2016-mit-bins next to DATA)",
+    )
+    parser.add_argument(
+        "--refine-shelf",
+        action=argparse.BooleanOptionalAction,
+        help="refine the bin pose by ICP (default: where the pose is an estimate)",
+    )

@@ -26,6 +26,7 @@ from ..errors import JaxsegError
 from ..version import __version__
 from .options import (
     add_cluster_arguments,
+    add_compare_arguments,
     add_data_arguments,
     add_import_arguments,
     add_learning_arguments,
@@ -238,6 +239,10 @@ def build_parser() -> argparse.ArgumentParser:
     evaluation.add_argument("--force", action="store_true", help="overwrite the JSON / HTML file")
     add_variant_arguments(evaluation)
     add_cluster_arguments(evaluation, "evaluate")
+
+    add_compare_arguments(
+        verbs.add_parser("compare", parents=[quiet], help="two models on the same frames, B - A")
+    )
 
     demo = verbs.add_parser(
         "demo", parents=[quiet], help="generate synthetic frames, fit, segment, evaluate"

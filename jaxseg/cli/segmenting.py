@@ -11,6 +11,7 @@ from pathlib import Path
 
 from ..checks import counted
 from .cluster import check_local_only, on_cluster, run_on_cluster, with_absolute_paths
+from .comparing import evaluation_interval_line
 from .output import (
     check_apart,
     check_coco_file,
@@ -120,6 +121,7 @@ def print_evaluation(evaluation) -> None:
         f"{'ALL (F0.5 of mean P, mean R)':<36} {total.precision:6.3f} {total.recall:6.3f} "
         f"{total.f05:6.3f} {total.n_pairs:5d}"
     )
+    print(evaluation_interval_line(evaluation))
     if evaluation.coco is not None:
         coco = evaluation.coco
         print(
