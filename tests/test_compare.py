@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -186,10 +187,11 @@ def test_evaluate_prints_and_writes_its_interval(
 
 @pytest.mark.real_data
 @pytest.mark.slow
-def test_the_paper_against_the_shipped_set_on_bin_b(tmp_path, capsys):
+def test_the_paper_against_the_withdrawn_set_on_bin_b(tmp_path, capsys):
     data = shared_path(BIN_B)
-    paths = tmp_path / "paper.json", tmp_path / "shipped.json"
-    for params, path in zip(("paper", "learned"), paths):
+    withdrawn = Path(__file__).parents[1] / "experiments" / "models" / "transfer-all.json"
+    paths = tmp_path / "paper.json", tmp_path / "withdrawn.json"
+    for params, path in zip(("paper", str(withdrawn)), paths):
         fit = ["-q", "fit", str(data), "--frames", "0-7", "--params", params, "-o", str(path)]
         assert main(fit) == 0
     out = tmp_path / "binb.json"
