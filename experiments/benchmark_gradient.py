@@ -33,11 +33,9 @@ from pathlib import Path
 
 import harness
 import jax
-import jax.numpy as jnp
 import numpy as np
+from benchmark_learning import first_batch
 
-import jaxseg
-from jaxseg import learn
 from jaxseg.blur import RADIUS, correlate, gaussian_kernel
 from jaxseg.console import whole_number
 from jaxseg.constants import MAX_REPEATS
@@ -98,16 +96,7 @@ def main() -> None:
     parser.add_argument("--one-jit", action="store_true")
     args = parser.parse_args()
 
-    dataset = jaxseg.open_dataset(args.data)
-    indices = jaxseg.select_frames(dataset, args.frames)
-    prepared = jaxseg.prepare([dataset[i] for i in indices])
-    model = jaxseg.fit_model(prepared.frames, prepared.features)
-    batch = learn.make_batches(prepared, model, batch_size=args.batch)[0]
-    options = dict(
-        shelf_row=model.shelf_row,
-        feature_weights=jnp.asarray(model.feature_weights),
-        temperature=learn.TEMPERATURE,
-    )
+    batch, options, params = first_batch(args.data, args.frames, args.batch)
     frames, (_, height, width) = len(batch.targets), batch.canvas.appearance.shape
     print(
         f"{args.data}: batch of {frames} frames on a {height}x{width} padded canvas, "
@@ -117,7 +106,6 @@ def main() -> None:
 
     old = hand_written(args.hand_written)
     old_data, data = old.step_data(batch), soft.step_data(batch)
-    params = model.params
     variants = {
         f"hand-written ({args.hand_written})": lambda: old.loss_and_grad(
             params, old_data, **options

@@ -111,17 +111,24 @@ def time_learn(data: str, frames: str, baseline: bool) -> None:
         )
 
 
-def time_steps(args) -> None:
-    dataset = jaxseg.open_dataset(args.data)
-    indices = jaxseg.select_frames(dataset, args.frames)
+def first_batch(data: str, frames: str | None, batch_size: int):
+    """The first learning batch of ``data``'s frames ``frames`` under a model fitted on them,
+    the loss's keyword arguments for that model, and its (the paper's) parameters."""
+    dataset = jaxseg.open_dataset(data)
+    indices = jaxseg.select_frames(dataset, frames)
     prepared = jaxseg.prepare([dataset[i] for i in indices])
     model = jaxseg.fit_model(prepared.frames, prepared.features)
-    batch = learn.make_batches(prepared, model, batch_size=args.batch)[0]
+    batch = learn.make_batches(prepared, model, batch_size=batch_size)[0]
     options = dict(
         shelf_row=model.shelf_row,
         feature_weights=jnp.asarray(model.feature_weights),
         temperature=learn.TEMPERATURE,
     )
+    return batch, options, model.params
+
+
+def time_steps(args) -> None:
+    batch, options, params = first_batch(args.data, args.frames, args.batch)
     frames, (_, height, width) = args.batch, batch.canvas.appearance.shape
     print(
         f"{args.data}: batch of {frames} frames on a {height}x{width} padded canvas "
@@ -142,15 +149,15 @@ def time_steps(args) -> None:
     data = gradient.step_data(batch)
     report(
         "step, learn's loss_and_grad",
-        lambda: gradient.loss_and_grad(model.params, data, **options),
+        lambda: gradient.loss_and_grad(params, data, **options),
     )
     device_batch = jax.tree.map(jnp.asarray, batch)
     loss = functools.partial(soft.soft_loss, **options)
     forward = jax.jit(loss)
-    report("forward only (soft_loss, jit)", lambda: forward(model.params, device_batch))
+    report("forward only (soft_loss, jit)", lambda: forward(params, device_batch))
     if not args.no_plain:
         plain = jax.jit(jax.value_and_grad(loss))
-        report("step, plain autodiff of soft_loss", lambda: plain(model.params, device_batch))
+        report("step, plain autodiff of soft_loss", lambda: plain(params, device_batch))
 
 
 def main() -> None:

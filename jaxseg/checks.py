@@ -299,13 +299,10 @@ def depth_in_box(depth, intrinsics, bin_from_camera, box, step: int = 4) -> tupl
     distance to the box's centre), on every ``step``-th pixel; ``box`` in the bin frame."""
     import numpy as np
 
-    sampled = depth[::step, ::step]
-    rows, columns = np.mgrid[0 : depth.shape[0] : step, 0 : depth.shape[1] : step]
-    valid = np.isfinite(sampled) & (sampled > 0)
-    z = sampled[valid].astype(np.float64)
-    x = (columns[valid] - intrinsics[0, 2]) / intrinsics[0, 0] * z
-    y = (rows[valid] - intrinsics[1, 2]) / intrinsics[1, 1] * z
-    points = bin_from_camera[:3, :3] @ np.stack([x, y, z]) + bin_from_camera[:3, 3:4]
+    from .geometry import sampled_points
+
+    intrinsics = np.asarray(intrinsics, np.float64)
+    points = sampled_points(depth, intrinsics, bin_from_camera, step).T
     low = np.array([0.0, box.right, box.floor]) - BOX_MARGIN_M
     high = np.array([box.depth, box.left, box.ceiling]) + BOX_MARGIN_M
     inside = np.all((points > low[:, None]) & (points < high[:, None]), axis=0)

@@ -99,6 +99,21 @@ def backproject_where(depth: np.ndarray, intrinsics: np.ndarray, where: np.ndarr
     return np.stack([across[columns] * z, down[rows] * z, z], axis=1)
 
 
+def sampled_points(depth: np.ndarray, intrinsics: np.ndarray, pose: np.ndarray, step: int):
+    """(N, 3) points of the valid depth (finite, > 0) on every ``step``-th row and column, in
+    row-major order, moved by the 4x4 ``pose`` (camera frame -> e.g. the bin's).
+
+    >>> K = np.array([[100.0, 0, 1], [0, 100.0, 1], [0, 0, 1]])
+    >>> sampled_points(np.full((3, 3), 2.0), K, np.eye(4), 2)[-1].tolist()
+    [0.02, 0.02, 2.0]
+    """
+    where = np.zeros(depth.shape, bool)
+    sampled = depth[::step, ::step]
+    where[::step, ::step] = np.isfinite(sampled) & (sampled > 0)
+    points = backproject_where(depth, intrinsics, where).astype(np.float64)
+    return transform_points(np.asarray(pose, np.float64), points)
+
+
 def _rectangle_squared_distance(points, axis, level, extents):
     """Squared distance from points (N, 3) to an axis-aligned rectangle at
     ``points[:, axis] == level``."""

@@ -36,6 +36,11 @@ def add_data_arguments(parser, frames_help: str, *, many: bool = False) -> None:
     parser.add_argument(
         "--frames", help=frames_help + "; or a split, e.g. lab-train or lab-test:0-24"
     )
+    add_shelf_arguments(parser)
+
+
+def add_shelf_arguments(parser) -> None:
+    """``--shelf-models`` and ``--refine-shelf``: where the bin models are, and ICP on or off."""
     parser.add_argument(
         "--shelf-models",
         metavar="DIR",
@@ -286,16 +291,5 @@ def add_compare_arguments(parser) -> None:
         metavar="N",
         help="bootstrap resamples (default %(default)s)",
     )
-    parser.add_argument(
-        "--seed", type=whole_number(0, 2**32 - 1), default=0, help="the bootstrap's seed"
-    )
-    parser.add_argument(
-        "--shelf-models",
-        metavar="DIR",
-        help="folder of bin models (default: apc2016-mit-bins next to DATA)",
-    )
-    parser.add_argument(
-        "--refine-shelf",
-        action=argparse.BooleanOptionalAction,
-        help="refine the bin pose by ICP (default: where the pose is an estimate)",
-    )
+    add_seed(parser, "the bootstrap")
+    add_shelf_arguments(parser)

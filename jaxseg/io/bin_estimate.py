@@ -12,7 +12,7 @@ import numpy as np
 
 from ..checks import check_bin_box
 from ..errors import DataError
-from ..geometry import BinBox
+from ..geometry import BinBox, sampled_points
 
 SLICE_M = 0.01  # the slices' thickness
 FAR_M = 1.5  # points further than this from the origin along an axis are not the bin's
@@ -24,13 +24,7 @@ LEAST_POINTS = 2000  # depth points in the bin that an estimate needs
 
 def bin_points(depth, intrinsics, bin_from_camera, step: int = 2) -> np.ndarray:
     """(n, 3) points of valid depth (every ``step``-th pixel) in the bin frame."""
-    sampled = depth[::step, ::step]
-    rows, columns = np.mgrid[0 : depth.shape[0] : step, 0 : depth.shape[1] : step]
-    valid = np.isfinite(sampled) & (sampled > 0)
-    z = sampled[valid].astype(np.float64)
-    x = (columns[valid] - intrinsics[0, 2]) / intrinsics[0, 0] * z
-    y = (rows[valid] - intrinsics[1, 2]) / intrinsics[1, 1] * z
-    return (bin_from_camera[:3, :3] @ np.stack([x, y, z]) + bin_from_camera[:3, 3:4]).T
+    return sampled_points(depth, np.asarray(intrinsics, np.float64), bin_from_camera, step)
 
 
 def run_end(values: np.ndarray, start: float, sign: float) -> float:
