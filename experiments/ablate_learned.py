@@ -15,14 +15,14 @@ import harness
 import matplotlib.pyplot as plt
 
 from jaxseg import Params, load_model, paper_params
-from jaxseg.params import SLOTS, with_values_of
+from jaxseg.core.params import SLOTS, with_values_of
 
 
 def named(prefix: str) -> list[str]:
     return [name for name in SLOTS if name.startswith(prefix)]
 
 
-GROUPS = {  # label: the natural parameters (names as jaxseg.params.SLOTS) put back
+GROUPS = {  # label: the natural parameters (names as jaxseg.core.params.SLOTS) put back
     "histogram sigmas": named("sigma_"),
     "colour sigmas": ["sigma_hue", "sigma_achromatic"],
     "geometry sigmas": ["sigma_dist2shelf", "sigma_height3d", "sigma_height2d"],

@@ -34,8 +34,8 @@ from jaxseg.constants import MAX_SEED
 from jaxseg.errors import JaxsegError
 from jaxseg.features import BLACK, WHITE
 from jaxseg.files import write_png
-from jaxseg.overlay import overlay_image
 from jaxseg.synthetic import benchmark
+from jaxseg.viz.overlay import overlay_image
 
 CONFIGS = {"all six features": jaxseg.FEATURES, "colour and edge": ("color", "edge")}
 TESTS = ("lab-test", "venue-test")

@@ -36,13 +36,14 @@ import jax
 import numpy as np
 from benchmark_learning import first_batch
 
-from jaxseg.blur import RADIUS, correlate, gaussian_kernel
 from jaxseg.console import whole_number
 from jaxseg.constants import MAX_REPEATS
+from jaxseg.core.blur import RADIUS, correlate, gaussian_kernel
 from jaxseg.learn import soft, vjp
 
 ROOT = Path(__file__).resolve().parent.parent
 HAND_WRITTEN_COMMIT = "11aeece"
+MOVED = {"blur": "core.blur", "params": "core.params", "posterior": "core.posterior"}
 
 
 def hand_written(commit: str):
@@ -55,6 +56,8 @@ def hand_written(commit: str):
         text=True,
         check=True,
     ).stdout
+    for old, new in MOVED.items():  # the modules that have since moved into subpackages
+        source = source.replace(f"from ..{old} import", f"from ..{new} import")
     name = "jaxseg.learn._hand_written_benchmark"
     spec = importlib.util.spec_from_loader(name, loader=None)
     module = importlib.util.module_from_spec(spec)

@@ -128,11 +128,13 @@ def first_batch(data: str, frames: str | None, batch_size: int):
 
 
 def time_steps(args) -> None:
+    from jaxseg.core.blur import RADIUS
+
     batch, options, params = first_batch(args.data, args.frames, args.batch)
     frames, (_, height, width) = args.batch, batch.canvas.appearance.shape
     print(
         f"{args.data}: batch of {frames} frames on a {height}x{width} padded canvas "
-        f"({height - 2 * jaxseg.blur.RADIUS}x{width - 2 * jaxseg.blur.RADIUS} inside the blur's "
+        f"({height - 2 * RADIUS}x{width - 2 * RADIUS} inside the blur's "
         f"margin), {batch.canvas.candidates.shape[1]} candidate slots; ms per frame ({load()})"
     )
 

@@ -21,7 +21,7 @@ import jaxseg
 from jaxseg.console import whole_number
 from jaxseg.constants import MAX_REPEATS
 from jaxseg.pipeline import build_canvas, canvas_shape
-from jaxseg.segment import segment_frame
+from jaxseg.segments.shapes import segment_frame
 
 
 def median_ms(function, repeats: int, per: int) -> float:

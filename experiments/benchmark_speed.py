@@ -39,7 +39,7 @@ FIRST_FRAME = """
 import time; start = time.perf_counter()
 import os, jaxseg, numpy as np
 from jaxseg.console import compilation_cache_dir, use_compilation_cache
-from jaxseg.segment import SegmentConfig
+from jaxseg.segments.shapes import SegmentConfig
 use_compilation_cache(compilation_cache_dir(os.environ))  # as the jaxseg command does
 model = jaxseg.load_model({model!r}); dataset = jaxseg.open_dataset({data!r})
 frame = dataset[{index}]; prepared = jaxseg.prepare([frame])
@@ -72,7 +72,7 @@ def iou(a, b) -> float:
 
 
 def f05(frames, results, indices) -> float:
-    from jaxseg.metrics import score_pair, summarize
+    from jaxseg.scores.metrics import score_pair, summarize
 
     pairs = []
     for index in indices:

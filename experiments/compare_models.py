@@ -16,7 +16,7 @@ import harness
 import matplotlib.pyplot as plt
 
 from jaxseg import JaxsegError, load_model
-from jaxseg.params import describe
+from jaxseg.core.params import describe
 
 HAND_TUNED = "hand-tuned"  # the name of the model fitted with the paper's parameters
 

@@ -33,9 +33,9 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 from jaxseg import FEATURES, SHELF, SegmentConfig, Segmenter, make_params
+from jaxseg.core.tables import likelihood_tables
 from jaxseg.model import training_masks
-from jaxseg.segment import label_pixels, select_region
-from jaxseg.tables import likelihood_tables
+from jaxseg.segments.shapes import label_pixels, select_region
 
 COLOUR_EDGE = ("color", "edge")
 GEOMETRY = ("miss3d", "dist2shelf", "height3d", "height2d")

@@ -19,7 +19,7 @@ import numpy as np
 from jaxseg import FEATURES
 from jaxseg.console import whole_number
 from jaxseg.constants import MAX_FOREST_TREES, MAX_REPEATS
-from jaxseg.forest import N_TREES, Forests, ForestSegmenter
+from jaxseg.variants.forest import N_TREES, Forests, ForestSegmenter
 
 FEATURE_SETS = {"all six": FEATURES, "colour+edge": ("color", "edge")}
 

@@ -20,7 +20,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 from jaxseg.console import whole_number
-from jaxseg.extras import add_extra_candidates, with_objects
+from jaxseg.variants.extras import add_extra_candidates, with_objects
 
 
 def taken_by_extras(frames, evaluation, k: int) -> float:

@@ -17,7 +17,7 @@ import matplotlib.pyplot as plt
 
 from jaxseg import SegmentConfig
 from jaxseg.console import whole_number
-from jaxseg.forest import N_TREES, Forests, ForestSegmenter
+from jaxseg.variants.forest import N_TREES, Forests, ForestSegmenter
 
 CRF = SegmentConfig("graph_cut", "all", convex=False, shrink=False, greedy=False)
 

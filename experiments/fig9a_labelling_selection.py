@@ -18,7 +18,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 from jaxseg import SegmentConfig
-from jaxseg.segment import LABELLINGS, SELECTIONS
+from jaxseg.segments.shapes import LABELLINGS, SELECTIONS
 
 
 def main(argv=None) -> None:

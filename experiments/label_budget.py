@@ -27,7 +27,7 @@ import numpy as np
 import research_data as data
 
 import jaxseg
-from jaxseg.stats import bootstrap_difference, bootstrap_f05
+from jaxseg.scores.stats import bootstrap_difference, bootstrap_f05
 
 BUDGETS = (1, 2, 4, 8)
 MIN_LEARN_FRAMES = 2  # learn_parameters' leave-one-out needs two frames

@@ -21,8 +21,8 @@ from pathlib import Path
 import jaxseg
 from jaxseg.learn import LearnConfig, learn_parameters
 from jaxseg.learn.crossval import hard_pairs, subset
-from jaxseg.metrics import summarize
-from jaxseg.stats import bootstrap_difference
+from jaxseg.scores.metrics import summarize
+from jaxseg.scores.stats import bootstrap_difference
 
 REAL = {"binB": "apc2016-mit-binB", "pencilcup": "apc2016-mit-pencilcup"}
 RESULT = Path(__file__).parent / "results" / "never_lose.json"

@@ -61,8 +61,8 @@ def main() -> None:
 
     import jaxseg
     from jaxseg import runs
-    from jaxseg.overlay import object_colors
-    from jaxseg.segment import segment_frame
+    from jaxseg.segments.shapes import segment_frame
+    from jaxseg.viz.overlay import object_colors
 
     dataset = jaxseg.open_dataset(SOURCE)
     train = jaxseg.prepare([dataset[i] for i in range(8)])

@@ -42,8 +42,8 @@ def worker() -> None:
     import jaxseg
     from jaxseg.files import write_png
     from jaxseg.io.generic.write import write_generic_dataset
-    from jaxseg.overlay import object_colors
     from jaxseg.runs.records import frame_overlay, write_segments
+    from jaxseg.viz.overlay import object_colors
 
     dataset = jaxseg.open_dataset(SOURCE)
     train = jaxseg.prepare([dataset[i] for i in range(8)])

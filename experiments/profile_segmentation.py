@@ -73,9 +73,11 @@ def worker(args) -> None:
 
     import jaxseg
     from jaxseg import features as F
-    from jaxseg import pipeline, posterior, segment
+    from jaxseg import pipeline
+    from jaxseg.core import posterior
     from jaxseg.files import read_image, write_png
-    from jaxseg.overlay import overlay_image
+    from jaxseg.segments import shapes as segment
+    from jaxseg.viz.overlay import overlay_image
 
     dataset = jaxseg.open_dataset(args.data)
     scene = dataset.scene if hasattr(dataset, "scene") else dataset

@@ -14,8 +14,8 @@ from __future__ import annotations
 import numpy as np
 
 import jaxseg
-from jaxseg.params import SLOTS, Params
-from jaxseg.stats import f05_of_sums, frame_sums, paired_frames, resample_indices
+from jaxseg.core.params import SLOTS, Params
+from jaxseg.scores.stats import f05_of_sums, frame_sums, paired_frames, resample_indices
 from jaxseg.synthetic.benchmark import generate_split
 
 SHAPE = (240, 320)  # the synthetic sets' image size (height, width)
@@ -55,7 +55,7 @@ def subset(split, indices, label: str):
 def with_natural(params: Params, name: str, value: float) -> Params:
     """``params`` with the natural parameter ``name`` (``params.SLOTS``) set to ``value``.
 
-    >>> from jaxseg.params import describe, paper_params
+    >>> from jaxseg.core.params import describe, paper_params
     >>> round(describe(with_natural(paper_params(), "p_uni_edge", 0.7))["p_uni_edge"], 4)
     0.7
     """

@@ -47,8 +47,8 @@ def build_page(results: Path = RESULTS) -> str:
         "# Results",
         "",
         "What the experiments found, made from their result files. Every difference carries "
-        "its 95 % paired bootstrap interval over test frames (`jaxseg/stats.py`); nothing was "
-        "chosen on test frames. The scripts and their commands: "
+        "its 95 % paired bootstrap interval over test frames (`jaxseg/scores/stats.py`); nothing "
+        "was chosen on test frames. The scripts and their commands: "
         "[experiments/README.md](../experiments/README.md).",
         "",
     ]

@@ -26,8 +26,8 @@ import research_data as data
 from matplotlib.ticker import FuncFormatter, NullFormatter
 
 import jaxseg
-from jaxseg.params import SLOTS, describe
-from jaxseg.stats import bootstrap_difference
+from jaxseg.core.params import SLOTS, describe
+from jaxseg.scores.stats import bootstrap_difference
 
 # Per grid: multiples of the centre for the positive parameters, and the p_uni values tried.
 GRIDS = {
@@ -212,7 +212,9 @@ def main(argv=None) -> None:
     names = tuple(args.parameters.split(",")) if args.parameters else tuple(SLOTS)
     unknown = [name for name in names if name not in SLOTS]
     if unknown:
-        raise jaxseg.JaxsegError(f"--parameters: no parameter {unknown[0]!r}; see jaxseg.params")
+        raise jaxseg.JaxsegError(
+            f"--parameters: no parameter {unknown[0]!r}; see jaxseg.core.params"
+        )
     train = data.load(args.train, args)
     tests = [data.load(spec, args) for spec in args.test]
     results, pairs, learned = {}, {}, {"seconds": None}

@@ -37,9 +37,9 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 import jaxseg  # noqa: E402
-from jaxseg.metrics import summarize  # noqa: E402
-from jaxseg.params import SLOTS, paper_params  # noqa: E402
+from jaxseg.core.params import SLOTS, paper_params
 from jaxseg.runs import Prepared, score_results  # noqa: E402
+from jaxseg.scores.metrics import summarize
 
 RESULTS = Path(__file__).resolve().parent / "results" / "tuners"
 REAL = {"binB": "apc2016-mit-binB", "pencilcup": "apc2016-mit-pencilcup"}
@@ -53,7 +53,7 @@ Objective = Callable[[np.ndarray], float]
 
 
 def half_width(name: str) -> float:
-    """The box's half-width for the parameter ``name`` (as ``jaxseg.params.SLOTS``)."""
+    """The box's half-width for the parameter ``name`` (as ``jaxseg.core.params.SLOTS``)."""
     if name.startswith(("p_uni_", "trust_")):
         return float(HALF_WIDTH[name.rsplit("_", 1)[0]])
     return float(HALF_WIDTH["shelf" if name == "shelf_prior" else "sigma"])

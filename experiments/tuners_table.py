@@ -17,9 +17,9 @@ import numpy as np
 import provenance
 import tuners
 
-from jaxseg.metrics import summarize
-from jaxseg.params import describe, paper_params
-from jaxseg.stats import bootstrap_difference
+from jaxseg.core.params import describe, paper_params
+from jaxseg.scores.metrics import summarize
+from jaxseg.scores.stats import bootstrap_difference
 
 
 def interval(pairs_a, pairs_b) -> str:

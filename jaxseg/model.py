@@ -14,12 +14,12 @@ from numbers import Integral
 import numpy as np
 
 from .checks import check_name, clash, shown
+from .core.params import Params, out_of_range, paper_params
+from .core.tables import MAX_BINS, count_histograms
 from .errors import DataError, JaxsegError, ModelFileError, UnknownObjectError
 from .features import FEATURES, N_BINS, FeatureImages
 from .frame import SHELF, Frame
-from .params import Params, out_of_range, paper_params
-from .sizes import SizeStats
-from .tables import MAX_BINS, count_histograms
+from .segments.sizes import SizeStats
 from .version import __version__
 
 MAX_COUNT = 1e15  # the most pixels a histogram bin or a training mask counts (float32-safe)

@@ -13,12 +13,12 @@ import jax.numpy as jnp
 import numpy as np
 
 from .checks import is_finite_number, shown
+from .core.params import Params, describe, paper_params
+from .core.tables import MAX_BINS
 from .errors import ModelFileError
 from .features import FEATURES, N_BINS
 from .files import MODEL, read_json, write_text
 from .model import MAX_COUNT, FieldError, Model
-from .params import Params, describe, paper_params
-from .tables import MAX_BINS
 
 FORMAT = "jaxseg-model"
 VERSION = 1

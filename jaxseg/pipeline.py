@@ -18,20 +18,20 @@ import cv2
 import jax.numpy as jnp
 import numpy as np
 
-from .blur import RADIUS, reflect_pad
-from .errors import JaxsegError
-from .features import FeatureImages, check_features
-from .frame import SHELF, Frame
-from .model import Model
-from .params import constrain
-from .posterior import (
+from .core.blur import RADIUS, reflect_pad
+from .core.params import constrain
+from .core.posterior import (
     HEIGHT2D_OFFSET,
     HEIGHT3D_CODES,
     Canvas,
     fast_smoothed_posteriors,
     smoothed_posteriors,
 )
-from .segment import GRAPH_CUTS, SegmentConfig, segment_frame
+from .errors import JaxsegError
+from .features import FeatureImages, check_features
+from .frame import SHELF, Frame
+from .model import Model
+from .segments.shapes import GRAPH_CUTS, SegmentConfig, segment_frame
 
 CANVAS_STEP = 160  # learning's batches: few shapes, each a costly compile
 SEGMENT_CANVAS_STEP = 64  # segmentation: less padding computed, a few more (cheap) compiles
@@ -263,7 +263,7 @@ class Segmenter:
         the depth-edge cut needs the frame (its depth)."""
         if self.config.labelling not in GRAPH_CUTS:
             return None
-        from . import graphcut
+        from .segments import graphcut
 
         if self.config.labelling == "graph_cut":
             return graphcut.uniform_grid(features.bin_mask.shape)
@@ -280,7 +280,7 @@ class Segmenter:
         frames: Sequence[Frame] | None = None,
     ) -> Iterator[tuple[int, np.ndarray, np.ndarray]]:
         """Yield ``(frame index, posterior, smoothed)``, both (O, h, w) crop-sized (``frames``
-        is for posterior sources that need the images, see ``jaxseg.forest``)."""
+        is for posterior sources that need the images, see ``jaxseg.variants.forest``)."""
         for f in features:
             check_features(f)
         pending = None  # dispatch the next batch before handing out this one: JAX runs

@@ -65,7 +65,7 @@ def uniform_mixture(histogram, p_uni):
 
 
 def likelihood_tables(counts, is_shelf, sigma, p_uni):
-    """Log-likelihood tables (O, 6, MAX_BINS) as ``jaxseg.tables`` lays them out: each
+    """Log-likelihood tables (O, 6, MAX_BINS) as ``jaxseg.core.tables`` lays them out: each
     feature's bins first, 0 beyond its range."""
     tables = np.zeros((len(counts), len(FEATURES), MAX_BINS))
     for o in range(len(counts)):

@@ -7,7 +7,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from jaxseg.blur import RADIUS, folded_blur, gaussian_blur, reflect_pad
+from jaxseg.core.blur import RADIUS, folded_blur, gaussian_blur, reflect_pad
 
 
 @pytest.mark.parametrize(

@@ -78,6 +78,7 @@ def check_same_frames(scene, originals) -> None:
         assert np.all(same > 0.95), same  # depth in 0.1 mm: a few codes move by one
 
 
+@pytest.mark.slow
 def test_a_bop_scene_reads_as_its_frames(tmp_path, synthetic_frames):
     frames = synthetic_frames[:3]
     folder = write_bop_scene(frames, tmp_path / "test" / "000001")

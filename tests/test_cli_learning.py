@@ -11,8 +11,8 @@ from .conftest import TRAIN, VALIDATION
 
 def test_learn_writes_a_model_and_its_curve(tmp_path, capsys, synthetic_frames):
     from jaxseg import load_model
+    from jaxseg.core.params import describe
     from jaxseg.io import write_generic_dataset
-    from jaxseg.params import describe
 
     frames = [synthetic_frames[index] for index in (*TRAIN, *VALIDATION)]
     data = write_generic_dataset(frames, tmp_path / "four")
@@ -103,8 +103,8 @@ def test_default_learn_says_what_cross_validation_chose_with_its_interval(
     tmp_path, capsys, synthetic_frames
 ):
     from jaxseg import load_model, paper_params
+    from jaxseg.core.params import describe
     from jaxseg.io import write_generic_dataset
-    from jaxseg.params import describe
 
     frames = [synthetic_frames[index] for index in (*TRAIN, *VALIDATION)]
     data = write_generic_dataset(frames, tmp_path / "four")

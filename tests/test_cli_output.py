@@ -119,6 +119,7 @@ def test_benchmark_refuses_a_folder_of_other_files_in_cli_words(tmp_path, capsys
     assert _files(photos) == ["holiday.png"]
 
 
+@pytest.mark.slow
 def test_outputs_never_go_where_the_data_is_nor_where_a_folder_or_file_is_in_the_way(
     tmp_path, capsys, monkeypatch, synthetic_frames, synthetic_model
 ):
@@ -164,6 +165,7 @@ def test_outputs_never_go_where_the_data_is_nor_where_a_folder_or_file_is_in_the
     assert sorted(path.name for path in out.iterdir()) == [".jaxseg-output", name]  # up front
 
 
+@pytest.mark.slow
 def test_a_frame_segmented_again_holds_only_its_own_files(
     tmp_path, capsys, synthetic_frames, synthetic_model
 ):

@@ -76,6 +76,7 @@ def test_errors_and_interrupts_end_with_one_line(monkeypatch, capsys):
     assert capsys.readouterr().err == "tool: interrupted\ntool: terminated\ntool: terminated\n"
 
 
+@pytest.mark.slow
 def test_ctrl_c_during_learning_saves_the_best_parameters_so_far(
     tmp_path, monkeypatch, capsys, synthetic_frames
 ):

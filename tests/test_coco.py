@@ -1,4 +1,4 @@
-"""COCO files and COCO mask AP (jaxseg.coco): RLE round trips exactly, the files jaxseg writes
+"""COCO files and COCO mask AP (jaxseg.io.coco): RLE round trips exactly, the files jaxseg writes
 load in pycocotools, AP equals COCOeval's on the written files, segment scores, the CLI verbs."""
 
 import contextlib
@@ -12,9 +12,9 @@ from pycocotools.cocoeval import COCOeval
 
 import jaxseg
 from jaxseg.cli import main
-from jaxseg.coco import CocoCollector, decode_mask, encode_mask, segment_score
 from jaxseg.errors import DataError
 from jaxseg.io import write_generic_dataset
+from jaxseg.io.coco import CocoCollector, decode_mask, encode_mask, segment_score
 
 
 @pytest.fixture(scope="module")

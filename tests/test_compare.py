@@ -13,7 +13,7 @@ import jaxseg
 from jaxseg.cli import main
 from jaxseg.errors import JaxsegError
 from jaxseg.runs import check_comparable, compare_pairs, score_results
-from jaxseg.stats import bootstrap_difference, bootstrap_f05
+from jaxseg.scores.stats import bootstrap_difference, bootstrap_f05
 from tests.conftest import BIN_B, shared_path
 
 TEST = slice(6, 12)  # of the session's synthetic frames (the model is fitted on 0-5)

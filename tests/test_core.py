@@ -18,12 +18,12 @@ import jax.numpy as jnp
 import numpy as np
 
 from jaxseg import constrain, make_params
-from jaxseg.blur import RADIUS, blur_valid, gaussian_kernel, reflect_pad
+from jaxseg.core.blur import RADIUS, blur_valid, gaussian_kernel, reflect_pad
+from jaxseg.core.params import SMOOTHED, Params, paper_params
+from jaxseg.core.posterior import Canvas, log_priors, posteriors_from_tables
+from jaxseg.core.tables import MAX_BINS, _normalise_and_mix, likelihood_tables
 from jaxseg.features import FEATURES, N_BINS
-from jaxseg.params import SMOOTHED, Params, paper_params
 from jaxseg.pipeline import build_canvas
-from jaxseg.posterior import Canvas, log_priors, posteriors_from_tables
-from jaxseg.tables import MAX_BINS, _normalise_and_mix, likelihood_tables
 
 from . import reference
 from .test_posterior import random_features

@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 from jaxseg import JaxsegError, paper_params
+from jaxseg.core.params import describe
 from jaxseg.learn import LearnConfig, learn_parameters
 from jaxseg.learn.crossval import (
     SCENE_SHELF,
@@ -17,8 +18,7 @@ from jaxseg.learn.crossval import (
     stops_of,
     subset,
 )
-from jaxseg.metrics import PairScore
-from jaxseg.params import describe
+from jaxseg.scores.metrics import PairScore
 
 from .conftest import TRAIN
 

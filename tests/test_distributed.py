@@ -173,7 +173,7 @@ def test_a_worker_running_other_jaxseg_code_is_refused(files, tmp_path, capsys):
         target = copy / "jaxseg" / path.relative_to(REPO / "jaxseg")
         target.parent.mkdir(parents=True, exist_ok=True)
         target.write_bytes(path.read_bytes())
-    edited = copy / "jaxseg" / "segment.py"
+    edited = copy / "jaxseg" / "segments" / "shapes.py"
     edited.write_text(edited.read_text() + "\n# an edit: other masks, maybe\n")
     with distributed.LocalCluster(
         n_workers=0, dashboard_address=":0", silence_logs=50

@@ -188,7 +188,7 @@ def test_results_page_renders_every_gain_with_its_interval(tmp_path):
 
 def test_mean_difference_of_one_draw_is_the_paired_bootstrap(synthetic_model, synthetic_prepared):
     from jaxseg import evaluate
-    from jaxseg.stats import bootstrap_difference
+    from jaxseg.scores.stats import bootstrap_difference
 
     test = synthetic_prepared._replace(
         frames=synthetic_prepared.frames[6:12], features=synthetic_prepared.features[6:12]

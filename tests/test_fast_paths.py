@@ -12,15 +12,15 @@ import pytest
 
 import jaxseg
 from jaxseg import features as F
-from jaxseg import overlay
-from jaxseg.blur import RADIUS, reflect_pad
+from jaxseg.core.blur import RADIUS, reflect_pad
 from jaxseg.files import read_image, read_rgb
 from jaxseg.geometry import transform_points
 from jaxseg.io.generic.read import millimetres_to_metres, read_depth
 from jaxseg.io.mit import decode_depth, label_values, rotated_depth
 from jaxseg.pipeline import CANVAS_STEP, SEGMENT_CANVAS_STEP, blur_nonzero
 from jaxseg.runs.segmenting import chunk_bounds
-from jaxseg.segment import label_pixels
+from jaxseg.segments.shapes import label_pixels
+from jaxseg.viz import overlay
 
 from . import reference
 from .conftest import BIN_B, PENCILCUP, shared_path
@@ -111,9 +111,9 @@ def test_segmentation_canvases_give_the_same_posteriors(synthetic_prepared, synt
 
 
 def test_joint_codes_follow_their_formula():
+    from jaxseg.core.posterior import HEIGHT2D_OFFSET, HEIGHT3D_CODES
     from jaxseg.features import FEATURES, N_BINS, FeatureImages
     from jaxseg.pipeline import joint_codes
-    from jaxseg.posterior import HEIGHT2D_OFFSET, HEIGHT3D_CODES
 
     rng = np.random.default_rng(4)
     codes = np.stack([rng.integers(-1, N_BINS[n], (30, 40)) for n in FEATURES]).astype(np.int16)

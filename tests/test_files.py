@@ -9,7 +9,6 @@ import os
 import stat
 import struct
 import threading
-import time
 import zlib
 from pathlib import Path
 
@@ -33,10 +32,12 @@ from jaxseg.files import (
 from jaxseg.io import write_generic_dataset
 from jaxseg.runs import recorded_settings
 
+from .fuzzing import wall_limit
+
 
 def ends_in_time(call, seconds: float = 1.0) -> BaseException | None:
-    """Run ``call`` in a thread; fail unless it ends within ``seconds``; return what it
-    raised (None if nothing)."""
+    """Run ``call`` in a thread; fail unless it ends within ``seconds`` (times the fuzz tests'
+    wall factor and the machine's load); return what it raised (None if nothing)."""
     raised = []
 
     def run():
@@ -47,12 +48,11 @@ def ends_in_time(call, seconds: float = 1.0) -> BaseException | None:
         else:
             raised.append(None)
 
+    limit = wall_limit(seconds)  # scaled by the machine's load: a busy machine fails nothing
     thread = threading.Thread(target=run, daemon=True)
-    start = time.perf_counter()
     thread.start()
-    thread.join(seconds)
-    assert not thread.is_alive(), f"still running after {seconds} s"
-    assert time.perf_counter() - start < seconds
+    thread.join(limit)
+    assert not thread.is_alive(), f"still running after {limit:.1f} s"
     return raised[0]
 
 

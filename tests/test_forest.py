@@ -7,10 +7,10 @@ import numpy as np
 import pytest
 
 from jaxseg import SegmentConfig
-from jaxseg.blur import RADIUS, gaussian_blur, reflect_pad
+from jaxseg.core.blur import RADIUS, gaussian_blur, reflect_pad
 from jaxseg.errors import DataError, UnknownObjectError
-from jaxseg.forest import KINDS, Forests, ForestSegmenter, input_columns, pixel_inputs
 from jaxseg.model import training_masks
+from jaxseg.variants.forest import KINDS, Forests, ForestSegmenter, input_columns, pixel_inputs
 
 trains = pytest.mark.usefixtures("sklearn")  # skip without scikit-learn
 

@@ -95,6 +95,7 @@ def test_rbo_samples_convert_losslessly(tmp_path, capsys, name):
     assert_same_frame(source[0], converted[0])
 
 
+@pytest.mark.slow
 def test_a_robot_teams_hand_written_frame(tmp_path, synthetic_frames):
     """Depth as a millimetre PNG: metres are rounded to 1 mm, which moves dist2shelf and
     height3D codes of some pixels by one bin and nothing else (a reason to prefer depth.npy)."""

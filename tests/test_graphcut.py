@@ -9,7 +9,7 @@ import pytest
 
 from jaxseg import SegmentConfig, Segmenter
 from jaxseg.errors import DataError, JaxsegError
-from jaxseg.graphcut import (
+from jaxseg.segments.graphcut import (
     PottsGrid,
     alpha_expansion,
     depth_edge_grid,
@@ -19,7 +19,7 @@ from jaxseg.graphcut import (
     unary_costs,
     uniform_grid,
 )
-from jaxseg.segment import SizeStats, segment_frame
+from jaxseg.segments.shapes import SizeStats, segment_frame
 
 from . import reference
 

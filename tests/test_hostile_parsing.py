@@ -22,6 +22,7 @@ from jaxseg.constants import (
     MAX_SPLIT_FRAMES,
     MAX_STEPS,
 )
+from jaxseg.core.params import make_params
 from jaxseg.errors import DataError, JaxsegError, SettingError
 from jaxseg.frame import Frame
 from jaxseg.geometry import BinBox
@@ -30,7 +31,6 @@ from jaxseg.io.generic import GenericDataset, read_frame
 from jaxseg.io.mit import parse_cam_info, read_object_names
 from jaxseg.io.ply import read_ply_points
 from jaxseg.io.rbo import MAX_PICKLE_DEPTH, MAX_PICKLE_OBJECTS, RboFolder, load_pickle
-from jaxseg.params import make_params
 from jaxseg.synthetic.benchmark import parse_split_sizes
 
 HUGE = 10**5000  # over Python's 4300-digit limit of int <-> str

@@ -35,6 +35,7 @@ def test_no_module_is_over_400_lines(path):
     assert len(path.read_text().splitlines()) <= MAX_LINES
 
 
+@pytest.mark.slow
 def test_nothing_imports_the_cli():
     outside = [
         p
@@ -63,24 +64,45 @@ def test_no_import_runs_back_up_to_the_package_root():
     assert offenders == []
 
 
-def test_readers_and_the_core_sit_below_the_stages():
-    """io reads (no shelf fitting, no runs, no learning); the JAX core and the checks import
-    no workflow, reader or front end."""
-    rules = {
-        "io": ("jaxseg.shelf", "jaxseg.runs", "jaxseg.learn", "jaxseg.cli", "jaxseg.pipeline"),
-        "checks.py": ("jaxseg.io", "jaxseg.runs", "jaxseg.model", "jaxseg.pipeline"),
-        "params.py": ("jaxseg.io", "jaxseg.runs", "jaxseg.model", "jaxseg.pipeline"),
-        "tables.py": ("jaxseg.io", "jaxseg.runs", "jaxseg.model", "jaxseg.pipeline"),
-        "posterior.py": ("jaxseg.io", "jaxseg.runs", "jaxseg.model", "jaxseg.pipeline"),
-        "blur.py": ("jaxseg.io", "jaxseg.runs", "jaxseg.model", "jaxseg.pipeline"),
-        "shelf": ("jaxseg.runs", "jaxseg.learn", "jaxseg.pipeline", "jaxseg.model"),
-        "runs": ("jaxseg.learn",),
-    }
+LAYERS = (  # the package's top-level modules and subpackages, lowest first (architecture.md)
+    ("errors", "version", "constants", "geometry", "headers"),
+    ("checks",),
+    ("console", "frame"),
+    ("files", "features", "segments", "scores"),
+    ("io", "core"),
+    ("synthetic", "shelf", "model"),
+    ("model_file", "viz", "pipeline"),
+    ("parameter_sets", "variants"),
+    ("runs",),
+    ("learn", "distributed"),
+    ("cli",),
+    ("__main__",),
+)
+
+
+def _group(path: Path) -> str:
+    return path.relative_to(PACKAGE).parts[0].removesuffix(".py")
+
+
+def test_the_package_root_holds_only_the_layers_modules():
+    """A new module or subpackage at the root takes its place in ``LAYERS`` (and in
+    architecture.md's map) before it lands."""
+    groups = {_group(path) for path in modules()} - {"__init__"}
+    assert groups == {name for layer in LAYERS for name in layer}
+
+
+def test_each_group_imports_only_groups_below_it():
+    """Each top-level module or subpackage imports (at import or inside functions) only from
+    itself and the groups of lower layers: the tree reads in pipeline order."""
+    level = {name: depth for depth, layer in enumerate(LAYERS) for name in layer}
     offenders = []
     for path in modules():
-        top = path.relative_to(PACKAGE).parts[0]
+        group = _group(path)
+        if group == "__init__":
+            continue
         for name in imported(path):
-            if any(name == bad or name.startswith(bad + ".") for bad in rules.get(top, ())):
+            other = name.split(".")[1] if name.startswith("jaxseg.") else None
+            if other in level and other != group and level[other] >= level[group]:
                 offenders.append(f"{path.relative_to(ROOT)}: {name}")
     assert offenders == []
 
@@ -195,6 +217,7 @@ def test_import_cycles_are_found():
     assert import_cycles({**graph, "z": {"w"}, "w2": {"y", "z"}}) == [["w", "w2", "x", "y", "z"]]
 
 
+@pytest.mark.slow
 def test_no_modules_import_each_other():
     """No import circle among jaxseg's modules, counting the imports inside functions (a
     command's on-demand imports): each module sits above everything it imports."""

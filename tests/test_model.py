@@ -19,10 +19,10 @@ from jaxseg import (
     save_model,
 )
 from jaxseg.cli.commands import print_objects
+from jaxseg.core.params import make_params
 from jaxseg.errors import SettingError
 from jaxseg.model import Model, known_features
 from jaxseg.model_file import VERSION, model_from_json, model_to_json
-from jaxseg.params import make_params
 
 
 def test_fit_counts_labelled_pixels_and_sizes(synthetic_prepared, synthetic_model):

@@ -1,4 +1,4 @@
-"""Overlays that explain themselves (jaxseg.overlay): colours fixed by the model's object list,
+"""Overlays that explain themselves (jaxseg.viz.overlay): colours fixed by the model's object list,
 dashed ground truth, a legend with the frame's scores, error maps; segment's posteriors file."""
 
 import io
@@ -10,7 +10,8 @@ import pytest
 import jaxseg
 from jaxseg.cli import main
 from jaxseg.io import write_generic_dataset
-from jaxseg.overlay import (
+from jaxseg.runs import records
+from jaxseg.viz.overlay import (
     CORRECT,
     FALSE_NEGATIVE,
     FALSE_POSITIVE,
@@ -21,7 +22,6 @@ from jaxseg.overlay import (
     object_colors,
     overlay_image,
 )
-from jaxseg.runs import records
 
 
 def _square(shape, top, left, size):

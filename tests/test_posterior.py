@@ -11,13 +11,13 @@ import numpy as np
 import pytest
 
 from jaxseg import FeatureImages, SegmentConfig, Segmenter, constrain, make_params
-from jaxseg.blur import RADIUS
+from jaxseg.core.blur import RADIUS
+from jaxseg.core.params import SMOOTHED
+from jaxseg.core.posterior import fast_smoothed_posteriors, smoothed_posteriors
+from jaxseg.core.tables import MAX_BINS
 from jaxseg.features import FEATURES, N_BINS, NO_VALUE
 from jaxseg.model import Model
-from jaxseg.params import SMOOTHED
 from jaxseg.pipeline import build_canvas
-from jaxseg.posterior import fast_smoothed_posteriors, smoothed_posteriors
-from jaxseg.tables import MAX_BINS
 
 from . import reference
 

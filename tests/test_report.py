@@ -1,4 +1,4 @@
-"""The HTML report (jaxseg.report): its tables and numbers, self-contained, the confusion
+"""The HTML report (jaxseg.viz.report): its tables and numbers, self-contained, the confusion
 matrix's counts, evaluate --report, and the page as a real headless browser draws it."""
 
 import base64
@@ -17,7 +17,7 @@ import pytest
 import jaxseg
 from jaxseg.cli import main
 from jaxseg.io import write_generic_dataset
-from jaxseg.report import FrameViews, build_report, confusion_counts
+from jaxseg.viz.report import FrameViews, build_report, confusion_counts
 
 BROWSERS = ("chromium", "chromium-browser", "google-chrome")
 
@@ -180,7 +180,7 @@ def _luminance(rgb):
 
 @pytest.mark.parametrize("tint", [(255, 250, 200), (0, 0, 128), (128, 128, 128)])
 def test_overlay_labels_are_large_on_a_high_contrast_box(tint):
-    from jaxseg.overlay import LABEL_BOX, LABEL_TEXT, overlay_image
+    from jaxseg.viz.overlay import LABEL_BOX, LABEL_TEXT, overlay_image
 
     color = np.full((480, 640, 3), tint, np.uint8)
     mask = np.zeros((480, 640), bool)

@@ -10,7 +10,7 @@ import pytest
 from jaxseg import runs, save_model
 from jaxseg.errors import JaxsegError
 from jaxseg.io import write_generic_dataset
-from jaxseg.segment import SegmentConfig
+from jaxseg.segments.shapes import SegmentConfig
 
 from .conftest import FEW_CANDIDATES
 
@@ -173,7 +173,7 @@ def _tasks_without_dask(monkeypatch):
 def test_a_cluster_worker_makes_the_files_a_local_run_writes(
     tmp_path, monkeypatch, synthetic_frames, synthetic_model
 ):
-    from jaxseg.overlay import object_colors
+    from jaxseg.viz.overlay import object_colors
 
     tasks = _tasks_without_dask(monkeypatch)
     frames = [synthetic_frames[index] for index in FEW_CANDIDATES[:2]]
@@ -215,6 +215,7 @@ def test_a_segmenter_is_set_when_made_and_its_twin_shares_its_compiled_canvases(
     assert kept._compiled is segmenter._compiled and kept.config == segmenter.config
 
 
+@pytest.mark.slow
 @pytest.mark.real_data
 def test_only_a_failed_refinement_keeps_the_pose_other_errors_stop_the_run(monkeypatch):
     """The shelf stage catches ``IcpError`` around the refinement alone: any other error, even

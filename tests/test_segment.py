@@ -6,7 +6,7 @@ import pytest
 
 from jaxseg import SegmentConfig, Segmenter
 from jaxseg.errors import JaxsegError
-from jaxseg.segment import (
+from jaxseg.segments.shapes import (
     MAX_SHRINK_STEPS,
     SizeStats,
     convex_hull,
@@ -76,6 +76,7 @@ def test_shrinking_terminates_even_for_an_impossible_size():
     np.testing.assert_array_equal(posterior, _blob_posteriors())  # inputs untouched
 
 
+@pytest.mark.slow
 def test_linear_updates_equal_the_slow_transcription(synthetic_prepared, synthetic_model):
     """The fast path (linearity of the blur, slot-wise labelling, flood fill) gives the same
     segments as re-smoothing everything after each change, up to a few pixels where float32

@@ -1,5 +1,5 @@
-"""The paired bootstrap (jaxseg.stats) against a direct NumPy transcription: a plain loop that
-draws the same indices from the same generator and recomputes the protocol's F0.5 from the
+"""The paired bootstrap (jaxseg.scores.stats) against a direct NumPy transcription: a plain loop
+that draws the same indices from the same generator and recomputes the protocol's F0.5 from the
 resampled pairs themselves. Same draws, so the tolerance is float rounding (1e-12)."""
 
 from __future__ import annotations
@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 from jaxseg.errors import JaxsegError
-from jaxseg.metrics import PairScore, f_beta, summarize
-from jaxseg.stats import bootstrap_difference, bootstrap_f05, f05
+from jaxseg.scores.metrics import PairScore, f_beta, summarize
+from jaxseg.scores.stats import bootstrap_difference, bootstrap_f05, f05
 
 TOLERANCE = 1e-12
 

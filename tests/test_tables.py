@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 
 from jaxseg import make_params
+from jaxseg.core.params import describe, paper_params
+from jaxseg.core.tables import MAX_BINS, circular_smoothing, clamped_smoothing, likelihood_tables
 from jaxseg.features import FEATURES, N_BINS
-from jaxseg.params import describe, paper_params
-from jaxseg.tables import MAX_BINS, circular_smoothing, clamped_smoothing, likelihood_tables
 
 from . import reference
 

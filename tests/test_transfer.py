@@ -16,6 +16,7 @@ from jaxseg import (
     save_model,
 )
 from jaxseg.cli import main
+from jaxseg.core.params import describe
 from jaxseg.errors import JaxsegError
 from jaxseg.learn import make_batches
 from jaxseg.learn import scenes as scenes_module
@@ -23,7 +24,6 @@ from jaxseg.learn.augment import Augmentation, augmented, parse_kinds
 from jaxseg.learn.gradient import loss_and_grad, step_data
 from jaxseg.learn.scenes import Scene, learn_scenes, mean_loss, scene_loss
 from jaxseg.parameter_sets.sets import load_parameter_set
-from jaxseg.params import describe
 from jaxseg.runs import Prepared
 
 from .conftest import TRAIN, VALIDATION

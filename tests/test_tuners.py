@@ -18,7 +18,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "experiments"))
 import tuners  # noqa: E402
 
 from jaxseg import make_params, paper_params  # noqa: E402
-from jaxseg.params import describe  # noqa: E402
+from jaxseg.core.params import describe
 
 from .conftest import TRAIN, VALIDATION  # noqa: E402
 
@@ -38,15 +38,26 @@ def test_the_space_is_the_default_learns_parameters_in_a_box_around_the_papers()
     assert tuners.start_vector(["posterior_sigma"], other)[0] == pytest.approx(np.log(2.5))
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("run", [tuners.run_tpe, tuners.run_cmaes], ids=["tpe", "cmaes"])
-def test_a_sampler_starts_at_the_paper_stays_in_the_box_and_stops_on_time(run):
+def test_a_sampler_starts_at_the_paper_stays_in_the_box_and_stops_on_time(run, monkeypatch):
+    """On a clock that each objective call moves by 0.02 s (no wall time: a busy machine
+    changes nothing), a 0.5 s budget runs about 25 trials."""
+    import time
+    import types
+
     x0, low, high = np.zeros(3), -np.ones(3), np.ones(3)
     target = np.array([0.5, -0.3, 0.2])
+    clock = [0.0]
+    fake_time = types.SimpleNamespace(perf_counter=lambda: clock[0], process_time=time.process_time)
+    monkeypatch.setattr(tuners, "time", fake_time)
 
     def objective(x):
+        clock[0] += 0.02
         return float(-np.sum((x - target) ** 2))
 
     trials = run(objective, x0 + 0.1, low + 0.1, high + 0.1, budget=0.5, seed=0)
+    assert 20 <= len(trials) <= 26 and trials[-1]["t"] == pytest.approx(0.5, abs=0.03)
     xs = np.array([trial["x"] for trial in trials])
     assert np.allclose(xs[0], x0 + 0.1)
     assert np.all(xs >= low + 0.1 - 1e-9) and np.all(xs <= high + 0.1 + 1e-9)

@@ -13,9 +13,9 @@ from jaxseg.cli import main
 from jaxseg.cli.parser import build_parser
 from jaxseg.cli.variants import variant_segmenter, with_extra_candidates  # options -> library
 from jaxseg.errors import DataError, JaxsegError
-from jaxseg.extras import add_extra_candidates, with_objects
-from jaxseg.forest import ForestSegmenter
 from jaxseg.runs import recorded_data
+from jaxseg.variants.extras import add_extra_candidates, with_objects
+from jaxseg.variants.forest import ForestSegmenter
 
 from .conftest import BIN_B, shared_path
 

@@ -71,10 +71,10 @@ def print_objects(model) -> None:
 
 def command_info(args) -> None:
     from ..checks import check_png_name
+    from ..core.params import paper_params
     from ..files import write_png
     from ..model_file import load_model
-    from ..params import paper_params
-    from ..show import tables_figure
+    from ..viz.show import tables_figure
 
     if args.tables:
         check_png_name(args.tables)
@@ -107,8 +107,8 @@ def command_demo(args) -> None:
     from ..files import write_text
     from ..model import fit_model
     from ..model_file import save_model
-    from ..overlay import object_colors
     from ..synthetic import DEMO_CATALOGUE, generate_frames
+    from ..viz.overlay import object_colors
 
     start = time.perf_counter()
     least = 2 * len(DEMO_CATALOGUE)
@@ -163,9 +163,9 @@ def command_convert(args) -> None:
 
 def convert_to_coco(args) -> None:
     """``convert --to coco``: the labelled frames' ground truth as one COCO file."""
-    from ..coco import CocoCollector
     from ..files import write_text
     from ..io import select_frames
+    from ..io.coco import CocoCollector
     from .variants import open_with_notes
 
     check_new_file(Path(args.dest), args.force)
@@ -190,7 +190,7 @@ def convert_to_coco(args) -> None:
 
 def command_show(args) -> None:
     from ..files import write_png
-    from ..show import frame_figure
+    from ..viz.show import frame_figure
 
     output = Path(args.output)
     typed, args = args.data, with_data_found(args)

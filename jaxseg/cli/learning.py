@@ -118,10 +118,10 @@ def output_paths(args) -> tuple[Path, Path]:
 
 def finish(learned, init, output: Path, curve: Path, title: str) -> None:
     """Save the learned model and its curve, print the parameters and the summary line."""
+    from ..core.params import paper_params
     from ..files import write_png
     from ..learn import learning_curve_png
     from ..model_file import save_model
-    from ..params import paper_params
 
     model = learned.model
     save_model(model, output)

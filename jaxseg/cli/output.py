@@ -222,12 +222,12 @@ def check_failed(failed: list, written: int) -> None:
 
 
 def report_summary(args, model, ignored: set[str]) -> dict[str, str]:
-    """What an evaluate report records of its run (``jaxseg.report.run_summary``): the
+    """What an evaluate report records of its run (``jaxseg.viz.report.run_summary``): the
     settings are the options less ``ignored`` and the frames."""
     import hashlib
 
     from ..files import MODEL, read_bytes
-    from ..report import run_summary
+    from ..viz.report import run_summary
     from .destination import command_line
 
     settings = {k: v for k, v in vars(args).items() if k not in ignored}

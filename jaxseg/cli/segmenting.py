@@ -42,10 +42,10 @@ def print_features_without_data(model) -> None:
 def command_segment(args) -> None:
     """Masks and overlays, written frame by frame: the frames done are on disk if a run stops."""
     from .. import runs
-    from ..coco import CocoCollector
     from ..files import write_text
+    from ..io.coco import CocoCollector
     from ..model_file import load_model
-    from ..overlay import object_colors
+    from ..viz.overlay import object_colors
 
     model = variant_model(args, load_model(args.model))
     print_features_without_data(model)
@@ -155,7 +155,7 @@ def command_evaluate(args) -> None:
     from .. import runs
     from ..files import write_text
     from ..model_file import load_model
-    from ..report import FrameViews, build_report
+    from ..viz.report import FrameViews, build_report
 
     model = variant_model(args, load_model(args.model))
     check_local_only(args, "report")

@@ -69,7 +69,7 @@ def load_selected(args, selection: str | None, quiet: bool):
 
 
 def segment_config(args):
-    from ..segment import SegmentConfig
+    from ..segments.shapes import SegmentConfig
 
     return SegmentConfig(
         labelling=args.labelling,

@@ -12,9 +12,9 @@ from collections.abc import Callable, Iterable, Sequence
 from distributed import Future, as_completed
 
 from ..checks import counted
-from ..coco import CocoCollector
 from ..console import deferred_stop
 from ..errors import JaxsegError
+from ..io.coco import CocoCollector
 from ..pipeline import Segmenter
 from ..runs.data import FrameWarnings
 from ..runs.evaluation import Evaluation, Progress, scored

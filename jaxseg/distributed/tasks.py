@@ -9,10 +9,10 @@ import time
 from pathlib import Path
 from typing import Any, NamedTuple
 
-from ..coco import CocoCollector
 from ..errors import JaxsegError
 from ..frame import frame_warnings
 from ..io import Dataset
+from ..io.coco import CocoCollector
 from ..pipeline import Segmenter
 from ..runs.evaluation import score_results
 from ..runs.plan import segment_frames

@@ -11,12 +11,12 @@ from typing import NamedTuple
 
 import numpy as np
 
+from ..core.tables import count_histograms
 from ..features import FeatureImages
 from ..frame import Frame
 from ..model import Model, training_masks
 from ..pipeline import CanvasBatch, canvas_batches
 from ..runs.evaluation import Prepared
-from ..tables import count_histograms
 from .config import BATCH_SIZE
 from .soft import LearnBatch
 

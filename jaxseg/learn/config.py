@@ -99,7 +99,7 @@ class LearnConfig:
                 raise JaxsegError(f"{name} must be at most {MAX_COUNT_SETTING}, got {shown(value)}")
 
     def _check_frozen(self) -> None:
-        from ..params import SLOTS
+        from ..core.params import SLOTS
 
         unknown = [name for name in self.frozen if name not in SLOTS]
         if unknown:

@@ -22,13 +22,13 @@ import jax
 import numpy as np
 import optax
 
+from ..core.params import Params
 from ..frame import SHELF
-from ..metrics import PairScore
 from ..model import Model, fit_model, training_masks
-from ..params import Params
 from ..pipeline import Segmenter
 from ..runs.evaluation import Prepared, score_results
-from ..stats import Interval, bootstrap_difference
+from ..scores.metrics import PairScore
+from ..scores.stats import Interval, bootstrap_difference
 from . import gradient
 from .batches import all_frame_counts, make_batches
 from .config import LearnConfig

@@ -19,11 +19,11 @@ import numpy as np
 import optax
 
 from ..checks import counted
-from ..metrics import summarize
+from ..core.params import SLOTS, Params
 from ..model import Model
-from ..params import SLOTS, Params
 from ..pipeline import Segmenter
 from ..runs.evaluation import Prepared, score_results
+from ..scores.metrics import summarize
 from . import gradient
 from .config import TEMPERATURE, LearnConfig
 
@@ -101,7 +101,7 @@ def loss_function(model: Model, temperature: float = TEMPERATURE) -> Callable:
 def with_pull(grads: Params, params: Params, start: Params, l2: float) -> Params:
     """``grads`` plus the gradient of ``l2 * |params - start|^2`` (the pull towards ``start``).
 
-    >>> from jaxseg.params import paper_params
+    >>> from jaxseg.core.params import paper_params
     >>> p = paper_params()
     >>> moved = p._replace(log_shelf_prior=p.log_shelf_prior + 1.0)
     >>> zero = jax.tree.map(jnp.zeros_like, p)

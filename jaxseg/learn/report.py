@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..blur import RADIUS, gaussian_kernel
-from ..params import Params, describe
-from ..tables import gaussian
+from ..core.blur import RADIUS, gaussian_kernel
+from ..core.params import Params, describe
+from ..core.tables import gaussian
 from .loop import Learned
 
 

@@ -16,10 +16,10 @@ from typing import NamedTuple
 import jax
 import numpy as np
 
+from ..core.params import Params
 from ..errors import JaxsegError
 from ..features import FEATURES
 from ..model import Model, fit_model
-from ..params import Params
 from ..runs.evaluation import Prepared
 from . import gradient
 from .augment import Augmentation, augmented

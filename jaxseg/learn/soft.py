@@ -15,9 +15,9 @@ from typing import NamedTuple
 import jax
 import jax.numpy as jnp
 
-from ..params import Params, constrain
-from ..posterior import Canvas, batch_joint_tables, plane_sum
-from ..tables import likelihood_tables
+from ..core.params import Params, constrain
+from ..core.posterior import Canvas, batch_joint_tables, plane_sum
+from ..core.tables import likelihood_tables
 from . import vjp
 
 
@@ -25,7 +25,7 @@ class LearnBatch(NamedTuple):
     """Training frames on one canvas, with what the soft loss needs.
 
     Attributes:
-      canvas: the frames' codes (see ``jaxseg.posterior.Canvas``).
+      canvas: the frames' codes (see ``jaxseg.core.posterior.Canvas``).
       counts: (B, N, 6, MAX_BINS) leave-one-frame-out histograms of the model's N objects.
       targets: (B, O, h, w) float32 true masks by candidate slot, on the canvas (0 = not).
       bin_mask: (B, h, w) float32, the pixels that can be labelled.

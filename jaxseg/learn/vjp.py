@@ -17,7 +17,7 @@ import functools
 import jax
 import jax.numpy as jnp
 
-from ..blur import RADIUS, correlate, gaussian_kernel
+from ..core.blur import RADIUS, correlate, gaussian_kernel
 
 
 @functools.cache

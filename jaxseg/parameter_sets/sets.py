@@ -6,12 +6,12 @@ from pathlib import Path
 
 import numpy as np
 
+from ..core.params import Params, paper_params
+from ..core.tables import MAX_BINS
 from ..errors import ModelFileError
 from ..frame import SHELF
 from ..model import Model
 from ..model_file import load_model, save_model
-from ..params import Params, paper_params
-from ..tables import MAX_BINS
 from . import NAMES, PAPER, SHIPPED, WITHDRAWN
 
 

@@ -1,6 +1,6 @@
 """Two models on the same frames (the paper's protocol): each one's P / R / F0.5, the difference
 B - A and its paired 95 % bootstrap interval over frames (over scenes, then frames, where there
-are several), over all pairs and per object (``jaxseg.stats``)."""
+are several), over all pairs and per object (``jaxseg.scores.stats``)."""
 
 from __future__ import annotations
 
@@ -10,11 +10,11 @@ from typing import NamedTuple
 from ..errors import JaxsegError
 from ..frame import SHELF
 from ..io import Dataset
-from ..metrics import PairScore, Summary, summarize
 from ..model import Model
 from ..pipeline import Segmenter
-from ..segment import SegmentConfig
-from ..stats import RESAMPLES, SEED, Interval, bootstrap_difference, bootstrap_f05
+from ..scores.metrics import PairScore, Summary, summarize
+from ..scores.stats import RESAMPLES, SEED, Interval, bootstrap_difference, bootstrap_f05
+from ..segments.shapes import SegmentConfig
 from .data import FrameWarnings
 from .evaluation import Prepared, Progress, prepare, score_results, segment_timed
 from .plan import SEGMENT_CHUNK, chunk_bounds

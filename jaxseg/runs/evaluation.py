@@ -7,16 +7,16 @@ from collections.abc import Callable, Sequence
 from typing import NamedTuple
 
 from ..checks import counted
-from ..coco import CocoCollector, CocoScores
 from ..errors import DataError
 from ..features import FeatureImages, compute_features
 from ..frame import SHELF, Frame
 from ..io import Dataset, frames_without_labels
-from ..metrics import PairScore, Summary, score_pair, summarize, summarize_by
+from ..io.coco import CocoCollector, CocoScores
 from ..model import Model
 from ..pipeline import Segmented, Segmenter
-from ..segment import SegmentConfig
-from ..stats import Interval, bootstrap_f05
+from ..scores.metrics import PairScore, Summary, score_pair, summarize, summarize_by
+from ..scores.stats import Interval, bootstrap_f05
+from ..segments.shapes import SegmentConfig
 
 Progress = Callable[[int], None]
 
@@ -52,11 +52,11 @@ class Evaluation(NamedTuple):
     seconds_per_frame: float
     feature_seconds_per_frame: float
     results: list[Segmented]  # empty where a run did not keep them (``jaxseg evaluate``)
-    coco: CocoScores | None = None  # COCO mask AP of the segments (jaxseg.coco)
+    coco: CocoScores | None = None  # COCO mask AP of the segments (jaxseg.io.coco)
 
     def f05_interval(self) -> Interval:
-        """The F0.5 over all pairs and its 95 % bootstrap interval over frames (``jaxseg.stats``;
-        no interval where fewer than 2 frames)."""
+        """The F0.5 over all pairs and its 95 % bootstrap interval over frames
+        (``jaxseg.scores.stats``; no interval where fewer than 2 frames)."""
         return bootstrap_f05([self.pairs])
 
     def to_json(self) -> dict:
@@ -113,8 +113,8 @@ def evaluate(
     segmenter: Segmenter | None = None,
 ) -> Evaluation:
     """Segment and score labelled frames (with ``segmenter`` if given, e.g. a
-    ``jaxseg.forest.ForestSegmenter``; else ``Segmenter(model, config)``), with COCO mask AP
-    (the segments' scores need the posteriors: kept while it runs, not in ``results``)."""
+    ``jaxseg.variants.forest.ForestSegmenter``; else ``Segmenter(model, config)``), with COCO mask
+    AP (the segments' scores need the posteriors: kept while it runs, not in ``results``)."""
     segmenter = segmenter if segmenter is not None else Segmenter(model, config)
     results, seconds = segment_timed(segmenter.with_posteriors(), prepared, progress)
     coco = CocoCollector.for_frames(prepared.frames)

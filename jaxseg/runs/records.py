@@ -17,9 +17,9 @@ from ..errors import JaxsegError
 from ..files import JSON, MODEL, png_bytes, read_bytes, read_json, write_bytes
 from ..frame import SHELF, Frame
 from ..io import resolve_data_path
-from ..overlay import error_image, overlay_image
 from ..pipeline import Segmented
 from ..version import __version__
+from ..viz.overlay import error_image, overlay_image
 
 FRAME_SETTINGS = "settings.json"  # in a frame's output folder, written last: what made it
 RECORDED_FILES = "files"  # the key of FRAME_SETTINGS that lists the files written

@@ -8,12 +8,12 @@ import dataclasses
 from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
 
-from ..coco import CocoCollector
 from ..errors import JaxsegError
 from ..frame import Frame
 from ..io import Dataset
-from ..overlay import object_colors
+from ..io.coco import CocoCollector
 from ..pipeline import Segmented, Segmenter
+from ..viz.overlay import object_colors
 from .data import FrameWarnings
 from .evaluation import Evaluation, Prepared, Progress, score_results, scored
 from .faults import FailedFrame

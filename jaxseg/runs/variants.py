@@ -8,12 +8,12 @@ from pathlib import Path
 
 from ..constants import MIN_SAMPLES_LEAF, N_TREES, POSTERIORS
 from ..errors import JaxsegError
-from ..extras import add_extra_candidates
-from ..forest import Forests, ForestSegmenter
 from ..io import resolve_data_path
 from ..model import Model, known_features
 from ..pipeline import Segmenter
-from ..segment import SegmentConfig
+from ..segments.shapes import SegmentConfig
+from ..variants.extras import add_extra_candidates
+from ..variants.forest import Forests, ForestSegmenter
 from .data import load_selected, open_data, recorded_data
 from .evaluation import Prepared
 
@@ -114,7 +114,7 @@ def with_extra_candidates(
     positions: Sequence[int] | None = None,
 ) -> Prepared:
     """``prepared`` with ``count`` extra candidates from ``known`` added to each frame
-    (``jaxseg.extras.add_extra_candidates``; ``positions``: the frames' places in the
+    (``jaxseg.variants.extras.add_extra_candidates``; ``positions``: the frames' places in the
     selection, on which their draws depend)."""
     if not count:
         return prepared

@@ -20,8 +20,8 @@ from pycocotools import mask as rle_masks
 from pycocotools.coco import COCO
 from pycocotools.cocoeval import COCOeval
 
-from .errors import DataError
-from .frame import SHELF, Frame
+from ..errors import DataError
+from ..frame import SHELF, Frame
 
 
 class CocoScores(NamedTuple):

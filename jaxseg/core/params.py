@@ -14,9 +14,9 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from .checks import is_finite_number, is_number, shown
-from .errors import SettingError
-from .features import FEATURES
+from ..checks import is_finite_number, is_number, shown
+from ..errors import SettingError
+from ..features import FEATURES
 
 # Histogram smoothing sigmas, in bins: hue (circular), white/gray/black (edge-clamped),
 # dist2shelf (the shelf's half-Gaussian, 1 bin = 1 mm), height3d, height2d (1 bin = 2 mm).

@@ -14,8 +14,8 @@ from typing import NamedTuple
 import jax
 import jax.numpy as jnp
 
+from ..features import N_BINS
 from .blur import folded_blur, gaussian_blur
-from .features import N_BINS
 from .params import Params, constrain
 from .tables import likelihood_tables
 

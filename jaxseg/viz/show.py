@@ -8,8 +8,9 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
-from .errors import JaxsegError
-from .features import (
+from ..core.params import Params, constrain
+from ..errors import JaxsegError
+from ..features import (
     BLACK,
     FEATURES,
     GRAY,
@@ -19,9 +20,8 @@ from .features import (
     WHITE,
     FeatureImages,
 )
-from .frame import SHELF, Frame
+from ..frame import SHELF, Frame
 from .overlay import overlay_image
-from .params import Params, constrain
 
 NO_VALUE_RGB = (190, 190, 190)
 HEIGHT_LOW, HEIGHT_STEP = -0.10, 0.002  # features.height_code: c covers [-0.1 + 0.002 c, +2 mm)
@@ -211,7 +211,7 @@ def tables_figure(
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
-    from .tables import likelihood_tables
+    from ..core.tables import likelihood_tables
 
     rows = [model.shelf_row] + [i for i, name in enumerate(model.objects) if name != SHELF]
     is_shelf = jnp.arange(len(model.objects)) == model.shelf_row

@@ -8,9 +8,9 @@ from collections.abc import Mapping, Sequence
 import cv2
 import numpy as np
 
-from .errors import JaxsegError
-from .frame import SHELF
-from .metrics import score_pair, summarize
+from ..errors import JaxsegError
+from ..frame import SHELF
+from ..scores.metrics import score_pair, summarize
 
 PALETTE = [
     (230, 25, 75),

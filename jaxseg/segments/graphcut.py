@@ -10,7 +10,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from .errors import DataError, JaxsegError
+from ..errors import DataError, JaxsegError
 
 try:
     import maxflow

@@ -13,7 +13,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from .features import FEATURES, N_BINS, FeatureImages
+from ..features import FEATURES, N_BINS, FeatureImages
 from .params import SMOOTHED, Params, constrain
 
 MAX_BINS = max(N_BINS.values())

@@ -14,8 +14,8 @@ from typing import NamedTuple
 import cv2
 import numpy as np
 
-from .constants import GRAPH_CUTS, LABELLINGS, SELECTIONS
-from .errors import JaxsegError
+from ..constants import GRAPH_CUTS, LABELLINGS, SELECTIONS
+from ..errors import JaxsegError
 from .sizes import SizeStats
 
 SHRINK_STEP = 0.05
@@ -314,7 +314,7 @@ def segment_frame(
         plausible).
       smooth: the posterior smoothing of one (h, w) image (REFLECT_101 border).
       config: the variant.
-      grid: for the graph-cut labellings, the ``jaxseg.graphcut.PottsGrid`` of the crop.
+      grid: for the graph-cut labellings, the ``jaxseg.segments.graphcut.PottsGrid`` of the crop.
     """
     state = _Posteriors(posterior, smoothed, smooth)
     labeller = _labeller(state, bin_mask, config, grid)

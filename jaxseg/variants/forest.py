@@ -12,13 +12,13 @@ from collections.abc import Iterator, Sequence
 import cv2
 import numpy as np
 
-from .constants import MIN_SAMPLES_LEAF, N_TREES
-from .errors import DataError, JaxsegError, UnknownObjectError
-from .features import FEATURES, FeatureImages
-from .frame import SHELF, Frame
-from .model import Model, training_masks
-from .pipeline import Segmenter
-from .segment import SegmentConfig
+from ..constants import MIN_SAMPLES_LEAF, N_TREES
+from ..errors import DataError, JaxsegError, UnknownObjectError
+from ..features import FEATURES, FeatureImages
+from ..frame import SHELF, Frame
+from ..model import Model, training_masks
+from ..pipeline import Segmenter
+from ..segments.shapes import SegmentConfig
 
 KINDS = {
     "features": ("hue", "saturation", "value", *FEATURES[1:]),

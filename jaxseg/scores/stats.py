@@ -13,7 +13,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from .errors import JaxsegError
+from ..errors import JaxsegError
 from .metrics import PairScore, f_beta
 
 RESAMPLES = 2000
@@ -126,7 +126,7 @@ def _bootstrap(paired: list[tuple[np.ndarray, np.ndarray]], statistic, resamples
 def f05(pairs: Sequence[PairScore]) -> float:
     """The protocol's F0.5 of ``pairs`` (``metrics.summarize``'s, for checking).
 
-    >>> from jaxseg.metrics import PairScore
+    >>> from jaxseg.scores.metrics import PairScore
     >>> round(f05([PairScore("f", "o", 0.91, 0.73, 1, 1, 1)]), 3)
     0.867
     """

@@ -10,9 +10,9 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from .errors import DataError
-from .frame import SHELF, Frame
-from .model import Model
+from ..errors import DataError
+from ..frame import SHELF, Frame
+from ..model import Model
 
 
 def add_extra_candidates(

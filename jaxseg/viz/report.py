@@ -13,9 +13,10 @@ from collections.abc import Mapping, Sequence
 import cv2
 import numpy as np
 
-from .errors import JaxsegError
-from .frame import SHELF
-from .metrics import f_beta
+from ..errors import JaxsegError
+from ..frame import SHELF
+from ..scores.metrics import f_beta
+from ..version import __version__
 from .overlay import (
     CORRECT,
     FALSE_NEGATIVE,
@@ -24,7 +25,6 @@ from .overlay import (
     object_colors,
     overlay_image,
 )
-from .version import __version__
 
 THUMBNAIL_WIDTH = 1000  # pixels: a frame's overlay and error map side by side, downscaled
 JPEG_QUALITY = 80
