@@ -199,7 +199,12 @@ def worker(args) -> None:
 
     crop_only = hasattr(F, "_geometry_codes")  # features computed on the crop
     if crop_only:  # the steps of compute_features, one by one
-        from jaxseg.geometry import front_plane_hits, ray_steps
+        from jaxseg.geometry import (
+            distance_to_shelf,
+            front_plane_hits,
+            ray_steps,
+            transform_coordinates,
+        )
 
         def hits(f):
             return front_plane_hits(f.bin_box, f.intrinsics, f.bin_from_camera, f.shape)
@@ -211,7 +216,7 @@ def worker(args) -> None:
             across, down = ray_steps(f.intrinsics, f.shape)
             z = depth[rows, columns]
             camera = (across[left:right][columns] * z, down[top:bottom][rows] * z, z.astype(float))
-            return F.bin_points(f.bin_from_camera, camera)
+            return transform_coordinates(f.bin_from_camera, camera)
 
         points = [camera_points(f, c) for f, c in zip(test.frames, crops)]
         heights = [hits(f)[1][w] for f, w in zip(test.frames, windows)]
@@ -225,7 +230,7 @@ def worker(args) -> None:
             ],
             "features.edge": lambda: [F._edges_in(h[..., 2], c) for h, c in zip(hsvs, crops)],
             "features.dist2shelf": lambda: [
-                F.dist2shelf_code(1000.0 * F.shelf_distance(f.bin_box, p))
+                F.dist2shelf_code(1000.0 * distance_to_shelf(f.bin_box, p))
                 for f, p in zip(test.frames, points)
             ],
             "features.height3d": lambda: [

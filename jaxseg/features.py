@@ -16,12 +16,12 @@ from .constants import FEATURES
 from .errors import DataError
 from .frame import Frame
 from .geometry import (
-    BinBox,
     backproject_where,
     distance_to_shelf,
     front_plane_hits,
     opening_window,
     ray_steps,
+    transform_coordinates,
     transform_points,
 )
 
@@ -272,58 +272,14 @@ def _geometry_codes(frame: Frame, crop, front_height: np.ndarray) -> list[np.nda
     z = depth[rows, columns]
     camera = (across[left:right][columns] * z, down[top:bottom][rows] * z, z.astype(np.float64))
     box = frame.bin_box
-    points = bin_points(frame.bin_from_camera, camera)
+    points = transform_coordinates(frame.bin_from_camera, camera)
     dist2shelf = np.full(shape, NO_VALUE, np.int16)
-    dist2shelf[rows, columns] = dist2shelf_code(1000.0 * shelf_distance(box, points))
+    dist2shelf[rows, columns] = dist2shelf_code(1000.0 * distance_to_shelf(box, points))
     height3d = np.full(shape, NO_VALUE, np.int16)
     height3d[rows, columns] = height_code(points[2] - box.floor)
     height2d = np.full(shape, NO_VALUE, np.int16)
     height2d[~has_depth] = height_code(front_height[~has_depth])
     return [dist2shelf, height3d, height2d]
-
-
-def bin_points(pose: np.ndarray, camera) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """The bin-frame (x, y, z) of camera-frame points given as three (N,) coordinate arrays:
-    ``transform_points`` written out, without BLAS (whose threads cost 50 times the work on a
-    busy machine); the two agree to within a unit in the last place.
-
-    >>> [c.tolist() for c in bin_points(np.eye(4), (np.ones(1), np.zeros(1), np.ones(1)))]
-    [[1.0], [0.0], [1.0]]
-    """
-    rotation, origin = pose[:3, :3], pose[:3, 3]
-    x, y, z = camera
-    return tuple(
-        x * rotation[a, 0] + y * rotation[a, 1] + z * rotation[a, 2] + origin[a] for a in range(3)
-    )
-
-
-def shelf_distance(box: BinBox, points) -> np.ndarray:
-    """``geometry.distance_to_shelf`` (the same numbers) of points given as (x, y, z) arrays,
-    with fewer temporary arrays."""
-    x, y, z = points
-    along, across, vertical = (0.0, box.depth), (box.right, box.left), (box.floor, box.ceiling)
-    faces = [
-        (z, box.floor, ((x, along), (y, across))),
-        (z, box.ceiling, ((x, along), (y, across))),
-        (y, box.right, ((x, along), (z, vertical))),
-        (y, box.left, ((x, along), (z, vertical))),
-        (x, box.depth, ((y, across), (z, vertical))),
-    ]
-    nearest = None
-    for level_axis, level, extents in faces:
-        squared = level_axis - level
-        np.multiply(squared, squared, out=squared)
-        for values, (low, high) in extents:
-            outside = low - values
-            np.maximum(outside, values - high, out=outside)
-            np.maximum(outside, 0.0, out=outside)
-            np.multiply(outside, outside, out=outside)
-            squared += outside
-        nearest = squared if nearest is None else np.minimum(nearest, squared, out=nearest)
-    inside_opening = (y > box.right) & (y < box.left) & (z > box.floor) & (z < box.ceiling)
-    to_edge = np.minimum.reduce([y - box.right, box.left - y, z - box.floor, box.ceiling - z])
-    front = x**2 + np.where(inside_opening, np.maximum(to_edge, 0.0) ** 2, 0.0)
-    return np.sqrt(np.minimum(nearest, front, out=nearest))
 
 
 def check_features(features: FeatureImages) -> None:

@@ -36,14 +36,33 @@ class BinBox(NamedTuple):
         return self.left - self.right
 
 
+def transform_coordinates(pose: np.ndarray, coordinates) -> tuple[np.ndarray, ...]:
+    """The (x, y, z) of points given as three coordinate arrays (any one shape), moved by the
+    4x4 rigid ``pose``. Written out per coordinate, without BLAS: OpenBLAS runs an (N, 3) x
+    (3, 3) product on all its threads, whose hand-offs cost 20-50 times the work on a busy
+    machine.
+
+    >>> shift = np.eye(4); shift[:3, 3] = [1, 2, 3]
+    >>> [c.tolist() for c in transform_coordinates(shift, (np.zeros(1), np.ones(1), np.zeros(1)))]
+    [[1.0], [3.0], [3.0]]
+    """
+    rotation, origin = pose[:3, :3], pose[:3, 3]
+    x, y, z = coordinates
+    return tuple(
+        x * rotation[a, 0] + y * rotation[a, 1] + z * rotation[a, 2] + origin[a] for a in range(3)
+    )
+
+
 def transform_points(pose: np.ndarray, points: np.ndarray) -> np.ndarray:
-    """Apply a 4x4 rigid transform to points of shape (..., 3).
+    """Apply a 4x4 rigid transform to points of shape (..., 3): ``transform_coordinates`` on
+    their columns.
 
     >>> shift = np.eye(4); shift[:3, 3] = [1, 2, 3]
     >>> transform_points(shift, np.zeros((1, 3))).tolist()
     [[1.0, 2.0, 3.0]]
     """
-    return points @ pose[:3, :3].T + pose[:3, 3]
+    points = np.asarray(points)
+    return np.stack(transform_coordinates(pose, np.moveaxis(points, -1, 0)), axis=-1)
 
 
 def ray_steps(intrinsics: np.ndarray, shape: tuple[int, int]) -> tuple[np.ndarray, np.ndarray]:
@@ -114,59 +133,71 @@ def sampled_points(depth: np.ndarray, intrinsics: np.ndarray, pose: np.ndarray, 
     return transform_points(np.asarray(pose, np.float64), points)
 
 
-def _rectangle_squared_distance(points, axis, level, extents):
-    """Squared distance from points (N, 3) to an axis-aligned rectangle at
-    ``points[:, axis] == level``."""
-    others = [a for a in range(3) if a != axis]
-    squared = (points[:, axis] - level) ** 2
-    for other, (low, high) in zip(others, extents):
-        outside = np.maximum(np.maximum(low - points[:, other], points[:, other] - high), 0.0)
-        squared = squared + outside**2
-    return squared
-
-
 SHELF_FACES = ("floor", "ceiling", "right", "left", "back", "front")
 
 
-def face_distances(box: BinBox, points: np.ndarray) -> np.ndarray:
-    """Distance (m) from bin-frame points (N, 3) to each face of the shelf, shape (N, 6), in the
+def face_distances(box: BinBox, points) -> np.ndarray:
+    """Distance (m) from bin-frame points to each face of the shelf, shape (N, 6), in the
     order of ``SHELF_FACES``: the box's five inner faces (rectangles) and the shelf's front face
-    around the opening (the plane x = 0 outside the opening rectangle).
+    around the opening (the plane x = 0 outside the opening rectangle). ``points``: (N, 3), or
+    its columns as a tuple (x, y, z) of (N,) arrays.
 
     >>> box = BinBox(depth=0.4, right=-0.1, left=0.1, floor=0.0, ceiling=0.2)
     >>> face_distances(box, np.array([[0.2, 0.0, 0.05]])).round(3).tolist()
     [[0.05, 0.15, 0.1, 0.1, 0.2, 0.206]]
     """
-    return np.sqrt(np.stack(_face_squared_distances(box, points), axis=1))
+    return np.sqrt(np.stack(list(_face_squared_distances(box, _columns(points))), axis=1))
 
 
-def _face_squared_distances(box: BinBox, points: np.ndarray) -> list[np.ndarray]:
-    points = np.asarray(points, dtype=np.float64)
-    across = (box.right, box.left)
-    along = (0.0, box.depth)
-    vertical = (box.floor, box.ceiling)
-    y, z = points[:, 1], points[:, 2]
-    inside_opening = (y > box.right) & (y < box.left) & (z > box.floor) & (z < box.ceiling)
-    to_edge = np.minimum.reduce([y - box.right, box.left - y, z - box.floor, box.ceiling - z])
-    front = points[:, 0] ** 2 + np.where(inside_opening, np.maximum(to_edge, 0.0) ** 2, 0.0)
-    return [
-        _rectangle_squared_distance(points, 2, box.floor, (along, across)),
-        _rectangle_squared_distance(points, 2, box.ceiling, (along, across)),
-        _rectangle_squared_distance(points, 1, box.right, (along, vertical)),
-        _rectangle_squared_distance(points, 1, box.left, (along, vertical)),
-        _rectangle_squared_distance(points, 0, box.depth, (across, vertical)),
-        front,
-    ]
-
-
-def distance_to_shelf(box: BinBox, points: np.ndarray) -> np.ndarray:
-    """Distance (m) from bin-frame points (N, 3) to the shelf: the nearest of ``face_distances``.
+def distance_to_shelf(box: BinBox, points) -> np.ndarray:
+    """Distance (m) from bin-frame points to the shelf: the nearest of ``face_distances``
+    (the same numbers, one square root per point). ``points`` as for ``face_distances``.
 
     >>> box = BinBox(depth=0.4, right=-0.1, left=0.1, floor=0.0, ceiling=0.2)
     >>> distance_to_shelf(box, np.array([[0.2, 0.0, 0.05], [0.39, 0.0, 0.1]])).round(3).tolist()
     [0.05, 0.01]
     """
-    return np.sqrt(functools.reduce(np.minimum, _face_squared_distances(box, points)))
+    faces = _face_squared_distances(box, _columns(points))
+    nearest = next(faces)
+    for squared in faces:
+        np.minimum(nearest, squared, out=nearest)
+    return np.sqrt(nearest, out=nearest)
+
+
+def _columns(points) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The float64 (x, y, z) of points (N, 3) or of a tuple of coordinate arrays."""
+    if not isinstance(points, tuple):
+        points = np.moveaxis(np.asarray(points), -1, 0)
+    x, y, z = (np.asarray(values, np.float64) for values in points)
+    return x, y, z
+
+
+def _face_squared_distances(box: BinBox, coordinates):
+    """The squared distances from points (x, y, z) to each face of ``SHELF_FACES``, in order,
+    each a new (N,) array: a box face's is the squared distance along its normal plus the
+    squared overshoot beyond the rectangle's extent along each of the two other axes."""
+    x, y, z = coordinates
+    along, across, vertical = (0.0, box.depth), (box.right, box.left), (box.floor, box.ceiling)
+    faces = [
+        (z, box.floor, ((x, along), (y, across))),
+        (z, box.ceiling, ((x, along), (y, across))),
+        (y, box.right, ((x, along), (z, vertical))),
+        (y, box.left, ((x, along), (z, vertical))),
+        (x, box.depth, ((y, across), (z, vertical))),
+    ]
+    for normal_values, level, extents in faces:
+        squared = normal_values - level
+        np.multiply(squared, squared, out=squared)
+        for values, (low, high) in extents:
+            outside = low - values
+            np.maximum(outside, values - high, out=outside)
+            np.maximum(outside, 0.0, out=outside)
+            np.multiply(outside, outside, out=outside)
+            squared += outside
+        yield squared
+    inside_opening = (y > box.right) & (y < box.left) & (z > box.floor) & (z < box.ceiling)
+    to_edge = np.minimum.reduce([y - box.right, box.left - y, z - box.floor, box.ceiling - z])
+    yield x**2 + np.where(inside_opening, np.maximum(to_edge, 0.0) ** 2, 0.0)
 
 
 def opening_window(

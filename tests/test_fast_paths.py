@@ -15,7 +15,6 @@ from jaxseg import features as F
 from jaxseg import overlay
 from jaxseg.blur import RADIUS, reflect_pad
 from jaxseg.files import read_image, read_rgb
-from jaxseg.geometry import transform_points
 from jaxseg.io.generic.read import millimetres_to_metres, read_depth
 from jaxseg.io.mit import decode_depth, label_values, rotated_depth
 from jaxseg.pipeline import CANVAS_STEP, SEGMENT_CANVAS_STEP, blur_nonzero
@@ -34,24 +33,6 @@ def test_features_equal_the_whole_frame_transcription(bin_b):
         assert fast.crop == crop
         assert fast.codes.dtype == codes.dtype == np.int16
         np.testing.assert_array_equal(fast.codes, codes)
-
-
-def test_bin_points_agree_with_transform_points_to_an_ulp():
-    rng = np.random.default_rng(0)
-    pose = np.eye(4)
-    pose[:3, :3] = cv2.Rodrigues(rng.normal(size=3))[0]
-    pose[:3, 3] = rng.normal(size=3)
-    points = rng.normal(size=(1000, 3))
-    fast = np.stack(F.bin_points(pose, tuple(points.T)), axis=1)
-    np.testing.assert_allclose(fast, transform_points(pose, points), rtol=0, atol=1e-15)
-
-
-def test_shelf_distance_equals_distance_to_shelf():
-    box = jaxseg.BinBox(depth=0.42, right=-0.15, left=0.15, floor=0.0, ceiling=0.24)
-    points = np.random.default_rng(1).uniform(-0.3, 0.6, size=(5000, 3))
-    np.testing.assert_array_equal(
-        F.shelf_distance(box, tuple(points.T)), jaxseg.geometry.distance_to_shelf(box, points)
-    )
 
 
 @pytest.mark.parametrize("seed", range(3))
