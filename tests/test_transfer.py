@@ -3,6 +3,7 @@ scene-held-out validation."""
 
 import json
 
+import jax
 import numpy as np
 import pytest
 
@@ -21,7 +22,7 @@ from jaxseg.learn import make_batches
 from jaxseg.learn import scenes as scenes_module
 from jaxseg.learn.augment import Augmentation, augmented, parse_kinds
 from jaxseg.learn.gradient import loss_and_grad, step_data
-from jaxseg.learn.scenes import Scene, learn_scenes, mean_loss, scene_loss
+from jaxseg.learn.scenes import Scene, learn_scenes, mean_loss, scene_loss, scene_model
 from jaxseg.parameter_sets.sets import load_parameter_set
 from jaxseg.params import describe
 from jaxseg.runs import Prepared
@@ -98,7 +99,10 @@ def options(model, config):
 def test_multi_scene_loss_is_the_mean_of_the_scenes_soft_losses(two_scenes):
     config = LearnConfig(batch_size=2)
     params = make_params(posterior_sigma=3.0)
-    losses = [scene_loss(scene, params, FEATURES, config, None) for scene in two_scenes]
+    losses = [
+        scene_loss(scene, scene_model(scene, FEATURES), params, config, None)
+        for scene in two_scenes
+    ]
     value, _ = mean_loss(losses, params, 1)
     direct = []
     for scene in two_scenes:
@@ -133,6 +137,38 @@ def test_multi_scene_learning_runs_and_never_trains_on_a_held_out_scene(
     assert not {f.name for f in held.prepared.frames} & set(batched)
     with pytest.raises(JaxsegError, match="also a training scene"):
         learn_scenes(two_scenes, LearnConfig(steps=1), val=[two_scenes[0]])
+
+
+@pytest.mark.slow
+def test_multi_scene_learning_fits_each_scene_once_and_learns_as_with_fits_apart(
+    two_scenes, monkeypatch
+):
+    fitted = []
+    real = scenes_module.fit_model
+
+    def counting(frames, features, **options):
+        fitted.append(tuple(frame.name for frame in frames))
+        return real(frames, features, **options)
+
+    monkeypatch.setattr(scenes_module, "fit_model", counting)
+    names = [tuple(frame.name for frame in scene.prepared.frames) for scene in two_scenes]
+    config = LearnConfig(steps=2, eval_every=1, batch_size=2)
+    shared = learn_scenes(two_scenes, config)  # validated on the training scenes' own fits
+    assert sorted(fitted) == sorted([names[0] + names[1], *names])  # the pooled fit, each once
+    # validated on copies of the training scenes under other names, each fitted on its own
+    fitted.clear()
+    copies = [Scene(f"{scene.name}-copy", scene.prepared) for scene in two_scenes]
+    apart = learn_scenes(two_scenes, config, val=copies)
+    assert sorted(fitted) == sorted([names[0] + names[1], *names, *names])
+    assert len(shared.history) == 3
+    assert [s.val_f05 for s in apart.history] == pytest.approx(
+        [s.val_f05 for s in shared.history], abs=1e-9
+    )
+    assert shared.best_step == apart.best_step
+    for ours, theirs in zip(
+        jax.tree.leaves(shared.model.params), jax.tree.leaves(apart.model.params), strict=True
+    ):
+        np.testing.assert_allclose(np.asarray(ours), np.asarray(theirs), rtol=1e-6, atol=1e-9)
 
 
 def test_augmentation_is_seeded_and_changes_pixels_within_its_bounds(two_scenes):

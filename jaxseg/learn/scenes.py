@@ -1,10 +1,11 @@
 """One parameter set learned over several scenes, validated on scenes held out.
 
-Each scene keeps its own histograms and sizes (leave-one-frame-out over its training frames);
-the loss is the mean of the scenes' soft losses (1 - soft F0.5), so that every scene counts the
-same however many frames or pairs it has. Early stopping measures the hard pipeline on the
-validation scenes, each cross-validated on its own frames (histograms of its other frames):
-never on a training scene's frames when validation scenes are given.
+Each scene keeps its own histograms and sizes (leave-one-frame-out over its training frames),
+fitted once for its loss and its validation; the loss is the mean of the scenes' soft losses
+(1 - soft F0.5), so that every scene counts the same however many frames or pairs it has.
+Early stopping measures the hard pipeline on the validation scenes, each cross-validated on its
+own frames (histograms of its other frames): never on a training scene's frames when
+validation scenes are given.
 """
 
 from __future__ import annotations
@@ -43,9 +44,17 @@ class SceneLoss(NamedTuple):
     loss_and_grad: Callable
 
 
-def scene_loss(scene: Scene, params: Params, features, config: LearnConfig, scored) -> SceneLoss:
-    """Fit ``scene``'s histograms and make its batches of the frames ``scored`` (or its own)."""
-    model = fit_model(scene.prepared.frames, scene.prepared.features, use_features=features)
+def scene_model(scene: Scene, features) -> Model:
+    """``scene``'s own histograms and sizes (the paper's parameters), fitted once for both its
+    loss and its validation."""
+    return fit_model(scene.prepared.frames, scene.prepared.features, use_features=features)
+
+
+def scene_loss(
+    scene: Scene, model: Model, params: Params, config: LearnConfig, scored
+) -> SceneLoss:
+    """``scene``'s loss with its ``model`` (``scene_model``) and the batches of the frames
+    ``scored`` (or its own)."""
     model = model.with_params(params)
     batches = make_batches(scene.prepared, model, batch_size=config.batch_size, scored=scored)
     return SceneLoss(
@@ -65,14 +74,15 @@ def mean_loss(losses: Sequence[SceneLoss], params: Params, step: int):
 
 
 def validator(
-    scenes: Sequence[Scene], features, on_scores: Callable | None = None
+    scenes: Sequence[Scene], models: Sequence[Model], on_scores: Callable | None = None
 ) -> Callable[[Params], float]:
     """``params -> mean over scenes of the hard F0.5, each scene cross-validated on its frames
-    with its own histograms``; ``on_scores(params, {scene name: F0.5})`` hears of each."""
-    held = []
-    for scene in scenes:
-        model = fit_model(scene.prepared.frames, scene.prepared.features, use_features=features)
-        held.append((scene.name, leave_one_out_models(scene.prepared, model), scene.prepared))
+    with its own histograms`` (``models``, one per scene: ``scene_model``); ``on_scores(params,
+    {scene name: F0.5})`` hears of each."""
+    held = [
+        (scene.name, leave_one_out_models(scene.prepared, model), scene.prepared)
+        for scene, model in zip(scenes, models, strict=True)
+    ]
 
     def validate(params: Params) -> float:
         scores = {name: cross_validated_f05(m, p, params) for name, m, p in held}
@@ -134,13 +144,15 @@ def learn_scenes(
         params=init,
         info={"learned": True, **(info or {})},
     )
+    trained = [scene_model(scene, features) for scene in train]  # once: loss and validation
     losses = []
-    for number, scene in enumerate(train):
+    for number, (scene, model) in enumerate(zip(train, trained)):
         scored = None
         if augmentation is not None:  # each scene's copies from a stream of their own
             scored = augmented(scene.prepared, augmentation, (seed, number))
-        losses.append(scene_loss(scene, pooled.params, features, config, scored))
-    validate = validator(val or train, features, on_scores)
+        losses.append(scene_loss(scene, model, pooled.params, config, scored))
+    validated = [scene_model(scene, features) for scene in val] if val else trained
+    validate = validator(val or train, validated, on_scores)
 
     def step_loss(params, step):
         return mean_loss(losses, params, step)
