@@ -1,7 +1,7 @@
 """Geometry before/after check: the feature codes, bin mask and crop of every frame of the two
 real MIT scenes (a SHA-256 each), the shelf stage's bin poses, boxes and ICP corrections (the
 bytes of their float64 numbers), and the features stage's time on binB (the median of
-``--repeats`` passes over its frames).
+``--repeats`` passes over its frames; with ``--shelf``, pencilcup's shelf stage's too).
 
     python experiments/geometry_check.py --out before.json      # on the old code
     python experiments/geometry_check.py --compare before.json  # on the new: exit 1 on a change
@@ -49,17 +49,30 @@ def fingerprints() -> dict[str, str]:
     return result
 
 
-def features_seconds(repeats: int) -> list[float]:
-    """Seconds of ``compute_features`` over all of binB's frames, once per repeat."""
+def features_seconds(repeats: int) -> tuple[list[float], list[float]]:
+    """Wall and CPU seconds of ``compute_features`` over all of binB's frames, per repeat."""
     frames = list(jaxseg.open_dataset(SCENES[0]))
     jaxseg.compute_features(frames[0])  # warm caches
-    times = []
+    walls, cpus = [], []
     for _ in range(repeats):
-        start = time.perf_counter()
+        start, cpu = time.perf_counter(), time.process_time()
         for frame in frames:
             jaxseg.compute_features(frame)
-        times.append(time.perf_counter() - start)
-    return times
+        walls.append(time.perf_counter() - start)
+        cpus.append(time.process_time() - cpu)
+    return walls, cpus
+
+
+def shelf_seconds(repeats: int) -> tuple[list[float], list[float]]:
+    """Wall and CPU seconds of pencilcup's shelf stage (reading, box fit, ICP), per repeat after
+    a first one that compiles the ICP solver."""
+    walls, cpus = [], []
+    for _ in range(repeats + 1):
+        start, cpu = time.perf_counter(), time.process_time()
+        jaxseg.open_dataset(SCENES[1]).shelf_report
+        walls.append(time.perf_counter() - start)
+        cpus.append(time.process_time() - cpu)
+    return walls[1:], cpus[1:]
 
 
 def main() -> int:
@@ -67,18 +80,28 @@ def main() -> int:
     parser.add_argument("--out", help="write the fingerprints and times to this JSON file")
     parser.add_argument("--compare", help="compare the fingerprints with this JSON file")
     parser.add_argument("--repeats", type=int, default=7)
+    parser.add_argument("--time-only", action="store_true", help="no fingerprints")
+    parser.add_argument("--shelf", action="store_true", help="time the shelf stage too")
     args = parser.parse_args()
-    prints = fingerprints()
-    times = features_seconds(args.repeats)
+    prints = {} if args.time_only else fingerprints()
+    times, cpus = features_seconds(args.repeats)
     load = os.getloadavg()
     print(
-        f"features of binB's {15} frames: median {1000 * np.median(times):.1f} ms, "
-        f"min {1000 * min(times):.1f} ms over {args.repeats} passes "
-        f"(load average {load[0]:.2f} {load[1]:.2f} {load[2]:.2f})"
+        f"features of binB's 15 frames: median {1000 * np.median(times):.1f} ms wall "
+        f"(min {1000 * min(times):.1f}), {1000 * np.median(cpus):.1f} ms CPU, over "
+        f"{args.repeats} passes (load average {load[0]:.2f} {load[1]:.2f} {load[2]:.2f})"
     )
+    if args.shelf:
+        walls, cpus = shelf_seconds(args.repeats)
+        print(
+            f"pencilcup's shelf stage: median {np.median(walls):.2f} s wall, "
+            f"{np.median(cpus):.2f} s CPU over {args.repeats} runs (load average "
+            f"{os.getloadavg()[0]:.2f})"
+        )
     if args.out:
         with open(args.out, "w") as file:
-            json.dump({"fingerprints": prints, "seconds": times}, file, indent=1)
+            record = {"fingerprints": prints, "seconds": times, "cpu_seconds": cpus}
+            json.dump(record, file, indent=1)
     if args.compare:
         with open(args.compare) as file:
             old = json.load(file)["fingerprints"]
