@@ -12,6 +12,9 @@ fixtures).
 
 from __future__ import annotations
 
+import os
+from pathlib import Path
+
 import jax
 import pytest
 
@@ -42,6 +45,27 @@ def shared_path(name: str):
     if not path.is_dir():
         pytest.skip(f"real data {path} is absent (set JAXSEG_DATA to the shared data folder)")
     return path
+
+
+@pytest.fixture(scope="session")
+def compilation_cache(tmp_path_factory) -> Path:
+    """One persistent compilation cache (``JAXSEG_CACHE``) for every ``jaxseg`` process the
+    tests start, shared by the session's pytest-xdist workers: a later process loads what an
+    earlier one compiled (JAX locks the folder)."""
+    root = tmp_path_factory.getbasetemp()
+    if os.environ.get("PYTEST_XDIST_WORKER"):
+        root = root.parent  # the session's folder, above each worker's own
+    folder = root / "jax-cache"
+    folder.mkdir(exist_ok=True)
+    return folder
+
+
+@pytest.fixture(scope="session")
+def cli_env(compilation_cache) -> dict[str, str]:
+    """The environment of a ``jaxseg`` process the tests start: this tree's code, the shared
+    compilation cache."""
+    root = str(Path(__file__).resolve().parents[1])
+    return {**os.environ, "PYTHONPATH": root, "JAXSEG_CACHE": str(compilation_cache)}
 
 
 @pytest.fixture(scope="session")

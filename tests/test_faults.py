@@ -6,8 +6,6 @@ import errno
 import json
 import os
 import re
-import subprocess
-import sys
 import zlib
 from pathlib import Path
 
@@ -19,8 +17,7 @@ from jaxseg.cli import main
 from jaxseg.runs import FRAME_SETTINGS, plan
 
 from .conftest import FEW_CANDIDATES
-
-DRIVER = Path(__file__).with_name("kill_driver.py")
+from .kill_driver import Runner
 
 
 def _files(folder: Path) -> list[str]:
@@ -149,29 +146,31 @@ def test_a_corrupt_image_is_refused_before_decoding(tmp_path):
             files.read_rgb(png)
 
 
-# SIGKILL at chosen points: tests/kill_driver.py runs a command and kills itself at its N-th
-# file write (before writing it, or half way through its temporary file).
+# SIGKILL at chosen points: tests/kill_driver.py runs the command in a process of its own (a child
+# forked from a server that has imported JAX) and kills it at its N-th file write (before writing
+# it, or half way through its temporary file). The clean run and the reruns after a kill run here
+# (``main``): what is tested of them is their files and their words, not the process.
 
 
-def _cli(arguments, env, *, kill=None, check=True) -> subprocess.CompletedProcess:
-    env = {**env, "JAXSEG_KILL_AT": kill or ""}
-    done = subprocess.run(
-        [sys.executable, str(DRIVER), *arguments],
-        env=env,
-        capture_output=True,
-        text=True,
-        timeout=900,
-    )
-    if check:
-        assert done.returncode == 0, done.stderr
-    return done
+@pytest.fixture(scope="module")
+def runner(tmp_path_factory):
+    runner = Runner(tmp_path_factory.mktemp("kill-logs"))
+    yield runner
+    runner.close()
 
 
-def _count_writes(arguments, env, tmp_path) -> int:
-    counter = tmp_path / "writes"
-    done = _cli(arguments, {**env, "JAXSEG_COUNT_WRITES": str(counter)})
-    assert done.returncode == 0
-    return len(counter.read_text())
+def _counted_run(arguments, monkeypatch) -> int:
+    """Run ``jaxseg ARGUMENTS`` here; the number of files it wrote."""
+    real, calls = files.fill_temporary, []
+
+    def counted(handle, data, durable):
+        calls.append(1)
+        real(handle, data, durable)
+
+    monkeypatch.setattr(files, "fill_temporary", counted)
+    assert main(arguments) == 0
+    monkeypatch.setattr(files, "fill_temporary", real)
+    return len(calls)
 
 
 def _no_torn_files(dest: Path, clean: Path) -> None:
@@ -205,22 +204,37 @@ def _without_times(value):
 
 
 @pytest.fixture(scope="module")
-def cli_env(tmp_path_factory):
-    cache = tmp_path_factory.mktemp("jax-cache")
-    root = str(Path(__file__).parents[1])
-    return {
-        **os.environ,
-        "PYTHONPATH": root,
-        "JAXSEG_CACHE": str(cache),
-    }
+def kill_inputs(tmp_path_factory, synthetic_frames, synthetic_model):
+    """Three frames as a generic data set, a model, and two frames as a user's own PNGs."""
+    from jaxseg import save_model
+    from jaxseg.io import write_generic_dataset
+
+    root = tmp_path_factory.mktemp("kill-inputs")
+    data = write_generic_dataset([synthetic_frames[i] for i in (0, 2, 3)], root / "data")
+    model = root / "model.json"
+    save_model(synthetic_model, model)
+    _own_frames(root / "own", synthetic_frames[:2])
+    return data, model, root / "own"
 
 
-def _commands(tmp_path: Path, data: Path, model: Path, dest: Path) -> dict[str, list[str]]:
-    colours = tmp_path / "own"
+def _commands(colours: Path, data: Path, model: Path, dest: Path) -> dict[str, list[str]]:
     return {
         "segment": ["segment", str(model), str(data), "-o", str(dest)],
         "fit": ["fit", str(data), "-o", str(dest)],
-        "learn": ["learn", str(data), "--steps", "2", "-o", str(dest)],
+        "learn": [  # early stopping: its files are those of cross-validation, its compile less
+            "learn",
+            str(data),
+            "--steps",
+            "2",
+            "--select",
+            "early-stop",
+            "--val-frames",
+            "2",
+            "--frames",
+            "0-1",
+            "-o",
+            str(dest),
+        ],
         "convert": ["convert", str(data), str(dest)],
         "benchmark": [
             "benchmark",
@@ -251,38 +265,38 @@ def _commands(tmp_path: Path, data: Path, model: Path, dest: Path) -> dict[str, 
 @pytest.mark.slow
 @pytest.mark.parametrize("command", ["segment", "fit", "learn", "convert", "benchmark", "import"])
 def test_sigkill_leaves_no_torn_file_and_a_rerun_gives_the_clean_output(
-    command, tmp_path, cli_env, synthetic_frames, synthetic_model
+    command, tmp_path, cli_env, runner, kill_inputs, monkeypatch, capsys
 ):
-    from jaxseg import save_model
-    from jaxseg.io import write_generic_dataset
-
-    data = write_generic_dataset([synthetic_frames[i] for i in (0, 2, 3)], tmp_path / "data")
-    model = tmp_path / "model.json"
-    save_model(synthetic_model, model)
-    _own_frames(tmp_path / "own", synthetic_frames[:2])
+    """Kills at a random write (half of it written) and before the last write; ``learn``, whose
+    run costs most, is killed once, half way through its last write (its two files: the first
+    whole, the second torn), which covers both."""
+    data, model, own = kill_inputs
     name = "dest.json" if command in ("fit", "learn") else "dest"
     (tmp_path / "clean").mkdir()
     clean, dest = tmp_path / "clean" / name, tmp_path / name  # the same name: the same files
-    arguments = ["-q", *_commands(tmp_path, data, model, clean)[command]]
-    writes = _count_writes(arguments, cli_env, tmp_path)
+    arguments = ["-q", *_commands(own, data, model, clean)[command]]
+    writes = _counted_run(arguments, monkeypatch)
     rng = np.random.default_rng(zlib.crc32(command.encode()))  # reproducible
     kills = [(int(rng.integers(1, writes + 1)), "half"), (writes, "before")]  # random; last
+    if command == "learn":
+        kills = [(writes, "half")]
     for point, how in kills:
         _remove(dest)
         _remove(dest.with_suffix(".curve.png"))  # learn's
-        again = ["-q", *_commands(tmp_path, data, model, dest)[command]]
-        killed = _cli(again, cli_env, kill=f"{point}:{how}", check=False)
+        again = ["-q", *_commands(own, data, model, dest)[command]]
+        killed = runner(again, cli_env, kill=f"{point}:{how}")
         assert killed.returncode == -9, (point, how, killed.stderr)
         if dest.is_dir():
             _no_torn_files(dest, clean)
         elif dest.exists():
             assert _comparable(dest) == _comparable(clean)
         rerun = again + (["--resume"] if command == "segment" else [])
-        done = _cli(rerun, cli_env, check=False)
-        assert "took over the lock of" in done.stderr  # the killed run's
-        if done.returncode == 2 and "--force" in done.stderr:  # killed after its last write
-            done = _cli([*again, "--force"], cli_env)
-        assert done.returncode == 0, done.stderr
+        capsys.readouterr()
+        status, err = main(rerun), capsys.readouterr().err
+        assert "took over the lock of" in err  # the killed run's
+        if status == 2 and "--force" in err:  # killed after its last write
+            status, err = main([*again, "--force"]), capsys.readouterr().err
+        assert status == 0, err
         if dest.is_dir():
             assert _files(dest) == _files(clean)
             _no_torn_files(dest, clean)
