@@ -143,6 +143,7 @@ def test_bad_input_ends_with_one_line(tmp_path, capsys, arguments, message):
     assert not (tmp_path / "typo").exists()
 
 
+@pytest.mark.slow
 def test_info_describes_a_model_and_a_closed_pipe_ends_it_quietly(
     tmp_path, capsys, synthetic_model
 ):
@@ -302,6 +303,7 @@ def test_a_run_stopped_by_a_later_chunk_keeps_the_earlier_chunks_and_the_warning
     assert not (output / second.name).exists()
 
 
+@pytest.mark.slow
 def test_a_stopped_segment_run_resumes_where_it_stopped(
     tmp_path, monkeypatch, capsys, synthetic_frames, synthetic_model
 ):

@@ -9,6 +9,7 @@ from jaxseg.cli import main
 from .conftest import TRAIN, VALIDATION
 
 
+@pytest.mark.slow
 def test_learn_writes_a_model_and_its_curve(tmp_path, capsys, synthetic_frames):
     from jaxseg import load_model
     from jaxseg.io import write_generic_dataset

@@ -94,6 +94,7 @@ def test_one_frame_gives_the_figures_and_no_interval(synthetic_model, other_mode
     assert record["difference"] == pytest.approx(record["f05_b"] - record["f05_a"])
 
 
+@pytest.mark.slow
 def test_several_scenes_are_resampled_as_scenes_then_frames(
     synthetic_model, other_model, test_prepared
 ):
@@ -128,6 +129,7 @@ def write_data_and_models(tmp_path, synthetic_frames, synthetic_model, other_mod
     return data, *paths
 
 
+@pytest.mark.slow
 def test_the_command_prints_the_table_and_writes_the_json(
     tmp_path, capsys, synthetic_frames, synthetic_model, other_model, comparison
 ):
@@ -172,6 +174,7 @@ def test_the_command_refuses_mismatched_models_in_one_line(
     assert error.count("\n") == 1 and error.startswith(f"jaxseg: error: {a} and {fewer} differ in")
 
 
+@pytest.mark.slow
 def test_evaluate_prints_and_writes_its_interval(
     tmp_path, capsys, synthetic_frames, synthetic_model, other_model, test_prepared
 ):
@@ -216,6 +219,7 @@ def test_the_paper_against_the_withdrawn_set_on_bin_b(tmp_path, capsys):
     )
 
 
+@pytest.mark.slow
 def test_the_command_takes_several_scenes(
     tmp_path, capsys, synthetic_frames, synthetic_model, other_model, test_prepared
 ):

@@ -157,6 +157,7 @@ def test_every_writing_command_refuses_an_existing_destination_without_force(
     assert sorted(path.name for path in tmp_path.iterdir()) == ["tables.png", "there", "there.json"]
 
 
+@pytest.mark.slow
 def test_resume_refuses_another_model_and_says_which_setting_differs(tmp_path, capsys, small_data):
     data, model, other = small_data
     out = tmp_path / "masks"

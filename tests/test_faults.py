@@ -64,6 +64,7 @@ def _written_paths(monkeypatch, run) -> list[Path]:
     return paths
 
 
+@pytest.mark.slow
 def test_a_full_disk_mid_run_stops_in_one_line_and_resume_completes_it(
     tmp_path, capsys, monkeypatch, five
 ):

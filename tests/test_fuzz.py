@@ -41,6 +41,7 @@ from .fuzzing import (
     wall_limit,
 )
 
+pytestmark = pytest.mark.slow  # every test runs tens to hundreds of cases: seconds each
 SEED = 26
 RBO = "2015-01-01_00-00-00-000000_bin_A"
 RAW = [
@@ -200,8 +201,9 @@ def copy_mit(dest: Path) -> Path | None:
 
 
 @pytest.fixture(scope="module")
-def made(tmp_path_factory):
-    """The valid inputs (``made[name]`` a folder or file) and where cases go."""
+def made(tmp_path_factory, compilation_cache):
+    """The valid inputs (``made[name]`` a folder or file), where cases go, and the compilation
+    cache the CLI cases share (outside every case's tree)."""
     base = tmp_path_factory.mktemp("fuzz")
     frames = jaxseg.generate_frames(2, seed=0, shape=(48, 64))
     names = [frame.name for frame in frames]
@@ -230,6 +232,7 @@ def made(tmp_path_factory):
         "records": base / "records",
         "work": base / "cases",
         "bomb": png_bomb(),
+        "cache": compilation_cache,
     }
 
 
@@ -1336,7 +1339,7 @@ def cli(maker: Maker, cases=None):
             "PATH": os.environ.get("PATH", "/usr/bin:/bin"),
             "HOME": str(root / "home"),
             "TMPDIR": str(root / "tmp"),
-            "JAXSEG_CACHE": "off",
+            "JAXSEG_CACHE": str(maker.made["cache"]),  # a case compiles once a session
             "JAX_PLATFORMS": "cpu",
             "JAXSEG_DATA": str(root / "nodata"),
         }

@@ -451,6 +451,7 @@ def test_a_plain_folder_of_images_names_jaxseg_import(capsys, tmp_path):
     assert "for images of your own, make a data set with `jaxseg import DEST --color" in line
 
 
+@pytest.mark.slow
 def test_no_progress_bar_remains_before_an_error_line(tmp_path):
     """Through a pipe (a log), as a user's batch job sees it: one line, no carriage return."""
     import os

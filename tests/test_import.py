@@ -7,9 +7,9 @@ import dataclasses
 import json
 import re
 import shlex
-import subprocess
 import sys
 from pathlib import Path
+from unittest import mock
 
 import numpy as np
 import pytest
@@ -242,6 +242,7 @@ def test_evaluate_refuses_unlabelled_frames_and_warns_about_training_frames(
     assert f"warning: 1 test frame of 2 ({synthetic_frames[0].name}) is a training frame" in error
 
 
+@pytest.mark.slow
 def test_info_says_which_features_a_model_did_not_use(tmp_path, capsys, synthetic_model):
     counts = synthetic_model.counts.copy()
     counts[:, 3:] = 0  # as fitted on frames without 3D information
@@ -263,6 +264,17 @@ def readme_commands() -> list[list[str]]:
     return [shlex.split(line) for line in block.replace("\\\n", " ").splitlines() if line]
 
 
+def _run_example(argv: list[str]) -> None:
+    """Run an experiments/ script as ``python SCRIPT ARGS`` would, in this process (its output
+    unseen): JAX's start-up is paid once."""
+    import contextlib
+    import io
+    import runpy
+
+    with mock.patch.object(sys, "argv", argv), contextlib.redirect_stdout(io.StringIO()):
+        runpy.run_path(argv[0], run_name="__main__")
+
+
 @pytest.mark.slow
 @pytest.mark.real_data
 def test_the_readme_own_frames_example_runs(tmp_path, monkeypatch):
@@ -278,7 +290,7 @@ def test_the_readme_own_frames_example_runs(tmp_path, monkeypatch):
         if "--frames" in command:
             place = command.index("--frames") + 1
             command[place] = "0-2" if command[place] == "0-7" else "3-4"
-    subprocess.run(commands[0], cwd=tmp_path, check=True, capture_output=True)
+    _run_example(commands[0][1:])
     for command in commands[1:]:
         assert main(["-q", *command[1:]]) == 0, command
     assert (tmp_path / "own-segments" / "frame-000003" / "overlay.png").is_file()
@@ -318,6 +330,7 @@ def test_a_scene_whose_refinement_fails_keeps_its_pose(monkeypatch):
     )
 
 
+@pytest.mark.slow
 def test_fit_warns_about_a_frame_whose_refinement_failed(tmp_path, capsys, synthetic_frames):
     from jaxseg.io import write_generic_dataset
 
@@ -548,15 +561,16 @@ def test_the_generic_reader_refuses_implausible_depth_too(tmp_path, synthetic_fr
     assert main(["-q", "fit", str(folder), "-o", str(tmp_path / "m.json")]) == 2
 
 
+@pytest.mark.slow
 @pytest.mark.real_data
-def test_bin_box_auto_estimates_the_box_and_says_so(tmp_path, capsys):
+def test_bin_box_auto_estimates_the_box_and_says_so(tmp_path, capsys, monkeypatch):
     from tests.conftest import BIN_B, shared_path
 
     truth = jaxseg.open_dataset(shared_path(BIN_B))[0].bin_box
     user = tmp_path / "user"
     example = ROOT / "experiments" / "make_own_frames_example.py"
-    command = [sys.executable, str(example), str(user), "--frames", "0,4,8,12"]
-    subprocess.run(command, check=True, capture_output=True, cwd=tmp_path)
+    monkeypatch.chdir(tmp_path)
+    _run_example([str(example), str(user), "--frames", "0,4,8,12"])
     argv = ["-q", "import", str(tmp_path / "data"), "--color", str(user / "color")]
     argv += ["--depth", str(user / "depth"), "--depth-scale", "0.001", "--objects", "a"]
     argv += ["--intrinsics", str(user / "camera_info.json"), "--bin-box", "auto"]
