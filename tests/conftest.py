@@ -13,15 +13,12 @@ fixtures).
 from __future__ import annotations
 
 import os
-import shutil
-import tempfile
 from pathlib import Path
 
 import jax
 import pytest
 
 import jaxseg
-from jaxseg.console import use_compilation_cache
 from jaxseg.io import data_root
 
 jax.config.update("jax_numpy_rank_promotion", "raise")
@@ -32,24 +29,6 @@ REAL_DATA_FIXTURES = {"bin_b", "bin_b_prepared"}
 TRAIN = (0, 2)  # of the synthetic frames: together they show every object
 VALIDATION = (6, 10)  # as many candidates as TRAIN's frames: the same compiled shapes
 FEW_CANDIDATES = (1, 3, 4, 5, 7)  # 1-3 candidates: with an extra one, still shapes compiled
-TEST_CACHE_ENV = "JAXSEG_TEST_CACHE"  # the session's compilation cache (``pytest_configure``)
-CACHE_MADE = pytest.StashKey[bool]()
-
-
-def pytest_configure(config):
-    """One persistent compilation cache for the session: its pytest-xdist workers (they inherit
-    the folder's name from the first process) and the ``jaxseg`` processes the tests start
-    (``compilation_cache``) load what another compiled, as the ``jaxseg`` command does between
-    runs (JAX locks the folder). The process that made the folder removes it at the end."""
-    if TEST_CACHE_ENV not in os.environ:
-        os.environ[TEST_CACHE_ENV] = tempfile.mkdtemp(prefix="jaxseg-tests-xla-")
-        config.stash[CACHE_MADE] = True
-    use_compilation_cache(Path(os.environ[TEST_CACHE_ENV]))
-
-
-def pytest_unconfigure(config):
-    if config.stash.get(CACHE_MADE, False):
-        shutil.rmtree(os.environ.pop(TEST_CACHE_ENV), ignore_errors=True)
 
 
 def pytest_collection_modifyitems(items):
@@ -69,10 +48,16 @@ def shared_path(name: str):
 
 
 @pytest.fixture(scope="session")
-def compilation_cache() -> Path:
-    """The session's persistent compilation cache (see ``pytest_configure``), for the
-    ``jaxseg`` processes the tests start (``JAXSEG_CACHE``)."""
-    return Path(os.environ[TEST_CACHE_ENV])
+def compilation_cache(tmp_path_factory) -> Path:
+    """One persistent compilation cache (``JAXSEG_CACHE``) for every ``jaxseg`` process the
+    tests start, shared by the session's pytest-xdist workers: a later process loads what an
+    earlier one compiled (JAX locks the folder)."""
+    root = tmp_path_factory.getbasetemp()
+    if os.environ.get("PYTEST_XDIST_WORKER"):
+        root = root.parent  # the session's folder, above each worker's own
+    folder = root / "jax-cache"
+    folder.mkdir(exist_ok=True)
+    return folder
 
 
 @pytest.fixture(scope="session")
