@@ -202,6 +202,7 @@ def test_features_the_model_was_not_fitted_with_are_refused(tmp_path, capsys, sy
     assert not out.exists()
 
 
+@pytest.mark.slow
 def test_frames_without_depth_or_colour_are_named_in_one_warning(
     tmp_path, capsys, synthetic_frames, synthetic_model
 ):

@@ -64,6 +64,7 @@ def test_the_per_object_rows_are_each_objects_own_pairs(synthetic_model, test_pr
         assert row.n_frames == len({pair.frame for pair in only})
 
 
+@pytest.mark.slow
 def test_a_model_against_itself_differs_by_zero_everywhere(synthetic_model, test_prepared):
     comparison = jaxseg.compare_models(synthetic_model, synthetic_model, [test_prepared])
     rows = [comparison.total, *comparison.objects.values()]

@@ -106,6 +106,7 @@ def test_a_full_disk_mid_run_stops_in_one_line_and_resume_completes_it(
     _same_tree(out, clean)
 
 
+@pytest.mark.slow
 def test_a_corrupt_frame_in_the_middle_fails_alone(tmp_path, capsys, five):
     data, model, clean = five
     names = sorted(path.name for path in (data / "frames").iterdir())

@@ -312,6 +312,7 @@ def test_a_label_file_belongs_to_one_frame(tmp_path, synthetic_frames):
     assert [data.frame_candidates(i) for i in range(2)] == [("cup",), ("cup",)]
 
 
+@pytest.mark.slow
 @pytest.mark.real_data
 def test_a_scene_whose_refinement_fails_keeps_its_pose(monkeypatch):
     from jaxseg.shelf import stage
