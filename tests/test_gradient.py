@@ -1,6 +1,10 @@
 """The soft loss's gradient is JAX's autodiff of it: right against finite differences, the
-custom transposes right against JAX's own, and the same under jit."""
+custom transposes right against JAX's own, and the same under jit.
 
+Compiles, not runs, take the time here: the checks share one small batch (two frames of two
+candidates each) and its float64 gradients, computed once."""
+
+import contextlib
 import functools
 
 import jax
@@ -12,33 +16,40 @@ from jaxseg.learn import make_batches
 from jaxseg.learn.gradient import loss_and_grad, step_data
 from jaxseg.learn.soft import soft_loss
 from jaxseg.learn.vjp import blur, blur_planes, joint_planes, lookup
-from jaxseg.model import fit_model
-
-from .conftest import TRAIN
 
 OPTIONS = dict(feature_weights=np.ones(6), temperature=0.05)  # all six features, as trained
-PLAIN = (joint_planes, blur_planes)  # the two linear maps with JAX's own transposes
+# The two linear maps with JAX's own transposes, each compiled alone (one compile of its
+# forward and of its transpose; inside one jit of the whole loss, XLA takes far longer).
+PLAIN = (jax.jit(joint_planes), jax.jit(blur_planes))
+TINY = (3, 8)  # of the synthetic frames: two candidates each, no object in common
 
 
-@pytest.fixture(scope="module")
-def small(synthetic_prepared):
-    """The two synthetic training frames ``TRAIN`` (every object, 7 pairs) in one batch, as
-    tests/test_learn.py trains on them (the same compiled shapes)."""
-    train = synthetic_prepared._replace(
-        frames=[synthetic_prepared.frames[i] for i in TRAIN],
-        features=[synthetic_prepared.features[i] for i in TRAIN],
-    )
-    model = fit_model(train.frames, train.features)
-    return model, make_batches(train, model, batch_size=2)[0]
-
-
-@pytest.fixture
-def x64():
+@contextlib.contextmanager
+def float64():
     jax.config.update("jax_enable_x64", True)
     try:
         yield
     finally:
         jax.config.update("jax_enable_x64", False)
+
+
+@pytest.fixture
+def x64():
+    with float64():
+        yield
+
+
+@pytest.fixture(scope="module")
+def tiny(synthetic_prepared, synthetic_model):
+    """The synthetic frames ``TINY`` in one batch (2 frames x 3 slots), scored with the session
+    model's tables: several frames and objects, as in training, in few planes to compile."""
+    train = synthetic_prepared._replace(
+        frames=[synthetic_prepared.frames[i] for i in TINY],
+        features=[synthetic_prepared.features[i] for i in TINY],
+    )
+    model = synthetic_model
+    (batch,) = make_batches(train, model, batch_size=2, leave_one_out=False)
+    return model, batch
 
 
 def _float64(tree):
@@ -59,15 +70,26 @@ def _dot(gradient, direction):
     return sum(jnp.vdot(g, d) for g, d in pairs)
 
 
-def test_the_gradient_equals_central_finite_differences_in_float64(small, x64):
+@pytest.fixture(scope="module")
+def in_float64(tiny):
+    """The batch and start in float64, the staged loss and gradient (the custom transposes)
+    and the plain one (JAX's own transposes) of them, and the plain loss and gradient as a
+    function (call it inside ``float64()``)."""
+    model, batch = tiny
+    options = dict(shelf_row=model.shelf_row, **OPTIONS)
+    plain = jax.value_and_grad(functools.partial(soft_loss, linear=PLAIN, **options))
+    with float64():
+        params, data = _float64(_start(model)), step_data(_float64(batch))
+        staged = loss_and_grad(params, data, **options)
+        return params, data, staged, plain(params, data), plain
+
+
+@pytest.mark.slow
+def test_the_gradient_equals_central_finite_differences_in_float64(in_float64, x64):
     """Three random directions: the gradient's projection to 1e-5 of central differences of
     the loss; and every entry to 1e-9 of plain autodiff (JAX's own transposes)."""
-    model, batch = small
-    params, data = _float64(_start(model)), step_data(_float64(batch))
-    options = dict(shelf_row=model.shelf_row, **OPTIONS)
-    loss, gradient = loss_and_grad(params, data, **options)
-    plain = jax.jit(jax.value_and_grad(functools.partial(soft_loss, linear=PLAIN, **options)))
-    plain_loss, plain_gradient = plain(params, data)
+    params, data, (loss, gradient), (plain_loss, plain_gradient), plain = in_float64
+    assert gradient.log_trust.dtype == jnp.float64
     assert float(loss) == pytest.approx(float(plain_loss), rel=1e-12)
     for got, expected in zip(gradient, plain_gradient):
         np.testing.assert_allclose(got, expected, rtol=1e-9, atol=1e-13)
@@ -77,32 +99,30 @@ def test_the_gradient_equals_central_finite_differences_in_float64(small, x64):
         step = 1e-5
         plus = jax.tree.map(lambda p, d: p + step * d, params, direction)
         minus = jax.tree.map(lambda p, d: p - step * d, params, direction)
-        finite = (soft_loss(plus, data, **options) - soft_loss(minus, data, **options)) / (2 * step)
+        # the loss of the plain pipeline (its value and gradient are compiled already)
+        finite = (plain(plus, data)[0] - plain(minus, data)[0]) / (2 * step)
         assert float(_dot(gradient, direction)) == pytest.approx(float(finite), rel=1e-5, abs=1e-9)
     assert abs(float(gradient.log_posterior_sigma)) > 1e-6  # the blur's sigma gets a gradient
     assert float(jnp.abs(gradient.log_trust).max()) > 1e-6  # and the tables' parameters
 
 
-def test_float32_gradient_is_float64_autodiffs_to_1e_4_of_the_largest_entry(small):
-    model, batch = small
+@pytest.mark.slow
+def test_float32_gradient_is_float64_autodiffs_to_1e_4_of_the_largest_entry(tiny, in_float64):
+    model, batch = tiny
     options = dict(shelf_row=model.shelf_row, **OPTIONS)
     loss, gradient = loss_and_grad(_start(model), step_data(batch), **options)
     assert gradient.log_trust.dtype == jnp.float32
-    jax.config.update("jax_enable_x64", True)
-    try:
-        plain = jax.value_and_grad(functools.partial(soft_loss, linear=PLAIN, **options))
-        want_loss, want = jax.jit(plain)(_float64(_start(model)), step_data(_float64(batch)))
-        want_loss, want = float(want_loss), jax.tree.map(np.asarray, want)
-    finally:
-        jax.config.update("jax_enable_x64", False)
+    want_loss, want = in_float64[3]  # plain autodiff in float64
+    want_loss, want = float(want_loss), jax.tree.map(np.asarray, want)
     assert float(loss) == pytest.approx(want_loss, abs=1e-6)
     scale = max(float(np.abs(leaf).max()) for leaf in jax.tree.leaves(want))
     for got, expected in zip(gradient, want):
         np.testing.assert_allclose(got, expected, atol=1e-4 * scale)
 
 
-def test_jit_compiled_loss_and_gradient_equal_the_staged_ones(small):
-    model, batch = small
+@pytest.mark.slow
+def test_jit_compiled_loss_and_gradient_equal_the_staged_ones(tiny):
+    model, batch = tiny
     options = dict(shelf_row=model.shelf_row, **OPTIONS)
     data = step_data(batch)
     staged = loss_and_grad(_start(model), data, **options)
@@ -118,6 +138,7 @@ def _vjps(function, primals, cotangents):
     return jax.vjp(function, *primals)[1](cotangents)
 
 
+@pytest.mark.slow
 def test_lookup_transpose_is_jaxs_scatter_add(x64):
     rng = np.random.default_rng(0)
     sizes = (7, 5)
@@ -126,34 +147,46 @@ def test_lookup_transpose_is_jaxs_scatter_add(x64):
         tuple(jnp.asarray(rng.integers(0, n, (6, 9)), jnp.int32) for n in sizes) for _ in range(2)
     )
     looked_up = lookup(tables, codes)
-    assert all(
-        jax.tree.leaves(jax.tree.map(np.array_equal, looked_up, joint_planes(tables, codes)))
-    )
+    assert all(jax.tree.leaves(jax.tree.map(np.array_equal, looked_up, PLAIN[0](tables, codes))))
     cotangents = jax.tree.map(lambda x: jnp.asarray(rng.normal(size=x.shape)), looked_up)
     got = _vjps(lambda t: lookup(t, codes), (tables,), cotangents)
-    want = _vjps(lambda t: joint_planes(t, codes), (tables,), cotangents)
+    want = _vjps(lambda t: PLAIN[0](t, codes), (tables,), cotangents)
     for a, b in zip(jax.tree.leaves(got), jax.tree.leaves(want), strict=True):
         np.testing.assert_allclose(a, b, rtol=1e-12, atol=1e-12)
     assert float(jnp.abs(got[0][0][0]).max()) > 0
 
 
-@pytest.mark.parametrize("sigma", [1.5, 4.0])
-def test_blur_transpose_and_sigma_cotangent_are_jaxs(sigma, x64):
+@jax.jit
+def _plain_blur_vjp(planes, sigma, cotangents):
+    """JAX's cotangents of ``blur_planes``: the planes' by its own transposes, sigma's as the
+    pairing of the cotangents with its forward derivative in sigma (one compile, where
+    ``jax.vjp`` of the plain blur's 62 products per plane takes seconds)."""
+    (transposed,) = jax.linear_transpose(lambda p: blur_planes(p, sigma), planes)(cotangents)
+    one = jnp.ones_like(sigma)
+    _, tangents = jax.jvp(lambda s: blur_planes(planes, s), (sigma,), (one,))
+    return transposed, _dot(tangents, cotangents)
+
+
+@pytest.mark.slow
+def test_blur_transpose_and_sigma_cotangent_are_jaxs(x64):
+    """Two sigmas on the same planes (one compile each way)."""
     rng = np.random.default_rng(2)
     radius = 15  # the blur's fixed 31 taps
     planes = tuple(
         tuple(jnp.asarray(rng.random((12 + 2 * radius, 17 + 2 * radius))) for _ in range(2))
         for _ in range(2)
     )
-    sigma = jnp.float64(sigma)
-    np.testing.assert_allclose(
-        jnp.stack(jax.tree.leaves(blur(planes, sigma))),
-        jnp.stack(jax.tree.leaves(blur_planes(planes, sigma))),
-        rtol=1e-12,
-    )
-    cotangents = jax.tree.map(lambda x: jnp.asarray(rng.normal(size=x.shape)), blur(planes, sigma))
-    got = _vjps(blur, (planes, sigma), cotangents)
-    want = _vjps(blur_planes, (planes, sigma), cotangents)
-    for a, b in zip(jax.tree.leaves(got), jax.tree.leaves(want), strict=True):
-        np.testing.assert_allclose(a, b, rtol=1e-10, atol=1e-12)
-    assert abs(float(got[1])) > 1e-6
+    for sigma in (1.5, 4.0):
+        sigma = jnp.float64(sigma)
+        blurred = blur(planes, sigma)
+        np.testing.assert_allclose(
+            jnp.stack(jax.tree.leaves(blurred)),
+            jnp.stack(jax.tree.leaves(PLAIN[1](planes, sigma))),
+            rtol=1e-12,
+        )
+        cotangents = jax.tree.map(lambda x: jnp.asarray(rng.normal(size=x.shape)), blurred)
+        got = _vjps(blur, (planes, sigma), cotangents)
+        want = _plain_blur_vjp(planes, sigma, cotangents)
+        for a, b in zip(jax.tree.leaves(got), jax.tree.leaves(want), strict=True):
+            np.testing.assert_allclose(a, b, rtol=1e-10, atol=1e-12)
+        assert abs(float(got[1])) > 1e-6
