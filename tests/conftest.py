@@ -5,9 +5,9 @@ built once per session, and the tests reuse their shapes. The synthetic frames a
 320 x 320 canvases with 1-4 candidates; whatever learns trains on the frames ``TRAIN`` (all six
 objects, 4 candidates each) and validates on ``VALIDATION``, in batches of 2; extra candidates
 are added to the frames ``FEW_CANDIDATES`` only. Tests of the real data sets are marked
-``real_data`` (those using the ``bin_b`` fixtures automatically) and skip with the reason when
-the data is absent; tests of the optional extras skip without them (``pymaxflow``, ``sklearn``
-fixtures).
+``real_data`` (those using the ``bin_b`` and ``pencilcup`` fixtures automatically) and skip
+with the reason when the data is absent; tests of the optional extras skip without them
+(``pymaxflow``, ``sklearn`` fixtures).
 """
 
 from __future__ import annotations
@@ -22,7 +22,7 @@ jax.config.update("jax_numpy_rank_promotion", "raise")
 
 BIN_B = "apc2016-mit-binB"
 PENCILCUP = "apc2016-mit-pencilcup"
-REAL_DATA_FIXTURES = {"bin_b", "bin_b_prepared"}
+REAL_DATA_FIXTURES = {"bin_b", "bin_b_prepared", "pencilcup"}
 TRAIN = (0, 2)  # of the synthetic frames: together they show every object
 VALIDATION = (6, 10)  # as many candidates as TRAIN's frames: the same compiled shapes
 FEW_CANDIDATES = (1, 3, 4, 5, 7)  # 1-3 candidates: with an extra one, still shapes compiled
@@ -75,6 +75,12 @@ def synthetic_model(synthetic_prepared):
 @pytest.fixture(scope="session")
 def bin_b():
     return jaxseg.open_dataset(shared_path(BIN_B))
+
+
+@pytest.fixture(scope="session")
+def pencilcup():
+    """apc2016-mit-pencilcup, opened once (its estimated pose is refined by ICP on opening)."""
+    return jaxseg.open_dataset(shared_path(PENCILCUP))
 
 
 @pytest.fixture(scope="session")

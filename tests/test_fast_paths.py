@@ -23,7 +23,7 @@ from jaxseg.runs.segmenting import chunk_bounds
 from jaxseg.segment import label_pixels
 
 from . import reference
-from .conftest import BIN_B, PENCILCUP, shared_path
+from .conftest import BIN_B, PENCILCUP
 
 
 def test_features_equal_the_whole_frame_transcription(bin_b):
@@ -326,20 +326,26 @@ def real_scene_check(prepared, name) -> None:
     assert_within_tolerance(prepared, results, [range(8, 15), range(15)])
 
 
+@pytest.mark.slow
 def test_fast_dense_path_on_bin_b_within_tolerance_and_exact_path_unchanged(bin_b_prepared):
     real_scene_check(bin_b_prepared, BIN_B)
 
 
-@pytest.mark.real_data
-def test_fast_dense_path_on_pencilcup_within_tolerance_and_exact_path_unchanged():
-    dataset = jaxseg.open_dataset(shared_path(PENCILCUP))
-    prepared = jaxseg.prepare([dataset[index] for index in range(len(dataset))])
+@pytest.mark.slow
+def test_fast_dense_path_on_pencilcup_within_tolerance_and_exact_path_unchanged(pencilcup):
+    prepared = jaxseg.prepare([pencilcup[index] for index in range(len(pencilcup))])
     real_scene_check(prepared, PENCILCUP)
 
 
+@pytest.mark.slow
 def test_fast_dense_path_on_synthetic_frames_within_tolerance(synthetic_prepared, synthetic_model):
-    results = both_paths(synthetic_model, synthetic_prepared)
-    assert_within_tolerance(synthetic_prepared, results, [range(6, 12)])
+    """On the test frames 6-11 (the model is fitted on 0-5): their canvases are the ones the
+    other segmentation tests compile."""
+    test = synthetic_prepared._replace(
+        frames=synthetic_prepared.frames[6:], features=synthetic_prepared.features[6:]
+    )
+    results = both_paths(synthetic_model, test)
+    assert_within_tolerance(test, results, [range(6)])
     fast = [r.segments for r in results["fast"]]
     assert fast != [] and all(r.keys() == e.segments.keys() for r, e in zip(fast, results["exact"]))
 

@@ -135,12 +135,11 @@ def test_recovers_a_perturbed_bin_b_pose(bin_b):
     assert millimetres < 2.0 and degrees < 0.5
 
 
-def test_an_estimated_pose_is_refined_automatically(bin_b):
+def test_an_estimated_pose_is_refined_automatically(bin_b, pencilcup):
     """apc2016-mit-pencilcup's pose is an estimate: its walls lie 2.3 cm off the model's, so
     opening it refines the pose; apc2016-mit-binB's is kept unless refinement is asked for."""
     assert bin_b.shelf_report is None
     assert np.array_equal(bin_b[0].bin_pose, bin_b.info["bin_pose"])
-    pencilcup = open_dataset(shared_path(PENCILCUP))
     refinement = pencilcup.shelf_report
     assert refinement is not None
     report = refinement.report
@@ -153,8 +152,7 @@ def test_an_estimated_pose_is_refined_automatically(bin_b):
     assert open_dataset(shared_path(PENCILCUP), refine_shelf=False).shelf_report is None
 
 
-@pytest.mark.real_data
-def test_the_shelf_stage_runs_on_what_the_reader_read():
+def test_the_shelf_stage_runs_on_what_the_reader_read(pencilcup):
     """The reader gives the pose as the scene does, no box and no verdict on the pose; the stage
     (``fit_shelf``) returns the frames with box and pose and its report, as ``open_dataset``."""
     scene = read_dataset(shared_path(PENCILCUP))
@@ -163,7 +161,7 @@ def test_the_shelf_stage_runs_on_what_the_reader_read():
         scene[0]
     fitted, refinement = fit_shelf(scene)
     assert fitted.shelf_report is refinement and refinement is not None
-    opened = open_dataset(shared_path(PENCILCUP))
+    opened = pencilcup  # open_dataset(PENCILCUP)
     assert refinement.report == opened.shelf_report.report
     np.testing.assert_array_equal(fitted[2].bin_pose, opened[2].bin_pose)
     assert fitted[2].bin_box == opened[2].bin_box
