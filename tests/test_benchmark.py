@@ -61,6 +61,7 @@ def test_the_same_seed_gives_the_same_frames_and_another_seed_others():
     assert not any(np.array_equal(a.color, b.color) for a, b in zip(first, other))
 
 
+@pytest.mark.slow
 def test_splits_are_disjoint_and_lab_train_shows_every_object(small_benchmark):
     frames = [frame for split in small_benchmark.values() for frame in split]
     assert len({frame.name for frame in frames}) == len(frames)
@@ -101,6 +102,7 @@ def black_and_clipped(frames):
     return black / total, clipped / total
 
 
+@pytest.mark.slow
 def test_the_venue_light_saturates_and_blackens_far_more_pixels(small_benchmark):
     lab_black, lab_clipped = black_and_clipped(small_benchmark["lab-test"])
     venue_black, venue_clipped = black_and_clipped(small_benchmark["venue-test"])
@@ -204,6 +206,7 @@ def test_the_shelf_and_objects_cast_shadows_from_a_light_above_the_front():
     assert light_reaching(floor[:1], up[:1], BOX, [], light).tolist() == [1.0]
 
 
+@pytest.mark.slow
 def test_the_benchmark_verb_writes_the_generic_format_or_says_what_it_lacks(tmp_path, capsys):
     out = tmp_path / "bench"
     arguments = ["-q", "benchmark", "-o", str(out), "--frames-per-split", "25,1,1"]

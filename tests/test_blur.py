@@ -32,6 +32,7 @@ def test_reflect_pad_grows_to_a_canvas_as_opencv_reflects():
 
 
 @pytest.mark.parametrize("shape, sigma", [((41, 57), 4.0), ((9, 120), 2.5)])
+@pytest.mark.slow
 def test_folded_blur_equals_the_exact_blur_within_rounding(shape, sigma):
     """The fast path's blur sums mirrored samples first: the exact blur's numbers within 1e-6
     on values in [0, 1] (rounding), not bit for bit."""

@@ -40,6 +40,7 @@ def test_masks_round_trip_exactly_through_rle():
             assert back.dtype == bool and np.array_equal(back, mask)
 
 
+@pytest.mark.slow
 def test_the_segments_of_real_results_round_trip(labelled):
     frames, results, coco = labelled
     masks = {
@@ -66,6 +67,7 @@ def test_the_segments_of_real_results_round_trip(labelled):
         assert entry["bbox"] == [x, y, columns.max() - x + 1, rows.max() - y + 1]
 
 
+@pytest.mark.slow
 def test_written_files_load_in_pycocotools_and_give_the_same_ap(labelled, tmp_path):
     _, _, coco = labelled
     truth_file, results_file = tmp_path / "truth.json", tmp_path / "results.json"
@@ -95,6 +97,7 @@ def test_perfect_segments_score_ap_one_and_scores_order_them(synthetic_frames):
     assert empty.scores().ap == -1.0  # no ground truth: COCOeval's -1
 
 
+@pytest.mark.slow
 def test_the_segment_score_is_the_mean_smoothed_posterior_inside_it(labelled):
     _, results, _ = labelled
     result = results[0]
@@ -107,6 +110,7 @@ def test_the_segment_score_is_the_mean_smoothed_posterior_inside_it(labelled):
         segment_score(result._replace(smoothed=None), slot)
 
 
+@pytest.mark.slow
 def test_kept_posteriors_leave_the_masks_as_they_were(synthetic_model, labelled):
     frames, results, _ = labelled
     prepared = jaxseg.prepare(frames[:2])
@@ -118,6 +122,7 @@ def test_kept_posteriors_leave_the_masks_as_they_were(synthetic_model, labelled)
         assert all(np.array_equal(kept.segments[n], without.segments[n]) for n in kept.segments)
 
 
+@pytest.mark.slow
 def test_evaluate_reports_coco_ap(synthetic_model, synthetic_prepared, labelled):
     _, _, coco = labelled
     test = synthetic_prepared._replace(

@@ -16,6 +16,7 @@ from typing import Any, NamedTuple
 import jax
 import jax.numpy as jnp
 import numpy as np
+import pytest
 
 from jaxseg import constrain, make_params
 from jaxseg.blur import RADIUS, blur_valid, gaussian_kernel, reflect_pad
@@ -214,18 +215,22 @@ class StageChecks:
     def check(self, stage: Stage) -> None:
         raise NotImplementedError
 
+    @pytest.mark.slow
     def test_likelihood_tables(self):
         self.check(tables_stage())
 
+    @pytest.mark.slow
     def test_uniform_mixture(self):
         self.check(mixture_stage())
 
     def test_shelf_prior(self):
         self.check(prior_stage())
 
+    @pytest.mark.slow
     def test_posteriors(self):
         self.check(posterior_stage())
 
+    @pytest.mark.slow
     def test_gaussian_blur(self):
         self.check(blur_stage())
 
@@ -269,6 +274,7 @@ class TestVmapEqualsLoop(StageChecks):
         np.testing.assert_allclose(got, looped, atol=TRANSFORM_TOLERANCE, rtol=TRANSFORM_TOLERANCE)
 
 
+@pytest.mark.slow
 def test_the_examples_of_each_stage_differ():
     """A vmap over identical examples would hide a mapped axis taken as shared."""
     for stage in (tables_stage(), mixture_stage(), prior_stage(), posterior_stage(), blur_stage()):

@@ -29,6 +29,7 @@ from .conftest import TRAIN, VALIDATION  # noqa: E402
 LEARN_TRAIN, LEARN_TEST = (",".join(map(str, frames)) for frames in (TRAIN, VALIDATION))
 
 
+@pytest.mark.slow
 def test_a_figure_script_writes_png_table_and_json(tmp_path, synthetic_prepared):
     # the frames of the session fixture synthetic_frames: their canvases are compiled already
     argv = ["--train", "synthetic:0-5", "--test", "synthetic:6-11"]
@@ -70,6 +71,7 @@ def test_ablation_resets_one_group_at_a_time():
     assert float(colour[3]) != float(paper.log_table_sigma[3])  # height3d stays learned
 
 
+@pytest.mark.slow
 def test_learning_ceiling_records_both_curves_from_the_same_start(tmp_path, synthetic_prepared):
     argv = ["--train", f"synthetic:{LEARN_TRAIN}", "--test", f"synthetic:{LEARN_TEST}"]
     argv += ["--synthetic-frames", "12", "--synthetic-seed", "3"]
@@ -85,6 +87,7 @@ def test_learning_ceiling_records_both_curves_from_the_same_start(tmp_path, synt
         assert 0 < run["final_soft_f05"] <= 1
 
 
+@pytest.mark.slow
 def test_learning_spread_restarts_from_the_start_and_from_nudged_starts(
     tmp_path, synthetic_prepared
 ):
@@ -103,6 +106,7 @@ def test_learning_spread_restarts_from_the_start_and_from_nudged_starts(
     assert 0 < difference.max() < 1e-3
 
 
+@pytest.mark.slow
 def test_parameters_of_another_model_are_fitted_on_the_training_frames(
     tmp_path, synthetic_prepared
 ):
@@ -186,6 +190,7 @@ def test_results_page_renders_every_gain_with_its_interval(tmp_path):
     assert results_page.NOT_RUN in page  # tuners, transfer, figures and speed: absent here
 
 
+@pytest.mark.slow
 def test_mean_difference_of_one_draw_is_the_paired_bootstrap(synthetic_model, synthetic_prepared):
     from jaxseg import evaluate
     from jaxseg.stats import bootstrap_difference

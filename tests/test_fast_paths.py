@@ -26,6 +26,7 @@ from . import reference
 from .conftest import BIN_B, PENCILCUP
 
 
+@pytest.mark.slow
 def test_features_equal_the_whole_frame_transcription(bin_b):
     for index in (0, 5, 9, 14):
         frame = bin_b[index]
@@ -96,6 +97,7 @@ def test_label_pixels_is_argmax():
     np.testing.assert_array_equal(label_pixels(list(scores), mask), expected)
 
 
+@pytest.mark.slow
 def test_segmentation_canvases_give_the_same_posteriors(synthetic_prepared, synthetic_model):
     """The Segmenter's finer canvases hold the crop's values of the learning's canvases."""
     segmenter = jaxseg.Segmenter(synthetic_model)
@@ -175,6 +177,7 @@ def _overlay_cases(bin_b):
             yield color, _blobs(rng, color.shape[:2], 4, overlap)
 
 
+@pytest.mark.slow
 def test_tinting_on_bounding_boxes_equals_blending_the_float_image(bin_b):
     for color, masks in _overlay_cases(bin_b):
         rgbs = [overlay.object_color(k) for k in range(len(masks))]
@@ -183,6 +186,7 @@ def test_tinting_on_bounding_boxes_equals_blending_the_float_image(bin_b):
             np.testing.assert_array_equal(overlay.tinted(color, masks, rgbs, alpha), expected)
 
 
+@pytest.mark.slow
 def test_contours_and_centres_on_bounding_boxes_equal_the_whole_frames(bin_b):
     for _, masks in _overlay_cases(bin_b):
         for mask in masks:
@@ -214,6 +218,7 @@ def _plain_dashes(picture, contours, rgb):
             picture[y[white], x[white]] = (255, 255, 255)
 
 
+@pytest.mark.slow
 def test_dashed_outlines_drawn_at_once_equal_drawing_them_one_by_one(bin_b):
     rng = np.random.default_rng(9)
     for color, masks in _overlay_cases(bin_b):

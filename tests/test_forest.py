@@ -79,6 +79,7 @@ def test_posteriors_are_normalised_shelf_outside_and_seeded(forests, synthetic_p
 
 
 @trains
+@pytest.mark.slow
 def test_forest_segmenter_smooths_like_the_jax_blur_and_segments(
     forests, synthetic_prepared, synthetic_model
 ):

@@ -42,6 +42,7 @@ def _brute_force_move(unary, labels, alpha, grid, active):
 
 
 @cuts
+@pytest.mark.slow
 def test_expansion_move_is_the_best_move_by_brute_force():
     rng = np.random.default_rng(0)
     for trial in range(40):
@@ -71,6 +72,7 @@ def test_two_labels_reach_the_global_optimum():
 
 
 @cuts
+@pytest.mark.slow
 def test_three_labels_stay_within_the_expansion_bound():
     """Alpha-expansion's guarantee for Potts: at most twice the optimum's pairwise energy."""
     rng = np.random.default_rng(2)
@@ -118,6 +120,7 @@ def test_bad_inputs_raise():
 
 
 @cuts
+@pytest.mark.slow
 def test_plain_cut_segments_are_the_cut_labels(synthetic_prepared, synthetic_model):
     """Without selection or post-processing, each segment is exactly the alpha-expansion's
     pixels of that object."""
@@ -135,6 +138,7 @@ def test_plain_cut_segments_are_the_cut_labels(synthetic_prepared, synthetic_mod
 
 
 @cuts
+@pytest.mark.slow
 def test_cut_with_post_processing_is_close_to_re_cutting_after_every_change(
     synthetic_prepared, synthetic_model
 ):

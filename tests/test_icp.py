@@ -65,6 +65,7 @@ def planes():
     return rng.uniform(-0.3, 0.5, (n, 3)), plane
 
 
+@pytest.mark.slow
 def test_rotation_matches_opencv_rodrigues():
     for vector in ([0.0, 0.0, 0.0], [0.1, -0.2, 0.05], [1.0, 2.0, -0.5], [0, 0, 1e-6]):
         expected = cv2.Rodrigues(np.array(vector))[0]
@@ -73,6 +74,7 @@ def test_rotation_matches_opencv_rodrigues():
     np.testing.assert_allclose(correction_matrix(np.r_[0.1, 0.2, 0.3, 1, 2, 3])[:3, 3], [1, 2, 3])
 
 
+@pytest.mark.slow
 def test_residuals_and_jacobian_match_numpy(planes):
     points, plane = planes
     params = np.array([0.05, -0.03, 0.08, 0.01, -0.02, 0.03, 0.15, 0.42])
@@ -100,6 +102,7 @@ def test_residuals_and_jacobian_match_numpy(planes):
 
 
 @pytest.mark.parametrize("seed", [0, 1])
+@pytest.mark.slow
 def test_recovers_a_perturbed_synthetic_pose(synthetic_frames, seed):
     """A 3 cm / 5 degree error of the shared bin pose of four rendered frames (objects in the
     bin, depth dropping out) is undone to within 0.5 mm and 0.1 degree; one frame suffices."""
@@ -121,6 +124,7 @@ def test_recovers_a_perturbed_synthetic_pose(synthetic_frames, seed):
     assert millimetres < 1.0 and degrees < 0.2
 
 
+@pytest.mark.slow
 def test_recovers_a_perturbed_bin_b_pose(bin_b):
     """Real frames (every 4th of apc2016-mit-binB): from 3 cm / 5 degrees off, ICP lands within
     2 mm and 0.5 degree of where it lands from the given pose."""
@@ -135,6 +139,7 @@ def test_recovers_a_perturbed_bin_b_pose(bin_b):
     assert millimetres < 2.0 and degrees < 0.5
 
 
+@pytest.mark.slow
 def test_an_estimated_pose_is_refined_automatically(bin_b, pencilcup):
     """apc2016-mit-pencilcup's pose is an estimate: its walls lie 2.3 cm off the model's, so
     opening it refines the pose; apc2016-mit-binB's is kept unless refinement is asked for."""
@@ -152,6 +157,7 @@ def test_an_estimated_pose_is_refined_automatically(bin_b, pencilcup):
     assert open_dataset(shared_path(PENCILCUP), refine_shelf=False).shelf_report is None
 
 
+@pytest.mark.slow
 def test_the_shelf_stage_runs_on_what_the_reader_read(pencilcup):
     """The reader gives the pose as the scene does, no box and no verdict on the pose; the stage
     (``fit_shelf``) returns the frames with box and pose and its report, as ``open_dataset``."""
@@ -172,6 +178,7 @@ def test_the_shelf_stage_runs_on_what_the_reader_read(pencilcup):
 
 
 @pytest.mark.real_data
+@pytest.mark.slow
 def test_the_cli_refines_on_request(tmp_path, capsys):
     data = str(shared_path(BIN_B))
     model = tmp_path / "model.json"
@@ -195,6 +202,7 @@ def _walls_and_back(rng, n=400):
     return np.concatenate([walls, back])
 
 
+@pytest.mark.slow
 def test_bad_input_gives_clear_errors(synthetic_frames):
     reference = reference_from_box(BOX)
     rng = np.random.default_rng(0)

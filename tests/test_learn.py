@@ -39,6 +39,7 @@ def small(synthetic_prepared):
     return train, model, make_batches(train, model, batch_size=2)
 
 
+@pytest.mark.slow
 def test_one_pair_soft_f05_is_optax_dice_with_alpha_08_beta_02():
     rng = np.random.default_rng(0)
     segment = rng.random((1, 2, 6, 7)).astype(np.float32)
@@ -108,6 +109,7 @@ def test_batches_without_leave_one_out_use_the_models_tables(small):
     np.testing.assert_array_equal(batch.targets, loo.targets)
 
 
+@pytest.mark.slow
 def test_learning_improves_the_soft_score_and_the_model_is_usable(
     tmp_path, small, synthetic_prepared
 ):
@@ -129,6 +131,7 @@ def test_learning_improves_the_soft_score_and_the_model_is_usable(
     assert picture.ndim == 3 and picture.shape[2] == 3
 
 
+@pytest.mark.slow
 def test_frozen_parameters_keep_their_values(small):
     train, _, _ = small
     trust = [name for name in frozen_mask(LearnConfig()) if name.startswith("trust_")]
@@ -159,6 +162,7 @@ def test_frozen_parameters_keep_their_values(small):
     assert [name for name in trust if mask[name]] == ["trust_edge"]
 
 
+@pytest.mark.slow
 def test_freezing_zeroes_the_frozen_updates_and_leaves_adams_others():
     config = LearnConfig(learn_trust=True, frozen=["sigma_hue", "posterior_sigma"])
     params = paper_params()
@@ -179,6 +183,7 @@ def test_freezing_zeroes_the_frozen_updates_and_leaves_adams_others():
         np.testing.assert_array_equal(got, want)
 
 
+@pytest.mark.slow
 def test_the_pull_is_the_gradient_of_l2_times_the_squared_distance(small):
     start = paper_params()
     params = jax.tree.map(lambda x: x + 0.3 * jnp.cos(jnp.arange(x.size).reshape(x.shape)), start)
@@ -198,6 +203,7 @@ def test_the_pull_is_the_gradient_of_l2_times_the_squared_distance(small):
         LearnConfig(steps=10**30)  # a whole number, but no run ends
 
 
+@pytest.mark.slow
 def test_training_stops_when_the_loss_is_no_longer_finite(small):
     train, _, _ = small
     config = LearnConfig(
@@ -223,6 +229,7 @@ def interrupt_at(step: int):
     return progress
 
 
+@pytest.mark.slow
 def test_ctrl_c_ends_training_with_the_best_parameters_only_when_asked(small):
     train, _, _ = small
     config = LearnConfig(
@@ -236,6 +243,7 @@ def test_ctrl_c_ends_training_with_the_best_parameters_only_when_asked(small):
         learn_parameters(train, config, progress=interrupt_at(3))
 
 
+@pytest.mark.slow
 def test_importing_jaxseg_does_not_start_jax():
     """The learning stages decide their compiler options at their first call, not on import
     (a user may still pick JAX's platform after ``import jaxseg``)."""

@@ -72,6 +72,7 @@ def run(model, features, candidates):
     return smoothed(model, features, candidates)[0]
 
 
+@pytest.mark.slow
 def test_extreme_likelihoods_neither_underflow_nor_nan():
     """Sharp tables and tiny p_uni: a product of six such likelihoods is ~1e-60 in linear space."""
     rng = np.random.default_rng(1)
@@ -92,6 +93,7 @@ def test_extreme_likelihoods_neither_underflow_nor_nan():
     np.testing.assert_allclose(got, reference_posterior(model, frame, ("a", "c")), atol=1e-5)
 
 
+@pytest.mark.slow
 def test_a_batch_of_mixed_crops_equals_frame_by_frame():
     """Two crops of different sizes and candidates on one canvas give what each gives alone."""
     rng = np.random.default_rng(2)
@@ -105,6 +107,7 @@ def test_a_batch_of_mixed_crops_equals_frame_by_frame():
     assert not np.allclose(batch[0], batch[1])
 
 
+@pytest.mark.slow
 def test_smoothed_output_is_the_blur_of_the_crop():
     """The blur of the canvas equals OpenCV's of the crop alone: the margin is its reflection."""
     import cv2
@@ -147,6 +150,7 @@ def compiles(caplog):
     ]
 
 
+@pytest.mark.slow
 def test_the_fast_path_has_the_exact_posteriors_and_their_smoothing_within_rounding():
     """Row gathers give the same numbers as the exact path's scalar gathers (bit for bit); the
     fast smoothing (mirrored taps summed first) equals the exact one within 1e-6."""
@@ -164,6 +168,7 @@ def test_the_fast_path_has_the_exact_posteriors_and_their_smoothing_within_round
     np.testing.assert_allclose(np.asarray(fast_blurred), np.asarray(exact_blurred), atol=1e-6)
 
 
+@pytest.mark.slow
 def test_a_batch_computes_no_copies_beyond_a_power_of_two_and_equals_single_frames(
     synthetic_prepared, synthetic_model, monkeypatch
 ):

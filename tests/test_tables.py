@@ -15,6 +15,7 @@ from jaxseg.tables import MAX_BINS, circular_smoothing, clamped_smoothing, likel
 from . import reference
 
 
+@pytest.mark.slow
 def test_empty_counts_give_uniform_tables_not_nan():
     empty = jnp.zeros((4, len(FEATURES), MAX_BINS))  # the shapes of tests/test_core.py
     tables = likelihood_tables(paper_params(), empty, jnp.array([False] * 4))
@@ -25,6 +26,7 @@ def test_empty_counts_give_uniform_tables_not_nan():
         )
 
 
+@pytest.mark.slow
 def test_smoothing_matrices_are_the_border_rules():
     """Sizes as in the tables (hue 180 bins, heights 256), so the compiles are shared."""
     circular_histogram, clamped_histogram = np.zeros(180), np.zeros(256)

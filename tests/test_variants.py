@@ -126,6 +126,7 @@ def test_forest_and_depth_cut_from_the_command_line(tmp_path, capsys, monkeypatc
 
 
 @pytest.mark.real_data
+@pytest.mark.slow
 def test_forest_segmenter_is_built_for_forest_posteriors(tmp_path, capsys):
     data = str(shared_path(BIN_B))
     args = build_parser().parse_args(
