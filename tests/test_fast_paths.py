@@ -22,9 +22,10 @@ from jaxseg.segments.shapes import label_pixels
 from jaxseg.viz import overlay
 
 from . import reference
-from .conftest import BIN_B, PENCILCUP, shared_path
+from .conftest import BIN_B, PENCILCUP
 
 
+@pytest.mark.slow
 def test_features_equal_the_whole_frame_transcription(bin_b):
     for index in (0, 5, 9, 14):
         frame = bin_b[index]
@@ -77,6 +78,7 @@ def test_label_pixels_is_argmax():
     np.testing.assert_array_equal(label_pixels(list(scores), mask), expected)
 
 
+@pytest.mark.slow
 def test_segmentation_canvases_give_the_same_posteriors(synthetic_prepared, synthetic_model):
     """The Segmenter's finer canvases hold the crop's values of the learning's canvases."""
     segmenter = jaxseg.Segmenter(synthetic_model)
@@ -156,6 +158,7 @@ def _overlay_cases(bin_b):
             yield color, _blobs(rng, color.shape[:2], 4, overlap)
 
 
+@pytest.mark.slow
 def test_tinting_on_bounding_boxes_equals_blending_the_float_image(bin_b):
     for color, masks in _overlay_cases(bin_b):
         rgbs = [overlay.object_color(k) for k in range(len(masks))]
@@ -164,6 +167,7 @@ def test_tinting_on_bounding_boxes_equals_blending_the_float_image(bin_b):
             np.testing.assert_array_equal(overlay.tinted(color, masks, rgbs, alpha), expected)
 
 
+@pytest.mark.slow
 def test_contours_and_centres_on_bounding_boxes_equal_the_whole_frames(bin_b):
     for _, masks in _overlay_cases(bin_b):
         for mask in masks:
@@ -195,6 +199,7 @@ def _plain_dashes(picture, contours, rgb):
             picture[y[white], x[white]] = (255, 255, 255)
 
 
+@pytest.mark.slow
 def test_dashed_outlines_drawn_at_once_equal_drawing_them_one_by_one(bin_b):
     rng = np.random.default_rng(9)
     for color, masks in _overlay_cases(bin_b):
@@ -307,20 +312,26 @@ def real_scene_check(prepared, name) -> None:
     assert_within_tolerance(prepared, results, [range(8, 15), range(15)])
 
 
+@pytest.mark.slow
 def test_fast_dense_path_on_bin_b_within_tolerance_and_exact_path_unchanged(bin_b_prepared):
     real_scene_check(bin_b_prepared, BIN_B)
 
 
-@pytest.mark.real_data
-def test_fast_dense_path_on_pencilcup_within_tolerance_and_exact_path_unchanged():
-    dataset = jaxseg.open_dataset(shared_path(PENCILCUP))
-    prepared = jaxseg.prepare([dataset[index] for index in range(len(dataset))])
+@pytest.mark.slow
+def test_fast_dense_path_on_pencilcup_within_tolerance_and_exact_path_unchanged(pencilcup):
+    prepared = jaxseg.prepare([pencilcup[index] for index in range(len(pencilcup))])
     real_scene_check(prepared, PENCILCUP)
 
 
+@pytest.mark.slow
 def test_fast_dense_path_on_synthetic_frames_within_tolerance(synthetic_prepared, synthetic_model):
-    results = both_paths(synthetic_model, synthetic_prepared)
-    assert_within_tolerance(synthetic_prepared, results, [range(6, 12)])
+    """On the test frames 6-11 (the model is fitted on 0-5): their canvases are the ones the
+    other segmentation tests compile."""
+    test = synthetic_prepared._replace(
+        frames=synthetic_prepared.frames[6:], features=synthetic_prepared.features[6:]
+    )
+    results = both_paths(synthetic_model, test)
+    assert_within_tolerance(test, results, [range(6)])
     fast = [r.segments for r in results["fast"]]
     assert fast != [] and all(r.keys() == e.segments.keys() for r, e in zip(fast, results["exact"]))
 
