@@ -13,15 +13,19 @@ with the reason when the data is absent; tests of the optional extras skip witho
 from __future__ import annotations
 
 import os
+import shutil
+import tempfile
 from pathlib import Path
 
 import jax
 import pytest
 
 import jaxseg
+from jaxseg.console import CACHE_ENV, use_compilation_cache
 from jaxseg.io import data_root
 
 jax.config.update("jax_numpy_rank_promotion", "raise")
+SESSION_CACHE_ENV = "JAXSEG_TEST_CACHE"
 
 BIN_B = "apc2016-mit-binB"
 PENCILCUP = "apc2016-mit-pencilcup"
@@ -29,6 +33,24 @@ REAL_DATA_FIXTURES = {"bin_b", "bin_b_prepared", "pencilcup"}
 TRAIN = (0, 2)  # of the synthetic frames: together they show every object
 VALIDATION = (6, 10)  # as many candidates as TRAIN's frames: the same compiled shapes
 FEW_CANDIDATES = (1, 3, 4, 5, 7)  # 1-3 candidates: with an extra one, still shapes compiled
+
+
+def pytest_configure(config):
+    """One persistent compilation cache for the whole run, made by the first process (pytest,
+    or pytest-xdist's controller, before its workers start) and inherited by every worker and
+    every ``jaxseg`` process: a program one of them compiled, the others load. Never the
+    user's own cache; removed when the run ends."""
+    if SESSION_CACHE_ENV not in os.environ:
+        os.environ[SESSION_CACHE_ENV] = tempfile.mkdtemp(prefix="jaxseg-test-cache-")
+        config.made_compilation_cache = os.environ[SESSION_CACHE_ENV]
+    os.environ[CACHE_ENV] = os.environ[SESSION_CACHE_ENV]  # in-process main() uses it too
+    use_compilation_cache(Path(os.environ[SESSION_CACHE_ENV]))
+
+
+def pytest_unconfigure(config):
+    made = getattr(config, "made_compilation_cache", None)
+    if made:
+        shutil.rmtree(made, ignore_errors=True)
 
 
 def pytest_collection_modifyitems(items):
@@ -48,16 +70,10 @@ def shared_path(name: str):
 
 
 @pytest.fixture(scope="session")
-def compilation_cache(tmp_path_factory) -> Path:
-    """One persistent compilation cache (``JAXSEG_CACHE``) for every ``jaxseg`` process the
-    tests start, shared by the session's pytest-xdist workers: a later process loads what an
-    earlier one compiled (JAX locks the folder)."""
-    root = tmp_path_factory.getbasetemp()
-    if os.environ.get("PYTEST_XDIST_WORKER"):
-        root = root.parent  # the session's folder, above each worker's own
-    folder = root / "jax-cache"
-    folder.mkdir(exist_ok=True)
-    return folder
+def compilation_cache() -> Path:
+    """The run's persistent compilation cache (``JAXSEG_CACHE``; see ``pytest_configure``),
+    for every ``jaxseg`` process the tests start."""
+    return Path(os.environ[SESSION_CACHE_ENV])
 
 
 @pytest.fixture(scope="session")
