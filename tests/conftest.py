@@ -32,6 +32,15 @@ PENCILCUP = "apc2016-mit-pencilcup"
 REAL_DATA_FIXTURES = {"bin_b", "bin_b_prepared", "pencilcup"}
 TRAIN = (0, 2)  # of the synthetic frames: together they show every object
 VALIDATION = (6, 10)  # as many candidates as TRAIN's frames: the same compiled shapes
+SLOW_DOCTESTS = {  # ICP runs, compiles
+    f"jaxseg/{path}::jaxseg.{path[:-3].replace('/', '.')}.{name}"
+    for path, name in [
+        ("shelf/icp.py", "refine_bin_pose"),
+        ("shelf/icp.py", "rotation_matrix"),
+        ("shelf/stage.py", "refine_frames"),
+        ("variants/extras.py", "with_objects"),
+    ]
+}
 FEW_CANDIDATES = (1, 3, 4, 5, 7)  # 1-3 candidates: with an extra one, still shapes compiled
 
 
@@ -54,10 +63,13 @@ def pytest_unconfigure(config):
 
 
 def pytest_collection_modifyitems(items):
-    """Mark the tests that use a real-data fixture ``real_data``."""
+    """Mark the tests that use a real-data fixture ``real_data``, and the doctests of
+    ``SLOW_DOCTESTS`` ``slow``."""
     for item in items:
         if REAL_DATA_FIXTURES & set(getattr(item, "fixturenames", ())):
             item.add_marker(pytest.mark.real_data)
+        if item.nodeid in SLOW_DOCTESTS:
+            item.add_marker(pytest.mark.slow)
 
 
 def shared_path(name: str):

@@ -92,6 +92,7 @@ def test_a_bop_scene_reads_as_its_frames(tmp_path, synthetic_frames):
     assert jaxseg.open_dataset(folder)[1].bin_box == frames[1].bin_box
 
 
+@pytest.mark.slow
 def test_bop_without_a_bin_or_names_or_masks(tmp_path, synthetic_frames):
     frames = synthetic_frames[:2]
     folder = write_bop_scene(frames, tmp_path / "scene", bin_file=False, names=False)

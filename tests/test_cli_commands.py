@@ -230,6 +230,7 @@ def test_frames_without_depth_or_colour_are_named_in_one_warning(
     ]
 
 
+@pytest.mark.slow
 def test_frames_with_unknown_objects_are_refused_before_any_is_segmented(
     tmp_path, capsys, synthetic_frames, synthetic_model
 ):
@@ -275,6 +276,7 @@ def test_evaluate_refuses_unlabelled_frames_before_segmenting(
     assert f"1 frame of the 2 to score has no labels: {blind.name}; select labelled" in error
 
 
+@pytest.mark.slow
 def test_a_run_stopped_by_a_later_chunk_keeps_the_earlier_chunks_and_the_warnings(
     tmp_path, monkeypatch, capsys, synthetic_frames, synthetic_model
 ):
@@ -361,6 +363,7 @@ def test_a_stopped_segment_run_resumes_where_it_stopped(
             assert (resumed / name).read_bytes() == (whole / name).read_bytes(), name
 
 
+@pytest.mark.slow
 def test_evaluate_opens_its_data_set_once(
     tmp_path, monkeypatch, capsys, synthetic_frames, synthetic_model
 ):

@@ -212,6 +212,7 @@ def test_a_frame_segmented_again_holds_only_its_own_files(
     assert main([*run, "--force"]) == 0
 
 
+@pytest.mark.slow
 def test_a_wider_selection_resumes_the_frames_of_a_narrower_one(
     tmp_path, capsys, synthetic_frames, synthetic_model
 ):

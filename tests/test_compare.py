@@ -19,6 +19,9 @@ from tests.conftest import BIN_B, shared_path
 TEST = slice(6, 12)  # of the session's synthetic frames (the model is fitted on 0-5)
 
 
+pytestmark = pytest.mark.slow  # every test here segments (compiles) or needs a fixture that does
+
+
 @pytest.fixture(scope="module")
 def other_model(synthetic_model):
     """The synthetic model with another shelf prior (same tables, shapes and objects)."""
@@ -42,6 +45,7 @@ def renamed(model, old: str, new: str):
     return dataclasses.replace(model, objects=objects, sizes=sizes)
 
 
+@pytest.mark.slow
 def test_each_side_equals_its_own_evaluation(
     synthetic_model, other_model, test_prepared, comparison
 ):

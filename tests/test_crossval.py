@@ -86,6 +86,7 @@ def test_a_candidate_not_scored_on_every_frame_is_not_chosen():
     assert choose({START: START_PAIRS, "5 steps": partial}, start, 5.0).kept_start
 
 
+@pytest.mark.slow
 def test_the_scene_shelf_prior_is_the_median_shelf_to_object_pixel_ratio(synthetic_prepared):
     train = subset(synthetic_prepared, TRAIN)
     from jaxseg.frame import SHELF

@@ -124,6 +124,7 @@ def small_data(tmp_path_factory, synthetic_frames, synthetic_model):
     return data, model, other
 
 
+@pytest.mark.slow
 def test_every_writing_command_refuses_an_existing_destination_without_force(
     tmp_path, capsys, small_data
 ):
@@ -177,6 +178,7 @@ def test_resume_refuses_another_model_and_says_which_setting_differs(tmp_path, c
     ), lines
 
 
+@pytest.mark.slow
 def test_the_summary_line_ends_each_writing_command_only(tmp_path, capsys, small_data):
     data, model, _ = small_data
     report = tmp_path / "report.html"

@@ -227,6 +227,7 @@ def test_output_names_the_file_system_cannot_take_end_in_one_line(tmp_path, synt
     assert sorted(entry.name for entry in tmp_path.iterdir()) == ["file"]  # no temporary left
 
 
+@pytest.mark.slow
 def test_segment_never_writes_through_a_link_in_its_output_folder(
     tmp_path, capsys, synthetic_frames, synthetic_model
 ):
@@ -259,6 +260,7 @@ def test_segment_never_writes_through_a_link_in_its_output_folder(
 # --- terminal escapes -----------------------------------------------------------------------
 
 
+@pytest.mark.slow
 def test_control_characters_from_files_are_shown_escaped(tmp_path, capsys, synthetic_model):
     assert printable("a\x1b[2Jb\x07\u202e\x9b\n") == "a\\x1b[2Jb\\x07\\u202e\\x9b\\n"
     assert printable("façade ✓") == "façade ✓"

@@ -220,6 +220,7 @@ def test_damaged_generic_data_sets(tmp_path, synthetic_frames):
         open_dataset(path)
 
 
+@pytest.mark.slow
 def test_show_draws_one_picture_per_frame(tmp_path, capsys, synthetic_frames):
     data = write_generic_dataset(synthetic_frames[:2], tmp_path / "data")
     out = tmp_path / "pictures"

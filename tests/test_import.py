@@ -224,6 +224,7 @@ def test_a_failed_shelf_refinement_keeps_the_given_pose_and_names_the_frame(synt
     assert line.endswith("it keeps the given bin pose")
 
 
+@pytest.mark.slow
 def test_evaluate_refuses_unlabelled_frames_and_warns_about_training_frames(
     tmp_path, capsys, synthetic_frames, synthetic_model
 ):

@@ -51,6 +51,7 @@ def test_nothing_imports_the_cli():
     assert offenders == []
 
 
+@pytest.mark.slow
 def test_no_import_runs_back_up_to_the_package_root():
     """Inside jaxseg, ``from jaxseg import X`` or ``from . import X`` of a name the root
     defines (``__version__``) would import the whole public API first."""
@@ -107,6 +108,7 @@ def test_each_group_imports_only_groups_below_it():
     assert offenders == []
 
 
+@pytest.mark.slow
 def test_every_import_inside_the_package_names_something_that_exists():
     """Imports inside functions (the CLI's, to start without JAX) run only when a command
     does: check them all here, so a moved name is found without running every command."""

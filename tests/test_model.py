@@ -129,6 +129,7 @@ def test_damaged_model_files_give_one_clear_error(tmp_path, synthetic_model, con
     assert VERSION == 1
 
 
+@pytest.mark.slow
 def test_unknown_objects_and_unlabelled_frames_are_refused(
     synthetic_model, synthetic_frames, synthetic_prepared
 ):

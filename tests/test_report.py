@@ -62,6 +62,7 @@ def report(evaluated, tmp_path_factory):
     return path
 
 
+@pytest.mark.slow
 def test_the_report_holds_every_table_and_inlines_its_pictures(evaluated, report):
     evaluation, views = evaluated
     text = report.read_text()
@@ -102,6 +103,7 @@ def test_confusion_counts_where_the_true_pixels_went():
     assert sum(confusion_counts(segments, {"a": b}, within).values()) == 20
 
 
+@pytest.mark.slow
 def test_the_report_rows_add_up_to_the_true_pixels(evaluated):
     evaluation, views = evaluated
     for name in evaluation.per_object:

@@ -19,6 +19,7 @@ def _files(folder):
     return sorted(str(path.relative_to(folder)) for path in folder.rglob("*"))
 
 
+@pytest.mark.slow
 def test_one_frame_is_segmented_into_a_folder_with_its_record(
     tmp_path, synthetic_frames, synthetic_model
 ):
@@ -45,6 +46,7 @@ def test_one_frame_is_segmented_into_a_folder_with_its_record(
     assert runs.frames_written(output, records, settings) == set()
 
 
+@pytest.mark.slow
 def test_segment_and_evaluate_in_chunks_give_what_a_whole_run_gives(
     tmp_path, synthetic_frames, synthetic_model
 ):
@@ -170,6 +172,7 @@ def _tasks_without_dask(monkeypatch):
     return module
 
 
+@pytest.mark.slow
 def test_a_cluster_worker_makes_the_files_a_local_run_writes(
     tmp_path, monkeypatch, synthetic_frames, synthetic_model
 ):
@@ -244,6 +247,7 @@ def test_only_a_failed_refinement_keeps_the_pose_other_errors_stop_the_run(monke
     ]
 
 
+@pytest.mark.slow
 def test_the_label_image_holds_each_segment_and_resume_counts_it(
     tmp_path, capsys, synthetic_frames, synthetic_model
 ):

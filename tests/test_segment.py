@@ -97,6 +97,7 @@ def test_linear_updates_equal_the_slow_transcription(synthetic_prepared, synthet
     assert compared >= 10
 
 
+@pytest.mark.slow
 def test_variants_change_the_result_and_bad_names_are_refused(synthetic_prepared, synthetic_model):
     frames, features = synthetic_prepared.frames[6:8], synthetic_prepared.features[6:8]
     candidates = [frame.candidates for frame in frames]
@@ -126,6 +127,7 @@ def test_cv2_hull_helper_agrees_with_all_points_hull():
     np.testing.assert_array_equal(convex_hull(region), hull.astype(bool))
 
 
+@pytest.mark.slow
 def test_warm_up_compiles_each_canvas_shape_once(synthetic_prepared, synthetic_model, monkeypatch):
     segmenter = Segmenter(synthetic_model)
     dispatched = []
