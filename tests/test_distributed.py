@@ -23,6 +23,8 @@ from jaxseg.cli import main
 from jaxseg.io import write_generic_dataset
 from jaxseg.runs import FRAME_SETTINGS, records
 
+from .fuzzing import load_scale
+
 distributed = pytest.importorskip("distributed", reason="needs Dask (jaxseg[distributed])")
 jaxseg_distributed = pytest.importorskip("jaxseg.distributed")
 from jaxseg.distributed import driver, plugin, tasks  # noqa: E402
@@ -247,7 +249,7 @@ def test_an_interrupt_cancels_the_cluster_work_of_the_run(cluster, files, tmp_pa
     def jaxseg_tasks(dask_scheduler):
         return [key for key in dask_scheduler.tasks if str(key).startswith("jaxseg-")]
 
-    deadline = time.monotonic() + 20
+    deadline = time.monotonic() + 20 * load_scale()  # a backstop, longer on a busy machine
     while client.run_on_scheduler(jaxseg_tasks) and time.monotonic() < deadline:
         time.sleep(0.1)
     assert client.run_on_scheduler(jaxseg_tasks) == []  # cancelled, the client still there

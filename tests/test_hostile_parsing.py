@@ -272,12 +272,12 @@ def _dag(levels: int, leaf="duck") -> list:
 def test_a_pickle_whose_objects_expand_is_refused_at_once(tmp_path):
     folder = _rbo_folder(tmp_path, {"objects": _dag(60)})
     assert (tmp_path / "x_bin_a.pkl").stat().st_size < 1000
-    start = time.perf_counter()
+    start = time.thread_time()  # CPU time: a busy machine changes nothing
     with pytest.raises(
         DataError, match=f"x_bin_a.pkl: its containers nest over {MAX_PICKLE_DEPTH}"
     ):
         folder.frame_candidates(0)
-    assert time.perf_counter() - start < 0.5
+    assert time.thread_time() - start < 0.5  # expanding it would take minutes
 
 
 def test_a_wide_shallow_dag_is_refused_by_the_object_count(tmp_path):
@@ -286,10 +286,10 @@ def test_a_wide_shallow_dag_is_refused_by_the_object_count(tmp_path):
         shared = [shared] * 10  # 10**8 items as a tree, depth 8
     path = tmp_path / "wide.pkl"
     path.write_bytes(pickle.dumps({"objects": shared}, protocol=2))
-    start = time.perf_counter()
+    start = time.thread_time()  # CPU time: a busy machine changes nothing
     with pytest.raises(DataError, match=f"holds over {MAX_PICKLE_OBJECTS} objects"):
         load_pickle(path)
-    assert time.perf_counter() - start < 0.5
+    assert time.thread_time() - start < 0.5
 
 
 def _tuple_dag(levels: int) -> tuple:
