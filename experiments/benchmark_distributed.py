@@ -32,7 +32,7 @@ import provenance
 import jaxseg
 from jaxseg.console import CACHE_ENV, whole_number
 from jaxseg.runs import FRAME_SETTINGS
-from jaxseg.runs.segmenting import SEGMENT_CHUNK
+from jaxseg.runs.plan import SEGMENT_CHUNK
 
 OUT = harness.RESULTS / "benchmark"
 FIGURE = "distributed"

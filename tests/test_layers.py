@@ -110,12 +110,14 @@ def test_each_group_imports_only_groups_below_it():
 
 @pytest.mark.slow
 def test_every_import_inside_the_package_names_something_that_exists():
-    """Imports inside functions (the CLI's, to start without JAX) run only when a command
-    does: check them all here, so a moved name is found without running every command."""
+    """Imports inside functions (the CLI's, to start without JAX; the experiment scripts')
+    run only when a command does: check them all here, the package's, the experiments' and
+    the tests', so a moved name is found without running every command."""
     import importlib
 
     missing = []
-    for path in modules():
+    scripts = sorted([*(ROOT / "experiments").glob("*.py"), *(ROOT / "tests").glob("*.py")])
+    for path in [*modules(), *scripts]:
         tree = ast.parse(path.read_text())
         for node in ast.walk(tree):
             if not isinstance(node, ast.ImportFrom):
