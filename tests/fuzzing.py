@@ -200,37 +200,45 @@ def _api_case(action: str, args: tuple, seconds: float) -> tuple[str, str]:
         signal.setitimer(signal.ITIMER_REAL, 0)
 
 
+def cli_child(argv: list[str], env: dict, log: str, cpu_seconds: int, setup=None) -> None:
+    """In a forked child: ``jaxseg ARGV`` with ``env``, stdin from /dev/null, stdout and
+    stderr into ``LOG.out`` / ``LOG.err``, at most ``cpu_seconds`` of CPU time (SIGXCPU, then
+    SIGKILL 5 s later); ``setup()`` first, if given. Never returns: exits with the run's
+    status."""
+    code = 1
+    try:
+        resource.setrlimit(resource.RLIMIT_CPU, (cpu_seconds, cpu_seconds + 5))
+        for signum in (signal.SIGINT, signal.SIGTERM, signal.SIGALRM, signal.SIGXCPU):
+            signal.signal(signum, signal.SIG_DFL)
+        os.dup2(os.open(os.devnull, os.O_RDONLY), 0)
+        for fd, suffix in ((1, ".out"), (2, ".err")):
+            os.dup2(os.open(log + suffix, os.O_WRONLY | os.O_CREAT | os.O_TRUNC), fd)
+        os.environ.clear()
+        os.environ.update(env)
+        if setup is not None:
+            setup()
+        sys.argv = ["jaxseg", *argv]
+        from jaxseg.cli import run
+
+        run()
+        code = 0
+    except SystemExit as end:
+        code = end.code if isinstance(end.code, int) else 1
+    except BaseException:
+        traceback.print_exc()
+        code = 1
+    finally:
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(code)
+
+
 def _cli_case(argv: list[str], cwd: str, env: dict, log: str) -> tuple[str, str]:
     """Fork; the child is ``python -m jaxseg ARGV`` from here on; returns (status, detail)."""
     pid = os.fork()
     if pid == 0:  # the child: never returns
-        code = 1
-        try:
-            resource.setrlimit(resource.RLIMIT_AS, (MEMORY_BYTES, MEMORY_BYTES))
-            limit = int(CLI_SECONDS)  # the child's own CPU time (it starts at 0)
-            resource.setrlimit(resource.RLIMIT_CPU, (limit, limit + 5))  # SIGXCPU, then KILL
-            for signum in (signal.SIGINT, signal.SIGTERM, signal.SIGALRM, signal.SIGXCPU):
-                signal.signal(signum, signal.SIG_DFL)
-            os.dup2(os.open(os.devnull, os.O_RDONLY), 0)
-            for fd, suffix in ((1, ".out"), (2, ".err")):
-                os.dup2(os.open(log + suffix, os.O_WRONLY | os.O_CREAT | os.O_TRUNC), fd)
-            os.chdir(cwd)
-            os.environ.clear()
-            os.environ.update(env)
-            sys.argv = ["jaxseg", *argv]
-            from jaxseg.cli import run
-
-            run()
-            code = 0
-        except SystemExit as end:
-            code = end.code if isinstance(end.code, int) else 1
-        except BaseException:
-            traceback.print_exc()
-            code = 1
-        finally:
-            sys.stdout.flush()
-            sys.stderr.flush()
-            os._exit(code)
+        resource.setrlimit(resource.RLIMIT_AS, (MEMORY_BYTES, MEMORY_BYTES))
+        cli_child(argv, env, log, int(CLI_SECONDS), setup=lambda: os.chdir(cwd))
     deadline = time.monotonic() + wall_limit(CLI_SECONDS)
     while True:
         done, status = os.waitpid(pid, os.WNOHANG)

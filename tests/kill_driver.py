@@ -12,16 +12,14 @@ jaxseg`` does, without paying JAX's start-up per run. A run is limited by its CP
 from __future__ import annotations
 
 import os
-import resource
 import select
 import signal
 import subprocess
 import sys
-import traceback
 from pathlib import Path
 from typing import NamedTuple
 
-from .fuzzing import _receive, _send, wall_limit
+from .fuzzing import _receive, _send, cli_child, wall_limit
 
 CPU_SECONDS = 300  # a run's CPU time (RLIMIT_CPU): SIGXCPU, then SIGKILL 5 s later
 REPO = Path(__file__).resolve().parents[1]
@@ -54,32 +52,13 @@ def planted(real, kill: str, counter: str):
 
 def _child(argv: list[str], env: dict, kill: str, counter: str, log: str) -> None:
     """The forked child: ``jaxseg ARGV`` with the fault planted; never returns."""
-    code = 1
-    try:
-        resource.setrlimit(resource.RLIMIT_CPU, (CPU_SECONDS, CPU_SECONDS + 5))
-        for signum in (signal.SIGINT, signal.SIGTERM, signal.SIGXCPU):
-            signal.signal(signum, signal.SIG_DFL)
-        os.dup2(os.open(os.devnull, os.O_RDONLY), 0)
-        for fd, suffix in ((1, ".out"), (2, ".err")):
-            os.dup2(os.open(log + suffix, os.O_WRONLY | os.O_CREAT | os.O_TRUNC), fd)
-        os.environ.clear()
-        os.environ.update(env)
+
+    def plant() -> None:
         from jaxseg import files
 
         files.fill_temporary = planted(files.fill_temporary, kill, counter)
-        sys.argv = ["jaxseg", *argv]
-        from jaxseg.cli import run
 
-        run()
-        code = 0
-    except SystemExit as end:
-        code = end.code if isinstance(end.code, int) else 1
-    except BaseException:
-        traceback.print_exc()
-    finally:
-        sys.stdout.flush()
-        sys.stderr.flush()
-        os._exit(code)
+    cli_child(argv, env, log, CPU_SECONDS, setup=plant)
 
 
 def _fork(argv: list[str], env: dict, kill: str, counter: str, log: str) -> int:
